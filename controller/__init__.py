@@ -1,0 +1,18 @@
+"""millforce numerical core: the simulated hybrid-axis milling machine and its force controllers.
+
+Pure numerics (numpy, scipy, the standard library): no clocks, threads, web or viser.
+"""
+
+from .design import DesignError, RSTDesign, pole_placement
+from .poles import am_at_one, desired_poles
+from .rls import RLS
+from .scenario import Scenario, ScenarioError, builtin_names, load_scenario, scenario_from_dict
+from .simulate import FIELDS, SimulationResult, simulate
+from .simulator import Simulator
+from .tuning import MODES, Tuning, TuningError
+
+__all__ = [
+    "FIELDS", "MODES", "RLS", "DesignError", "RSTDesign", "Scenario", "ScenarioError",
+    "SimulationResult", "Simulator", "Tuning", "TuningError", "am_at_one", "builtin_names",
+    "desired_poles", "load_scenario", "pole_placement", "scenario_from_dict", "simulate",
+]  # fmt: skip

@@ -1,0 +1,205 @@
+"""The indirect adaptive force controller of the paper: two RLS estimators with staggered covariance
+resets feeding a pole-placement RST design, recomputed every sample (Ts = 200 µs).
+
+Per sample k, with F(k) just measured (sign: + force, u + towards the material):
+
+1. both estimators update with φ(k) = [−F(k−1), −F(k−2), u(k−d−1), u(k−d−2)] and y = F(k), u being the
+   *applied* (clamped) command; estimator 0 resets P := P(0) at k = N, 2N, …, estimator 1 at N/2, 3N/2, …
+   (θ is kept); the one whose last reset lies further back is *active* and feeds the design;
+2. R, S, T are designed from the active θ (:func:`controller.design.solve_rst`);
+3. u(k) = −Σ_{i=1}^{d+1} r_i u(k−i) + t0 F_ref(k−1) − s0 F(k) − s1 F(k−1), clamped to ±travel. The clamped
+   value re-enters the R recursion: with A0 = z^(d+1) this is Åström–Wittenmark's anti-windup form.
+
+``paper`` runs exactly that. ``robust`` adds, each switchable and each measured in the README:
+- a plausibility guard: the design is only replaced when the active estimate is plausible (finite,
+  positive static gain b0 + b1 > 0, stable A, A and B well apart), else the last good design is kept;
+- a bound on the covariance: trace P ≤ trace_p_max (P scaled down), against wind-up in quiet phases.
+
+Both modes share the input hygiene that is a safety invariant rather than part of the algorithm: a
+non-finite force holds the last command and suspends estimation until the bad sample has left the
+regressor, and an estimator whose θ or P becomes non-finite is re-initialised (and the event logged).
+"""
+
+from __future__ import annotations
+
+import math
+
+from .design import DesignError, solve_rst
+from .poles import am_at_one, desired_poles
+from .rls import RLS
+from .tuning import Tuning
+
+_COND_MIN = 1e-3  # guard: |b0²·A(−b1/b0)| relative to its terms, below which A and B nearly cancel
+
+
+def plausible(theta: list[float]) -> str:
+    """'' when θ = [a1, a2, b0, b1] is a plausible force plant, else the reason it is not."""
+    a1, a2, b0, b1 = theta
+    if not all(math.isfinite(v) for v in theta):
+        return "non-finite estimate"
+    if not b0 + b1 > 0.0:
+        return "static gain b0 + b1 ≤ 0"
+    if not (abs(a2) < 1.0 and abs(a1) < 1.0 + a2):
+        return "unstable A"
+    det = b1 * b1 - a1 * b0 * b1 + a2 * b0 * b0
+    scale = b1 * b1 + abs(a1 * b0 * b1) + abs(a2) * b0 * b0
+    if not abs(det) > _COND_MIN * scale:
+        return "near pole/zero cancellation"
+    return ""
+
+
+class AdaptiveController:
+    """``robust=False``: the paper's algorithm; ``robust=True``: with guard and covariance bound."""
+
+    def __init__(self, tuning: Tuning, ts_s: float, *, robust: bool) -> None:
+        self.ts_s = ts_s
+        self.robust = robust
+        self.events: list[tuple[int, str, str]] = []
+        self.tuning = tuning
+        self.estimators = [RLS(tuning.theta0, tuning.p0, tuning.lam) for _ in range(2)]
+        self._apply_tuning(tuning)
+        self.reset()
+
+    # -- configuration -------------------------------------------------------------------------
+    def _apply_tuning(self, t: Tuning) -> None:
+        self.m1, self.m2 = desired_poles(t.wn_rad_s, t.xi, self.ts_s)
+        self.am1 = am_at_one(t.wn_rad_s, t.xi, self.ts_s)
+        for est in self.estimators:
+            est.lam = t.lam
+            est.p0 = t.p0
+            est.theta0 = t.theta0
+
+    def set_tuning(self, tuning: Tuning) -> None:
+        """Apply new tunables between samples. A new d restarts the histories (their length changes)."""
+        old = self.tuning
+        self.tuning = tuning
+        self._apply_tuning(tuning)
+        if tuning.d != old.d:
+            self._init_history(self.u_hist[0] if self.u_hist else 0.0)
+        self._redesign(self.estimators[self.active].theta, force=True)
+
+    # -- state ---------------------------------------------------------------------------------
+    def reset(self, start_um: float = 0.0) -> None:
+        for est in self.estimators:
+            est.reset()
+        self.k = 0
+        self.active = 0
+        self.last_reset = [0, 0]
+        self.guard_ok = True
+        self.guard_reason = ""
+        self._init_history(start_um)
+        self._started = False
+        self._redesign(list(self.tuning.theta0), force=True)
+
+    def _init_history(self, u_um: float) -> None:
+        self.u_hist = [u_um] * (self.tuning.d + 2)  # u(k−1) … u(k−d−2), newest first
+        self.f1 = self.f2 = math.nan
+        self._hold = 2  # samples until F(k−1), F(k−2) are valid measurements
+
+    def _redesign(self, theta: list[float], *, force: bool = False) -> None:
+        """Design from θ; on failure (or, robust, an implausible θ) keep the last design."""
+        reason = plausible(theta) if (self.robust and not force) else ""
+        if not reason:
+            a1, a2, b0, b1 = theta
+            try:
+                r, s0, s1, t0 = solve_rst(a1, a2, b0, b1, self.tuning.d, self.m1, self.m2, self.am1)
+            except DesignError as exc:
+                reason = str(exc)
+            else:
+                if math.isfinite(s0) and math.isfinite(s1) and math.isfinite(t0):
+                    self.r, self.s0, self.s1, self.t0 = r, s0, s1, t0
+                    self.design_theta = tuple(theta)
+                    if not self.guard_ok:
+                        self.events.append((self.k, "guard_clear", "estimate plausible again"))
+                    self.guard_ok = True
+                    self.guard_reason = ""
+                    return
+                reason = "non-finite design"
+        if force and not hasattr(self, "r"):
+            raise DesignError(f"no design for theta0 = {list(theta)}: {reason}")
+        if self.guard_ok:
+            self.events.append((self.k, "guard_trip" if self.robust else "design_failed", reason))
+        self.guard_ok = False
+        self.guard_reason = reason
+
+    # -- the step ------------------------------------------------------------------------------
+    def step(self, force_n: float, reference_n: float) -> float:
+        """Measured F(k) and reference F_ref(k) in, clamped slide command u(k) out (µm)."""
+        t = self.tuning
+        u_hist = self.u_hist
+        if not self._started:  # the first sample: no past, take the present as the past
+            self._started = True
+            self.f1 = self.f2 = force_n
+            self.ref1 = reference_n
+            self._hold = 0 if math.isfinite(force_n) else 2
+        self._schedule_resets()
+        if force_n - force_n != 0.0:  # NaN or inf: hold, and keep it out of the regressor
+            self._hold = 2
+            u = u_hist[0]
+        elif self._hold:
+            self._hold -= 1
+            u = u_hist[0]
+        else:
+            self._estimate(force_n)
+            r = self.r
+            acc = self.t0 * self.ref1 - self.s0 * force_n - self.s1 * self.f1
+            for i in range(1, len(r)):
+                acc -= r[i] * u_hist[i - 1]
+            u = acc
+        lim = t.travel_um
+        if u - u != 0.0:
+            u = u_hist[0]
+        u = lim if u > lim else -lim if u < -lim else u
+        u_hist.pop()
+        u_hist.insert(0, u)
+        self.f2 = self.f1
+        self.f1 = force_n
+        self.ref1 = reference_n
+        self.k += 1
+        return u
+
+    def _schedule_resets(self) -> None:
+        """Staggered covariance resets; the estimator reset less recently becomes active."""
+        k = self.k
+        n = self.tuning.reset_steps
+        if not k:
+            return
+        phase = k % n
+        if phase == 0 or phase == n // 2:
+            i = 0 if phase == 0 else 1
+            self.estimators[i].reset(keep_theta=True)
+            self.last_reset[i] = k
+            self.events.append((k, "cov_reset", f"estimator {i}"))
+            active = 0 if self.last_reset[0] <= self.last_reset[1] else 1
+            if active != self.active:
+                self.active = active
+                self.events.append((k, "estimator_switch", f"estimator {active} active"))
+
+    def _estimate(self, force_n: float) -> None:
+        t = self.tuning
+        d = t.d
+        u_hist = self.u_hist
+        phi = (-self.f1, -self.f2, u_hist[d], u_hist[d + 1])
+        ests = self.estimators
+        for i, est in enumerate(ests):
+            theta = est.update(phi, force_n)
+            if not (theta[0] - theta[0] == 0.0 and est.is_finite()):
+                est.reset()
+                msg = f"estimator {i}: non-finite θ or P, re-initialised"
+                self.events.append((self.k, "estimator_fault", msg))
+        est = ests[self.active]
+        if self.robust:
+            tr = est.trace_p()
+            if tr > t.trace_p_max:
+                est.scale_p(t.trace_p_max / tr)
+        self._redesign(est.theta)
+
+    # -- introspection (not on the hot path) ---------------------------------------------------
+    @property
+    def theta(self) -> list[float]:
+        return list(self.estimators[self.active].theta)
+
+    def design_polys(self) -> tuple[list[float], list[float], list[float]]:
+        """(R, S, T) of the design in use, descending powers (S and T padded to full length)."""
+        d = self.tuning.d
+        return list(self.r), [self.s0, self.s1] + [0.0] * d, [self.t0] + [0.0] * d

@@ -1,0 +1,294 @@
+"""The simulated machine: guide → width of cut → milling force → dynamometer → mean per revolution.
+
+One :meth:`Machine.step` advances the machine by one control interval ts_s: the guide applies the
+(clamped) slide command after its dead time, the tool cuts with the mean slide position of the interval
+(a_e = a_e0 + offset(x) + y), the dynamometer measures the interval-averaged forces, and the revolution
+mean (eq. 18) is updated. Positions in µm (+ towards the material), path position x in mm, forces in N.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .cutting import TWO_PI, CuttingParams, ForceModel, engagement, mean_force_per_rev
+from .dynamometer import Dynamometer, DynamometerParams
+from .guide import GuideParams, MagneticGuide
+from .revolution_mean import RevolutionMean
+from .workpiece import Workpiece
+
+MIN_RPM = 600.0  # sets the revolution-mean buffer: 500 samples at 5 kHz
+MAX_RPM = 30000.0
+
+
+@dataclass(frozen=True)
+class OperatingPoint:
+    """Spindle speed (rpm), feed velocity along the path (mm/s), nominal width of cut with the slide
+    centred (mm) and the path position where the run starts (mm)."""
+
+    spindle_rpm: float = 6000.0
+    feed_mm_s: float = 10.0
+    ae0_mm: float = 0.2
+    x_start_mm: float = 80.0
+
+    def __post_init__(self) -> None:
+        check_rpm(self.spindle_rpm)
+        check_feed(self.feed_mm_s)
+        if not (0.0 < self.ae0_mm <= 10.0):
+            raise ValueError(f"ae0_mm must lie in (0, 10], got {self.ae0_mm}")
+        if not math.isfinite(self.x_start_mm):
+            raise ValueError("x_start_mm must be finite")
+
+
+def check_rpm(rpm: float) -> float:
+    if not (MIN_RPM <= rpm <= MAX_RPM):
+        raise ValueError(f"spindle_rpm must lie in [{MIN_RPM:g}, {MAX_RPM:g}], got {rpm}")
+    return float(rpm)
+
+
+def check_feed(feed: float) -> float:
+    if not (0.0 <= feed <= 200.0):
+        raise ValueError(f"feed_mm_s must lie in [0, 200], got {feed}")
+    return float(feed)
+
+
+@dataclass(frozen=True)
+class MachineParams:
+    ts_s: float = 0.0002
+    guide: GuideParams = field(default_factory=GuideParams)
+    cutting: CuttingParams = field(default_factory=CuttingParams)
+    dynamometer: DynamometerParams = field(default_factory=DynamometerParams)
+
+
+class Faults:
+    """Injected faults, read by the machine each sample (all off by default).
+
+    dropout: the dynamometer delivers NaN; stale: it repeats its last value; spike_n: added once to the
+    next sample; stuck: the slide stops moving; force_scale: multiplies the cutting force (0 = broken tool);
+    k_scale: multiplies the cutting coefficients (a hard inclusion).
+    """
+
+    def __init__(self) -> None:
+        self.reset()
+
+    def reset(self) -> None:
+        self.dropout = False
+        self.stale = False
+        self.spike_n = 0.0
+        self.force_scale = 1.0
+        self.k_scale = 1.0
+        self.active = False
+
+    def refresh(self) -> None:
+        """Recompute ``active`` (call after changing a fault; the machine only looks at ``active``)."""
+        self.active = bool(self.names())
+
+    def names(self) -> list[str]:
+        out = [n for n in ("dropout", "stale") if getattr(self, n)]
+        if self.spike_n:
+            out.append("spike")
+        if self.force_scale != 1.0:
+            out.append("tool_breakage")
+        if self.k_scale != 1.0:
+            out.append("inclusion")
+        return out
+
+
+class Machine:
+    """The plant. ``rng`` feeds the dynamometer noise (pass a seeded ``numpy.random.Generator``)."""
+
+    def __init__(
+        self,
+        params: MachineParams,
+        workpiece: Workpiece,
+        operating: OperatingPoint,
+        rng: np.random.Generator,
+    ) -> None:
+        self.params = params
+        self.workpiece = workpiece
+        self.operating = operating
+        self.ts_s = params.ts_s
+        self.guide = MagneticGuide(params.guide, params.ts_s)
+        self.force_model = ForceModel(params.cutting)
+        self.dynamometer = Dynamometer(params.dynamometer, params.ts_s, rng)
+        capacity = int(60.0 / MIN_RPM / params.ts_s) + 2
+        self.mean = RevolutionMean(capacity)
+        self.faults = Faults()
+        self.ff_n = self.ffn_n = self.mean_ff_n = self.mean_ffn_n = self.force_n = 0.0
+        self.ae_mm = 0.0
+        self.reset()
+
+    # -- operating point -------------------------------------------------------------------------
+    def set_spindle(self, rpm: float) -> None:
+        self.spindle_rpm = check_rpm(rpm)
+        self._dphi = TWO_PI * rpm / 60.0 * self.ts_s
+        self._update_fz()
+        self.mean.set_window(self.samples_per_rev)
+
+    def set_feed(self, feed_mm_s: float) -> None:
+        self.feed_mm_s = check_feed(feed_mm_s)
+        self._dx = feed_mm_s * self.ts_s
+        self._update_fz()
+
+    def _update_fz(self) -> None:
+        self.fz_mm = self.feed_mm_s * 60.0 / (self.params.cutting.teeth * self.spindle_rpm)
+
+    @property
+    def samples_per_rev(self) -> float:
+        return 60.0 / self.spindle_rpm / self.ts_s
+
+    # -- state ---------------------------------------------------------------------------------
+    def reset(self) -> float:
+        """Back to the start of the path with the slide centred and the cut in steady state (one
+        revolution of noise-free samples pre-rolled into the window); returns the first F (N)."""
+        op = self.operating
+        self.t_s = 0.0
+        self.step_index = 0
+        self.x_mm = op.x_start_mm
+        self.phi = 0.0
+        self.ae0_mm = op.ae0_mm
+        self.guide.reset(0.0)
+        self.guide.stuck = False
+        self.dynamometer.reset()
+        self.faults.reset()
+        self.spindle_rpm = op.spindle_rpm
+        self.feed_mm_s = op.feed_mm_s
+        self._dphi = TWO_PI * op.spindle_rpm / 60.0 * self.ts_s
+        self._dx = op.feed_mm_s * self.ts_s
+        self._update_fz()
+        self._enter_segment(self.x_mm)
+        self.mean.reset(self.samples_per_rev)
+        self._noise: list[float] = []
+        self._noise_i = 0
+        # pre-roll: the revolution before t = 0, cut with the slide centred
+        n_pre = self.mean.m + 1
+        self.phi = (-n_pre * self._dphi) % TWO_PI
+        for _ in range(n_pre):
+            self._cut(0.0, noise=False)
+            self.phi = (self.phi + self._dphi) % TWO_PI
+        self.phi = 0.0
+        return self.force_n
+
+    def _enter_segment(self, x_mm: float) -> None:
+        seg = self.workpiece.segment(x_mm)
+        self._seg = seg
+        self._seg_lo = seg.x_lo_mm
+        self._seg_hi = seg.x_hi_mm
+
+    @property
+    def ap_mm(self) -> float:
+        seg = self._seg
+        return seg.ap0 + seg.ap1 * self.x_mm
+
+    @property
+    def ae_offset_mm(self) -> float:
+        seg = self._seg
+        return seg.off0 + seg.off1 * self.x_mm
+
+    @property
+    def k_scale(self) -> float:
+        return self._seg.k_scale
+
+    @property
+    def slide_um(self) -> float:
+        return self.guide.position_um
+
+    @property
+    def command_um(self) -> float:
+        return self.guide.command_um
+
+    def steady_force(self, slide_um: float) -> tuple[float, float, float]:
+        """Steady-state revolution mean (F_f, F_fn, F) here and now with the slide held at slide_um."""
+        return mean_force_per_rev(
+            self.params.cutting,
+            ae_mm=self.ae0_mm + self.ae_offset_mm + slide_um * 1e-3,
+            ap_mm=self.ap_mm,
+            fz_mm=self.fz_mm,
+            k_scale=self.k_scale * self.faults.k_scale * self.faults.force_scale,
+        )
+
+    def reachable_range(self, travel_um: float | None = None) -> tuple[float, float]:
+        """(min, max) of the steady mean force F over the slide travel here and now (N)."""
+        lim = self.params.guide.travel_um if travel_um is None else travel_um
+        vals = [self.steady_force(lim * (2.0 * i / 8 - 1.0))[2] for i in range(9)]
+        return min(vals), max(vals)
+
+    # -- the step ------------------------------------------------------------------------------
+    def step(self, command_um: float) -> float:
+        """Advance one interval with the given slide command; returns the new mean force F (N)."""
+        self._cut(self.guide.step(command_um), noise=True)
+        phi = self.phi + self._dphi
+        self.phi = phi - TWO_PI if phi >= TWO_PI else phi
+        x = self.x_mm + self._dx
+        rep = self.workpiece.repeat_mm
+        if rep > 0.0 and x >= self.operating.x_start_mm + rep:
+            x -= rep
+        self.x_mm = x
+        self.step_index += 1
+        self.t_s = self.step_index * self.ts_s
+        return self.force_n
+
+    def _cut(self, y_mean_um: float, *, noise: bool) -> None:
+        """Force of one interval with the slide at y_mean_um, measured, into the revolution mean."""
+        x = self.x_mm
+        if not (self._seg_lo <= x < self._seg_hi):
+            self._enter_segment(x)
+        seg = self._seg
+        faults = self.faults
+        k = seg.k_scale
+        if faults.active:
+            k *= faults.k_scale * faults.force_scale
+        ae = self.ae0_mm + seg.off0 + seg.off1 * x + y_mean_um * 1e-3
+        model = self.force_model
+        model.set_conditions(ap_mm=seg.ap0 + seg.ap1 * x, fz_mm=self.fz_mm, k_scale=k)
+        lo, hi = engagement(model.params, ae)
+        dphi = self._dphi
+        phi = self.phi
+        sf, sn = model.integral(phi, dphi, lo, hi)
+        mean = self.mean
+        frac = mean.frac
+        ff = sf / dphi
+        ffn = sn / dphi
+        if frac > 0.0:
+            tail_phi = phi + (1.0 - frac) * dphi
+            tf, tn = model.integral(tail_phi - TWO_PI if tail_phi >= TWO_PI else tail_phi,
+                                    frac * dphi, lo, hi)  # fmt: skip
+            tf /= dphi
+            tn /= dphi
+        else:
+            tf = tn = 0.0
+        if noise:
+            dyn = self.dynamometer
+            if dyn.ideal:
+                nf, nn = dyn.noise_pair()
+                ff += nf
+                ffn += nn
+                tf += frac * nf
+                tn += frac * nn
+            else:  # a filtered signal has no exact tail: weight it
+                ff, ffn = dyn.measure(ff, ffn)
+                tf, tn = frac * ff, frac * ffn
+            if faults.active:
+                ff, ffn = self._faulty_measurement(ff, ffn)
+        self.ff_n = ff
+        self.ffn_n = ffn
+        self.ae_mm = ae
+        mf, mn = mean.push(ff, ffn, tf, tn)
+        self.mean_ff_n = mf
+        self.mean_ffn_n = mn
+        self.force_n = math.hypot(mf, mn)
+
+    def _faulty_measurement(self, mf: float, mn: float) -> tuple[float, float]:
+        f = self.faults
+        if f.dropout:
+            return math.nan, math.nan
+        if f.stale:
+            return self.ff_n, self.ffn_n
+        if f.spike_n:
+            s = f.spike_n
+            f.spike_n = 0.0
+            f.refresh()
+            return mf + s, mn + s
+        return mf, mn

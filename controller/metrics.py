@@ -1,0 +1,122 @@
+"""Figures of merit of a run, from its per-sample arrays."""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .cutting import mean_force_per_rev
+
+if TYPE_CHECKING:
+    from .simulate import SimulationResult
+
+SMOOTH_S = 0.01  # the smoothed force for overshoot and settling: a further 10 ms centred mean
+
+
+def _smooth(x: np.ndarray, n: int) -> np.ndarray:
+    if n <= 1:
+        return x.copy()
+    k = np.ones(n) / n
+    pad = np.concatenate([np.full(n // 2, x[0]), x, np.full(n - n // 2 - 1, x[-1])])
+    return np.convolve(pad, k, mode="valid")
+
+
+def reachable_band(result: SimulationResult, every: int = 25) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(index, min_n, max_n): steady force range over the travel, from the force model, every N-th
+    sample (the workpiece, operating point and travel as they were at that sample)."""
+    sc = result.scenario
+    cut = sc.machine.cutting
+    travel = sc.tuning.travel_um
+    d = result.data
+    idx = np.arange(0, len(result), every)
+    lo = np.empty(len(idx))
+    hi = np.empty(len(idx))
+    ys = np.linspace(-travel, travel, 9) * 1e-3
+    for j, i in enumerate(idx):
+        vals = [mean_force_per_rev(cut, ae_mm=d["nominal_ae_mm"][i] + y, ap_mm=d["ap_mm"][i],
+                                   fz_mm=d["fz_mm"][i], k_scale=d["k_scale"][i])[2] for y in ys]  # fmt: skip
+        lo[j], hi[j] = min(vals), max(vals)
+    return idx, lo, hi
+
+
+def compute_metrics(result: SimulationResult) -> dict[str, Any]:
+    """RMS error after the transient (and after the step), step peak deviation %, overshoot %, 2 % and
+    5 % settling time of the smoothed force, fraction of time saturated, mean force, reachability."""
+    d = result.data
+    sc = result.scenario
+    t = d["t_s"]
+    f = d["force_n"]
+    ref = d["reference_n"]
+    err = f - ref
+    ts = sc.machine.ts_s
+    after = t >= sc.metrics.transient_s
+    finite = np.isfinite(f)
+    out: dict[str, Any] = {
+        "scenario": sc.name,
+        "controller": result.mode,
+        "seed": result.seed,
+        "duration_s": float(t[-1]) if len(t) else 0.0,
+        "rms_error_n": _rms(err[after & finite]),
+        "mean_force_n": float(np.mean(f[after & finite])) if np.any(after & finite) else math.nan,
+        "max_abs_error_n": float(np.max(np.abs(err[after & finite]))) if np.any(after & finite) else math.nan,
+        "saturated_fraction": float(np.mean(d["saturated"])),
+        "max_abs_command_um": float(np.max(np.abs(d["command_um"]))),
+        "nonfinite_force_samples": int(np.sum(~finite)),
+    }
+    # step: first sample at or past step_x_mm (path position)
+    step_x = sc.metrics.step_x_mm
+    if step_x is not None and np.any(d["x_mm"] >= step_x):
+        i0 = int(np.argmax(d["x_mm"] >= step_x))
+        post = np.zeros(len(t), dtype=bool)
+        post[i0:] = True
+        r0 = ref[i0]
+        out["step_t_s"] = float(t[i0])
+        out["post_step_rms_error_n"] = _rms(err[post & finite])
+        out["step_peak_deviation_pct"] = (
+            float(np.max(np.abs(err[post & finite])) / r0 * 100.0) if r0 > 0 else math.nan
+        )
+    else:
+        i0 = len(t)
+        out["step_t_s"] = None
+        out["post_step_rms_error_n"] = None
+        out["step_peak_deviation_pct"] = None
+    # approach from the start to the reference: overshoot and settling on the smoothed force
+    fs = _smooth(np.where(finite, f, np.nan), max(1, int(round(SMOOTH_S / ts))))
+    seg = slice(0, i0)
+    f0 = f[0]
+    r = ref[0]
+    span = r - f0
+    if i0 > 1 and abs(span) > 1e-9:
+        over = (fs[seg] - r) / span
+        out["overshoot_pct"] = float(max(0.0, np.nanmax(over)) * 100.0)
+    else:
+        out["overshoot_pct"] = None
+    for pct in (2, 5):
+        out[f"settling_{pct}pct_s"] = _settling(t[seg], fs[seg], ref[seg], pct / 100.0)
+    idx, lo, hi = reachable_band(result)
+    refs = ref[idx]
+    ok = (refs >= lo) & (refs <= hi)
+    consider = t[idx] >= sc.metrics.transient_s
+    if not np.any(consider):
+        consider = np.ones(len(idx), dtype=bool)
+    out["reachable"] = bool(np.all(ok[consider]))
+    out["reachable_fraction"] = float(np.mean(ok[consider]))
+    out["reachable_max_n"] = float(np.min(hi[consider]))
+    return out
+
+
+def _rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(x * x))) if len(x) else math.nan
+
+
+def _settling(t: np.ndarray, fs: np.ndarray, ref: np.ndarray, tol: float) -> float | None:
+    """First time after which the smoothed force stays within ±tol·F_ref (None: never settles)."""
+    if len(t) == 0:
+        return None
+    outside = ~(np.abs(fs - ref) <= tol * np.abs(ref))
+    if not outside.any():
+        return 0.0
+    last = int(np.nonzero(outside)[0][-1])
+    return None if last >= len(t) - 1 else float(t[last + 1])

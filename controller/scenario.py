@@ -1,0 +1,235 @@
+"""Scenarios as data: TOML files (schema in docs/scenarios.md), built-ins shipped in ``scenarios/``.
+
+A scenario fixes the machine, the operating point, the workpiece, the initial tuning and a schedule of
+timed changes. Every error names the offending key, so a bad file gives one clear line.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from .cutting import CuttingParams
+from .dynamometer import DynamometerParams
+from .guide import GuideParams
+from .machine import MachineParams, OperatingPoint, check_feed, check_rpm
+from .tuning import MODES, Tuning, TuningError, check_mode, field_names
+from .workpiece import MaterialZone, Profile, Workpiece
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be loaded; the message names the key."""
+
+
+# keys a schedule entry may set besides at_s: tunables, the mode, the operating point and faults
+SCHEDULE_MACHINE_KEYS = ("spindle_rpm", "feed_mm_s")
+SCHEDULE_FAULT_KEYS = ("fault",)
+FAULTS = ("dropout", "stale", "spike", "stuck", "tool_breakage", "inclusion", "clear")
+
+
+@dataclass(frozen=True)
+class ScheduleEvent:
+    at_s: float
+    changes: tuple[tuple[str, Any], ...]
+
+
+@dataclass(frozen=True)
+class MetricsSpec:
+    """transient_s: metrics ignore the run before this time; step_x_mm: where the disturbance of
+    interest (a step in the workpiece) lies, for the post-step metrics."""
+
+    transient_s: float = 0.3
+    step_x_mm: float | None = None
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    description: str = ""
+    duration_s: float | None = 1.0  # None: endless (live); headless runs then need a duration
+    default_duration_s: float = 1.0
+    mode: str = "robust"
+    machine: MachineParams = field(default_factory=MachineParams)
+    operating: OperatingPoint = field(default_factory=OperatingPoint)
+    workpiece: Workpiece = field(default_factory=Workpiece)
+    tuning: Tuning = field(default_factory=Tuning)
+    schedule: tuple[ScheduleEvent, ...] = ()
+    metrics: MetricsSpec = field(default_factory=MetricsSpec)
+
+    def with_tuning(self, **changes: Any) -> Scenario:
+        return dataclasses.replace(self, tuning=self.tuning.replace(**changes))
+
+
+def _table(d: Mapping[str, Any], cls: type, where: str) -> Any:
+    if not isinstance(d, Mapping):
+        raise ScenarioError(f"[{where}] must be a table")
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = set(d) - names
+    if unknown:
+        raise ScenarioError(f"[{where}] unknown key '{sorted(unknown)[0]}'; known: {', '.join(sorted(names))}")
+    try:
+        return cls(**d)
+    except (TypeError, ValueError) as exc:
+        raise ScenarioError(f"[{where}] {exc}") from None
+
+
+def _profile(v: Any, where: str) -> Profile:
+    try:
+        if isinstance(v, int | float) and not isinstance(v, bool):
+            return Profile.constant(float(v))
+        return Profile.of(v)
+    except (TypeError, ValueError) as exc:
+        raise ScenarioError(f"{where}: a number or a list of [x_mm, value] points ({exc})") from None
+
+
+def _schedule(entries: Any) -> tuple[ScheduleEvent, ...]:
+    if not isinstance(entries, list):
+        raise ScenarioError("[[schedule]] must be an array of tables")
+    allowed = set(field_names()) | {"mode", *SCHEDULE_MACHINE_KEYS, *SCHEDULE_FAULT_KEYS}
+    out = []
+    for i, e in enumerate(entries):
+        where = f"schedule[{i}]"
+        if not isinstance(e, Mapping) or "at_s" not in e:
+            raise ScenarioError(f"{where}: needs at_s")
+        at = e["at_s"]
+        if not (isinstance(at, int | float) and math.isfinite(at) and at >= 0):
+            raise ScenarioError(f"{where}.at_s must be a time ≥ 0 in s")
+        changes = {k: v for k, v in e.items() if k != "at_s"}
+        for k, v in changes.items():
+            if k not in allowed:
+                raise ScenarioError(f"{where}: unknown key '{k}'; allowed: {', '.join(sorted(allowed))}")
+            try:
+                if k == "mode":
+                    check_mode(v)
+                elif k == "spindle_rpm":
+                    check_rpm(v)
+                elif k == "feed_mm_s":
+                    check_feed(v)
+                elif k == "fault":
+                    check_fault(v)
+            except (TypeError, ValueError) as exc:
+                raise ScenarioError(f"{where}.{k}: {exc}") from None
+        tun = {k: v for k, v in changes.items() if k in field_names()}
+        if tun:
+            try:
+                Tuning().replace(**tun)
+            except TuningError as exc:
+                raise ScenarioError(f"{where}: {exc}") from None
+        out.append(ScheduleEvent(float(at), tuple(changes.items())))
+    return tuple(sorted(out, key=lambda ev: ev.at_s))
+
+
+def check_fault(v: Any) -> str:
+    if v not in FAULTS:
+        raise ValueError(f"fault must be one of {', '.join(FAULTS)}, got {v!r}")
+    return str(v)
+
+
+TOP_KEYS = {"name", "description", "endless", "duration_s", "default_duration_s", "mode", "machine", "operating",
+            "workpiece", "tuning", "schedule", "metrics"}  # fmt: skip
+
+
+def scenario_from_dict(d: Mapping[str, Any], *, name: str | None = None) -> Scenario:
+    """Build and validate a scenario from the TOML-equivalent mapping."""
+    if not isinstance(d, Mapping):
+        raise ScenarioError("a scenario must be a table")
+    unknown = set(d) - TOP_KEYS
+    if unknown:
+        raise ScenarioError(f"unknown key '{sorted(unknown)[0]}'; known: {', '.join(sorted(TOP_KEYS))}")
+    nm = d.get("name", name)
+    if not isinstance(nm, str) or not nm:
+        raise ScenarioError("name must be a non-empty string")
+    m = dict(d.get("machine", {}))
+    try:
+        machine = MachineParams(
+            ts_s=float(m.pop("ts_s", 0.0002)),
+            guide=_table(m.pop("guide", {}), GuideParams, "machine.guide"),
+            cutting=_table(m.pop("cutting", {}), CuttingParams, "machine.cutting"),
+            dynamometer=_table(m.pop("dynamometer", {}), DynamometerParams, "machine.dynamometer"),
+        )
+    except (TypeError, ValueError) as exc:
+        raise ScenarioError(f"[machine] {exc}") from None
+    if m:
+        raise ScenarioError(f"[machine] unknown key '{sorted(m)[0]}'")
+    if not (1e-5 <= machine.ts_s <= 1e-2):
+        raise ScenarioError("machine.ts_s must lie in [1e-5, 1e-2] s")
+    w = dict(d.get("workpiece", {}))
+    zones = []
+    for i, z in enumerate(w.pop("zones", [])):
+        zones.append(_table(z, MaterialZone, f"workpiece.zones[{i}]"))
+    try:
+        workpiece = Workpiece(
+            ap_mm=_profile(w.pop("ap_mm", 2.0), "workpiece.ap_mm"),
+            ae_offset_mm=_profile(w.pop("ae_offset_mm", 0.0), "workpiece.ae_offset_mm"),
+            zones=tuple(zones),
+            repeat_mm=float(w.pop("repeat_mm", 0.0)),
+        )
+    except (TypeError, ValueError) as exc:
+        raise ScenarioError(f"[workpiece] {exc}") from None
+    if w:
+        raise ScenarioError(f"[workpiece] unknown key '{sorted(w)[0]}'")
+    tun = d.get("tuning", {})
+    try:
+        tuning = Tuning().replace(**dict(tun))
+    except TuningError as exc:
+        raise ScenarioError(f"[tuning] {exc}") from None
+    duration = None if d.get("endless") else d.get("duration_s", 1.0)
+    if duration is not None and not (isinstance(duration, int | float) and 0 < duration <= 3600):
+        raise ScenarioError("duration_s must lie in (0, 3600] s (omit it with endless = true)")
+    mode = d.get("mode", "robust")
+    if mode not in MODES:
+        raise ScenarioError(f"mode must be one of {', '.join(MODES)}")
+    default_duration = float(d.get("default_duration_s", duration or 1.0))
+    return Scenario(
+        name=nm,
+        description=str(d.get("description", "")),
+        duration_s=None if duration is None else float(duration),
+        default_duration_s=default_duration,
+        mode=mode,
+        machine=machine,
+        operating=_table(d.get("operating", {}), OperatingPoint, "operating"),
+        workpiece=workpiece,
+        tuning=tuning,
+        schedule=_schedule(d.get("schedule", [])),
+        metrics=_table(d.get("metrics", {}), MetricsSpec, "metrics"),
+    )
+
+
+def _builtin_dir() -> Any:
+    return resources.files("controller") / "scenarios"
+
+
+def builtin_names() -> list[str]:
+    return sorted(p.name[:-5] for p in _builtin_dir().iterdir() if p.name.endswith(".toml"))
+
+
+def _parse(text: str, where: str) -> dict[str, Any]:
+    try:
+        d = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{where}: not valid TOML ({exc})") from None
+    return d
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """A built-in scenario by name, or a TOML file by path."""
+    s = str(name_or_path)
+    if s in builtin_names():
+        text = (_builtin_dir() / f"{s}.toml").read_text(encoding="utf-8")
+        return scenario_from_dict(_parse(text, s), name=s)
+    p = Path(s)
+    if not p.is_file():
+        raise ScenarioError(
+            f"no built-in scenario or file named '{s}'; built-ins: {', '.join(builtin_names())}"
+        )
+    return scenario_from_dict(_parse(p.read_text(encoding="utf-8"), str(p)), name=p.stem)
+
+
+def describe_builtins() -> list[dict[str, str]]:
+    return [{"name": n, "description": load_scenario(n).description} for n in builtin_names()]

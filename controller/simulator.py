@@ -1,0 +1,211 @@
+"""Machine + controller + schedule, stepped one sample at a time: the engine behind :func:`simulate`
+and the live loop. Pure: no clock, no threads; time is the sample count times ts_s.
+
+Sample convention: after :meth:`Simulator.step` number k (k = 1, 2, …), ``t_s = k·ts_s``, ``force_n`` is
+F(k) (measured at the end of the interval), ``command_um`` the command applied during that interval
+and ``slide_um`` the slide position at t_s.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from .adaptive import AdaptiveController
+from .baseline import FixedGainController, OffController
+from .design import RSTDesign
+from .machine import Machine
+from .poles import desired_poles
+from .safety import safe_command
+from .scenario import Scenario
+from .tuning import MODE_LABELS, Tuning, check_mode, ranges
+
+Controller = AdaptiveController | FixedGainController | OffController
+
+SPIKE_N = 25.0  # size of an injected dynamometer spike
+INCLUSION_K = 1.8  # coefficient scale of an injected hard inclusion
+
+
+def make_controller(mode: str, tuning: Tuning, ts_s: float) -> Controller:
+    check_mode(mode)
+    if mode == "robust":
+        return AdaptiveController(tuning, ts_s, robust=True)
+    if mode == "paper":
+        return AdaptiveController(tuning, ts_s, robust=False)
+    if mode == "fixed":
+        return FixedGainController(tuning, ts_s)
+    return OffController(tuning, ts_s)
+
+
+class Simulator:
+    """One scenario under one controller. ``seed`` seeds the dynamometer noise."""
+
+    def __init__(self, scenario: Scenario, *, mode: str | None = None, seed: int = 0,
+                 tuning: Tuning | None = None) -> None:  # fmt: skip
+        self.scenario = scenario
+        self.seed = seed
+        self.mode = check_mode(mode or scenario.mode)
+        self.tuning = tuning or scenario.tuning
+        self.ts_s = scenario.machine.ts_s
+        self.rng = np.random.default_rng(seed)
+        self.machine = Machine(scenario.machine, scenario.workpiece, scenario.operating, self.rng)
+        self.controller = make_controller(self.mode, self.tuning, self.ts_s)
+        self.events: list[tuple[float, str, str]] = []
+        self.reset()
+
+    # -- state ---------------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Back to t = 0 with the scenario's tuning and mode kept as they are now; same seed → same run."""
+        self.rng = np.random.default_rng(self.seed)
+        self.machine.dynamometer.rng = self.rng
+        self.force_n = self.machine.reset()
+        self.controller.reset()
+        self.controller.events.clear()
+        self.k = 0
+        self.t_s = 0.0
+        self.command_um = 0.0
+        self.saturated = False
+        self._sched_i = 0
+        sched = self.scenario.schedule
+        self._next_at = sched[0].at_s if sched else math.inf
+        self.events.clear()
+
+    @property
+    def reference_n(self) -> float:
+        return self.tuning.reference_n
+
+    def set_tuning(self, **changes: Any) -> Tuning:
+        """Validated change of tunables (TuningError names the field); applied from the next sample."""
+        new = self.tuning.replace(**changes)
+        self.tuning = new
+        self.controller.set_tuning(new)
+        return new
+
+    def set_mode(self, mode: str) -> None:
+        """Switch controller; the new one starts from the slide's present command (bumpless)."""
+        check_mode(mode)
+        if mode == self.mode:
+            return
+        self.mode = mode
+        self.controller = make_controller(mode, self.tuning, self.ts_s)
+        self.controller.reset(start_um=self.command_um)
+        self.log("command", f"controller mode {mode}")
+
+    def log(self, kind: str, detail: str) -> None:
+        self.events.append((self.t_s, kind, detail))
+
+    # -- the step ------------------------------------------------------------------------------
+    def step(self) -> None:
+        if self.t_s >= self._next_at - 1e-12:
+            self._apply_schedule()
+        ctrl = self.controller
+        travel = self.tuning.travel_um
+        u = safe_command(ctrl.step(self.force_n, self.tuning.reference_n), self.command_um, travel)
+        sat = u >= travel or u <= -travel
+        if sat != self.saturated:
+            self.saturated = sat
+            self.events.append((self.t_s, "saturation_on" if sat else "saturation_off", f"{u:+.1f} µm"))
+        if ctrl.events:
+            ts = self.ts_s
+            self.events.extend((k * ts, kind, detail) for k, kind, detail in ctrl.events)
+            ctrl.events.clear()
+        self.command_um = u
+        self.force_n = self.machine.step(u)
+        self.k += 1
+        self.t_s = self.k * self.ts_s
+
+    def _apply_schedule(self) -> None:
+        sched = self.scenario.schedule
+        while self._sched_i < len(sched) and sched[self._sched_i].at_s <= self.t_s + 1e-12:
+            ev = sched[self._sched_i]
+            self._sched_i += 1
+            changes = dict(ev.changes)
+            tun = {k: v for k, v in changes.items() if k in Tuning.__dataclass_fields__}
+            if tun:
+                self.set_tuning(**tun)
+            if "mode" in changes:
+                self.set_mode(changes["mode"])
+            if "spindle_rpm" in changes:
+                self.machine.set_spindle(changes["spindle_rpm"])
+            if "feed_mm_s" in changes:
+                self.machine.set_feed(changes["feed_mm_s"])
+            if "fault" in changes:
+                self.inject_fault(changes["fault"])
+            self.log("scenario", ", ".join(f"{k}={v}" for k, v in changes.items()))
+        self._next_at = sched[self._sched_i].at_s if self._sched_i < len(sched) else math.inf
+
+    def inject_fault(self, fault: str) -> None:
+        """dropout, stale, spike, stuck, tool_breakage, inclusion, or clear (ends all)."""
+        f = self.machine.faults
+        if fault == "clear":
+            f.reset()
+            self.machine.guide.stuck = False
+        elif fault == "dropout":
+            f.dropout = True
+        elif fault == "stale":
+            f.stale = True
+        elif fault == "spike":
+            f.spike_n = SPIKE_N
+        elif fault == "stuck":
+            self.machine.guide.stuck = True
+        elif fault == "tool_breakage":
+            f.force_scale = 0.0
+        elif fault == "inclusion":
+            f.k_scale = INCLUSION_K
+        else:
+            raise ValueError(f"unknown fault {fault!r}")
+        f.refresh()
+        self.log("fault", fault)
+
+    # -- introspection -------------------------------------------------------------------------
+    def design(self) -> RSTDesign | None:
+        ctrl = self.controller
+        if not isinstance(ctrl, AdaptiveController):
+            return None
+        r, s, t = ctrl.design_polys()
+        return RSTDesign(tuple(r), tuple(s), tuple(t), ctrl.design_theta, self.tuning.d)
+
+    def snapshot(self) -> dict[str, Any]:
+        """The state as docs/api.md describes it (without the live loop's health, run state, alarms)."""
+        m = self.machine
+        ctrl = self.controller
+        lo, hi = m.reachable_range(self.tuning.travel_um)
+        ref = self.tuning.reference_n
+        snap: dict[str, Any] = {
+            "seq": self.k, "t_s": self.t_s, "x_mm": m.x_mm,
+            "reference_n": ref, "force_n": self.force_n, "ff_n": m.ff_n, "ffn_n": m.ffn_n,
+            "command_um": self.command_um, "slide_um": m.slide_um, "saturated": self.saturated,
+            "travel_um": self.tuning.travel_um, "air_gap_um": m.params.guide.air_gap_um,
+            "ap_mm": m.ap_mm, "ae_mm": m.ae_mm, "spindle_rpm": m.spindle_rpm, "feed_mm_s": m.feed_mm_s,
+            "mode": self.mode, "mode_label": MODE_LABELS[self.mode],
+            "tuning": self.tuning.as_dict(), "tuning_ranges": ranges(),
+            "reachable": {"min_n": lo, "max_n": hi, "ok": lo <= ref <= hi},
+            "scenario": self.scenario.name, "seed": self.seed,
+            "faults": m.faults.names() + (["stuck"] if m.guide.stuck else []),
+            "estimators": None, "active": None, "design": None,
+        }  # fmt: skip
+        if isinstance(ctrl, AdaptiveController):
+            snap["estimators"] = [
+                {"theta": list(e.theta), "trace_p": e.trace_p(), "last_reset_step": ctrl.last_reset[i]}
+                for i, e in enumerate(ctrl.estimators)
+            ]
+            snap["active"] = ctrl.active
+            des = self.design()
+            assert des is not None
+            poles = des.closed_loop_poles()
+            m1, m2 = desired_poles(self.tuning.wn_rad_s, self.tuning.xi, self.ts_s)
+            desired = np.roots([1.0, m1, m2])
+            snap["design"] = {
+                "r": list(des.r), "s": list(des.s), "t": list(des.t),
+                "poles": [[float(p.real), float(p.imag)] for p in poles],
+                "desired_poles": [[float(p.real), float(p.imag)] for p in desired],
+                "guard_ok": ctrl.guard_ok, "guard_reason": ctrl.guard_reason,
+            }  # fmt: skip
+        return snap
+
+
+def replace_scenario(scenario: Scenario, **changes: Any) -> Scenario:
+    return dataclasses.replace(scenario, **changes)

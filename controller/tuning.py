@@ -1,0 +1,119 @@
+"""Tunables of the force controllers, validated on entry.
+
+Every out-of-range value raises :class:`TuningError`, which names the field and its allowed range, so
+the API and the CLI can pass the message on unchanged. θ0 is [a1, a2, b0, b1].
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+MODES = ("robust", "paper", "fixed", "off")
+MODE_LABELS = {
+    "robust": "robust: the paper's adaptive loop + plausibility guard, covariance bound, measurement hold",
+    "paper": "paper: the paper's adaptive algorithm exactly as published (errata corrected only)",
+    "fixed": "fixed: fixed-gain integral force control (Koren & Masory baseline)",
+    "off": "off: uncontrolled, slide held at its start position",
+}
+
+
+class TuningError(ValueError):
+    """A tunable outside its range. ``field`` names it, ``allowed`` is a human-readable range."""
+
+    def __init__(self, field: str, value: Any, allowed: str) -> None:
+        self.field = field
+        self.value = value
+        self.allowed = allowed
+        super().__init__(f"{field} = {value!r} is not allowed: {allowed}")
+
+
+# field -> (min, max) for the scalar tunables; integers are marked in _INTEGER
+RANGES: dict[str, tuple[float, float]] = {
+    "reference_n": (0.0, 200.0),
+    "wn_rad_s": (1.0, 500.0),
+    "xi": (0.1, 2.0),
+    "lam": (0.8, 1.0),
+    "reset_steps": (10, 1_000_000),
+    "p0": (1e-3, 1e9),
+    "d": (0, 20),
+    "travel_um": (1.0, 200.0),
+    "ki_um_per_ns": (0.0, 1e5),
+    "trace_p_max": (1e-3, 1e12),
+}
+_INTEGER = {"reset_steps", "d"}
+THETA_BOUND = 1e6
+
+
+@dataclass(frozen=True)
+class Tuning:
+    """reference_n: set-point F_ref (N); wn_rad_s, xi: desired closed loop (eq. 7-8); lam: forgetting λ;
+    reset_steps: covariance reset period per estimator (the other is staggered by half);
+    p0: P(0) = p0·I; theta0: θ(0) = [a1, a2, b0, b1]; d: dead time of the design (samples);
+    travel_um: command limit ± (≤ the machine's 200 µm); ki_um_per_ns: integral gain of ``fixed``
+    (µm per N·s); trace_p_max: covariance bound of ``robust`` (trace P)."""
+
+    reference_n: float = 10.5
+    wn_rad_s: float = 40.0
+    xi: float = 0.95
+    lam: float = 0.95
+    reset_steps: int = 500
+    p0: float = 1e5
+    theta0: tuple[float, float, float, float] = (0.1, 0.1, 10.0, 10.0)
+    d: int = 5
+    travel_um: float = 200.0
+    ki_um_per_ns: float = 1500.0
+    trace_p_max: float = 1e6
+
+    def __post_init__(self) -> None:
+        for name, (lo, hi) in RANGES.items():
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float):
+                raise TuningError(name, v, f"a number in [{lo:g}, {hi:g}]")
+            if name in _INTEGER and int(v) != v:
+                raise TuningError(name, v, f"a whole number in [{lo:g}, {hi:g}]")
+            if not (math.isfinite(v) and lo <= v <= hi):
+                raise TuningError(name, v, f"[{lo:g}, {hi:g}]")
+            if name in _INTEGER:
+                object.__setattr__(self, name, int(v))
+        th = self.theta0
+        if not (isinstance(th, list | tuple) and len(th) == 4):
+            raise TuningError("theta0", th, "four numbers [a1, a2, b0, b1]")
+        if not all(isinstance(v, int | float) and math.isfinite(v) and abs(v) <= THETA_BOUND for v in th):
+            raise TuningError("theta0", th, f"four finite numbers with |value| ≤ {THETA_BOUND:g}")
+        object.__setattr__(self, "theta0", tuple(float(v) for v in th))
+
+    def replace(self, **changes: Any) -> Tuning:
+        """A validated copy with some fields changed; unknown fields raise TuningError."""
+        unknown = set(changes) - {f.name for f in dataclasses.fields(self)}
+        if unknown:
+            name = sorted(unknown)[0]
+            raise TuningError(name, changes[name], f"unknown tunable; known: {', '.join(field_names())}")
+        return dataclasses.replace(self, **changes)
+
+    def as_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["theta0"] = list(self.theta0)
+        return d
+
+
+def field_names() -> list[str]:
+    return [f.name for f in dataclasses.fields(Tuning)]
+
+
+def ranges() -> dict[str, list[float]]:
+    """[min, max] of every scalar tunable (for UIs and schemas)."""
+    return {k: [lo, hi] for k, (lo, hi) in RANGES.items()}
+
+
+def tuning_from(mapping: Mapping[str, Any], base: Tuning | None = None) -> Tuning:
+    return (base or Tuning()).replace(**dict(mapping))
+
+
+def check_mode(mode: str) -> str:
+    if mode not in MODES:
+        raise TuningError("mode", mode, f"one of {', '.join(MODES)}")
+    return mode
