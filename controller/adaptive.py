@@ -12,8 +12,12 @@ Per sample k, with F(k) just measured (sign: + force, u + towards the material):
 
 ``paper`` runs exactly that. ``robust`` adds, each switchable and each measured in the README:
 - a plausibility guard: the design is only replaced when the active estimate is plausible (finite,
-  positive static gain b0 + b1 > 0, stable A, A and B well apart), else the last good design is kept;
-- a bound on the covariance: trace P ≤ trace_p_max (P scaled down), against wind-up in quiet phases.
+  positive static gain b0 + b1 > 0, poles of A within |z| ≤ 1.05, A and B well apart), else the last
+  good design is kept;
+- a bound on the covariance: trace P ≤ trace_p_max (P scaled down), against wind-up in quiet phases;
+- a slew limit on the command, |u(k) − u(k−1)| ≤ slew_um (2 µm per sample = 10 mm/s by default), inside
+  the anti-windup loop: it tames the bursts a momentarily bad design produces (paper-fig7, 5 seeds:
+  saturation 0.12 % → 0, post-step RMS 0.198 → 0.173 N; spindle-change RMS 0.75 → 0.29 N).
 
 Both modes share the input hygiene that is a safety invariant rather than part of the algorithm: a
 non-finite force holds the last command and suspends estimation until the bad sample has left the
@@ -30,17 +34,25 @@ from .rls import RLS
 from .tuning import Tuning
 
 _COND_MIN = 1e-3  # guard: |b0²·A(−b1/b0)| relative to its terms, below which A and B nearly cancel
+# guard: largest accepted pole radius of A. The mean force has an offset that the ARX model can only
+# explain with a pole at z ≈ 1, so in closed loop the estimate sits near an integrator; rejecting
+# |z| ≥ 1 trips the guard half of the time (paper-fig7, 5 seeds: post-step RMS 0.228 N vs 0.198 N at 1.05).
+_POLE_RADIUS_MAX = 1.05
 
 
 def plausible(theta: list[float]) -> str:
     """'' when θ = [a1, a2, b0, b1] is a plausible force plant, else the reason it is not."""
     a1, a2, b0, b1 = theta
-    if not all(math.isfinite(v) for v in theta):
+    total = a1 + a2 + b0 + b1
+    if total - total != 0.0:
         return "non-finite estimate"
     if not b0 + b1 > 0.0:
         return "static gain b0 + b1 ≤ 0"
-    if not (abs(a2) < 1.0 and abs(a1) < 1.0 + a2):
-        return "unstable A"
+    # roots of z² + a1 z + a2 inside radius ρ ⇔ z² + (a1/ρ) z + a2/ρ² is Schur stable (Jury)
+    rho = _POLE_RADIUS_MAX
+    c2 = a2 / (rho * rho)
+    if not (abs(c2) < 1.0 and abs(a1 / rho) < 1.0 + c2):
+        return f"A has a pole beyond |z| = {rho:g}"
     det = b1 * b1 - a1 * b0 * b1 + a2 * b0 * b0
     scale = b1 * b1 + abs(a1 * b0 * b1) + abs(a2) * b0 * b0
     if not abs(det) > _COND_MIN * scale:
@@ -49,11 +61,13 @@ def plausible(theta: list[float]) -> str:
 
 
 class AdaptiveController:
-    """``robust=False``: the paper's algorithm; ``robust=True``: with guard and covariance bound."""
+    """``robust=False``: the paper's algorithm; ``robust=True``: with guard, covariance bound and slew
+    limit. ``adapt=False`` freezes the design at θ0 (no estimation): the plain RST loop."""
 
-    def __init__(self, tuning: Tuning, ts_s: float, *, robust: bool) -> None:
+    def __init__(self, tuning: Tuning, ts_s: float, *, robust: bool, adapt: bool = True) -> None:
         self.ts_s = ts_s
         self.robust = robust
+        self.adapt = adapt
         self.events: list[tuple[int, str, str]] = []
         self.tuning = tuning
         self.estimators = [RLS(tuning.theta0, tuning.p0, tuning.lam) for _ in range(2)]
@@ -76,6 +90,7 @@ class AdaptiveController:
         self._apply_tuning(tuning)
         if tuning.d != old.d:
             self._init_history(self.u_hist[0] if self.u_hist else 0.0)
+        self._next_reset_check = self.k
         self._redesign(self.estimators[self.active].theta, force=True)
 
     # -- state ---------------------------------------------------------------------------------
@@ -89,6 +104,7 @@ class AdaptiveController:
         self.guard_reason = ""
         self._init_history(start_um)
         self._started = False
+        self._next_reset_check = 0
         self._redesign(list(self.tuning.theta0), force=True)
 
     def _init_history(self, u_um: float) -> None:
@@ -132,7 +148,11 @@ class AdaptiveController:
             self.f1 = self.f2 = force_n
             self.ref1 = reference_n
             self._hold = 0 if math.isfinite(force_n) else 2
-        self._schedule_resets()
+        if self.k >= self._next_reset_check:
+            self._schedule_resets()
+            n = t.reset_steps
+            base = self.k - self.k % n
+            self._next_reset_check = base + n // 2 if self.k < base + n // 2 else base + n
         if force_n - force_n != 0.0:  # NaN or inf: hold, and keep it out of the regressor
             self._hold = 2
             u = u_hist[0]
@@ -140,12 +160,17 @@ class AdaptiveController:
             self._hold -= 1
             u = u_hist[0]
         else:
-            self._estimate(force_n)
+            if self.adapt:
+                self._estimate(force_n)
             r = self.r
             acc = self.t0 * self.ref1 - self.s0 * force_n - self.s1 * self.f1
             for i in range(1, len(r)):
                 acc -= r[i] * u_hist[i - 1]
             u = acc
+            if self.robust:
+                prev = u_hist[0]
+                slew = t.slew_um
+                u = prev + slew if u > prev + slew else prev - slew if u < prev - slew else u
         lim = t.travel_um
         if u - u != 0.0:
             u = u_hist[0]
@@ -162,10 +187,8 @@ class AdaptiveController:
         """Staggered covariance resets; the estimator reset less recently becomes active."""
         k = self.k
         n = self.tuning.reset_steps
-        if not k:
-            return
         phase = k % n
-        if phase == 0 or phase == n // 2:
+        if k and (phase == 0 or phase == n // 2):
             i = 0 if phase == 0 else 1
             self.estimators[i].reset(keep_theta=True)
             self.last_reset[i] = k
@@ -182,8 +205,10 @@ class AdaptiveController:
         phi = (-self.f1, -self.f2, u_hist[d], u_hist[d + 1])
         ests = self.estimators
         for i, est in enumerate(ests):
-            theta = est.update(phi, force_n)
-            if not (theta[0] - theta[0] == 0.0 and est.is_finite()):
+            th = est.update(phi, force_n)
+            # a non-finite P shows in θ one update later; testing θ alone is 6× cheaper than all of P
+            total = th[0] + th[1] + th[2] + th[3]
+            if total - total != 0.0:
                 est.reset()
                 msg = f"estimator {i}: non-finite θ or P, re-initialised"
                 self.events.append((self.k, "estimator_fault", msg))

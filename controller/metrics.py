@@ -83,7 +83,7 @@ def compute_metrics(result: SimulationResult) -> dict[str, Any]:
         out["post_step_rms_error_n"] = None
         out["step_peak_deviation_pct"] = None
     # approach from the start to the reference: overshoot and settling on the smoothed force
-    fs = _smooth(np.where(finite, f, np.nan), max(1, int(round(SMOOTH_S / ts))))
+    fs = _smooth(np.where(finite, f, np.nan), max(1, round(SMOOTH_S / ts)))
     seg = slice(0, i0)
     f0 = f[0]
     r = ref[0]

@@ -147,7 +147,6 @@ class RLS:
         return (u * np.array(self._d)) @ u.T
 
     def is_finite(self) -> bool:
-        """θ finite and D finite and positive."""
-        return all(math.isfinite(v) for v in self.theta) and all(
-            math.isfinite(v) and v > 0.0 for v in self._d
-        ) and all(math.isfinite(v) for v in self._uu)
+        """θ, U and D all finite (NaN and ±inf propagate through a sum: one test instead of 14)."""
+        v = sum(self.theta) + sum(self._d) + sum(self._uu)
+        return v - v == 0.0 and min(self._d) > 0.0

@@ -72,7 +72,8 @@ def _table(d: Mapping[str, Any], cls: type, where: str) -> Any:
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = set(d) - names
     if unknown:
-        raise ScenarioError(f"[{where}] unknown key '{sorted(unknown)[0]}'; known: {', '.join(sorted(names))}")
+        known = ", ".join(sorted(names))
+        raise ScenarioError(f"[{where}] unknown key '{sorted(unknown)[0]}'; known: {known}")
     try:
         return cls(**d)
     except (TypeError, ValueError) as exc:
@@ -131,8 +132,8 @@ def check_fault(v: Any) -> str:
     return str(v)
 
 
-TOP_KEYS = {"name", "description", "endless", "duration_s", "default_duration_s", "mode", "machine", "operating",
-            "workpiece", "tuning", "schedule", "metrics"}  # fmt: skip
+TOP_KEYS = {"name", "description", "endless", "duration_s", "default_duration_s", "mode", "machine",
+            "operating", "workpiece", "tuning", "schedule", "metrics"}  # fmt: skip
 
 
 def scenario_from_dict(d: Mapping[str, Any], *, name: str | None = None) -> Scenario:
@@ -141,7 +142,8 @@ def scenario_from_dict(d: Mapping[str, Any], *, name: str | None = None) -> Scen
         raise ScenarioError("a scenario must be a table")
     unknown = set(d) - TOP_KEYS
     if unknown:
-        raise ScenarioError(f"unknown key '{sorted(unknown)[0]}'; known: {', '.join(sorted(TOP_KEYS))}")
+        known = ", ".join(sorted(TOP_KEYS))
+        raise ScenarioError(f"unknown key '{sorted(unknown)[0]}'; known: {known}")
     nm = d.get("name", name)
     if not isinstance(nm, str) or not nm:
         raise ScenarioError("name must be a non-empty string")

@@ -64,7 +64,7 @@ def simulate(
     if not (isinstance(dur, int | float) and 0 < dur <= 3600):
         raise ValueError(f"duration_s must lie in (0, 3600] s, got {dur!r}")
     sim = Simulator(sc, mode=controller or sc.mode, seed=seed, tuning=tuning)
-    n = int(round(dur / sim.ts_s))
+    n = round(dur / sim.ts_s)
     cols: dict[str, list[float]] = {f: [0.0] * n for f in FIELDS}
     c_t, c_x, c_ref, c_f = cols["t_s"], cols["x_mm"], cols["reference_n"], cols["force_n"]
     c_ff, c_ffn, c_u, c_y = cols["ff_n"], cols["ffn_n"], cols["command_um"], cols["slide_um"]

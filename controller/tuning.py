@@ -43,6 +43,7 @@ RANGES: dict[str, tuple[float, float]] = {
     "travel_um": (1.0, 200.0),
     "ki_um_per_ns": (0.0, 1e5),
     "trace_p_max": (1e-3, 1e12),
+    "slew_um": (0.01, 400.0),
 }
 _INTEGER = {"reset_steps", "d"}
 THETA_BOUND = 1e6
@@ -54,12 +55,13 @@ class Tuning:
     reset_steps: covariance reset period per estimator (the other is staggered by half);
     p0: P(0) = p0·I; theta0: θ(0) = [a1, a2, b0, b1]; d: dead time of the design (samples);
     travel_um: command limit ± (≤ the machine's 200 µm); ki_um_per_ns: integral gain of ``fixed``
-    (µm per N·s); trace_p_max: covariance bound of ``robust`` (trace P)."""
+    (µm per N·s); trace_p_max: covariance bound of ``robust`` (trace P); slew_um: largest command
+    change per sample of ``robust`` (µm)."""
 
     reference_n: float = 10.5
     wn_rad_s: float = 40.0
     xi: float = 0.95
-    lam: float = 0.95
+    lam: float = 0.99
     reset_steps: int = 500
     p0: float = 1e5
     theta0: tuple[float, float, float, float] = (0.1, 0.1, 10.0, 10.0)
@@ -67,16 +69,17 @@ class Tuning:
     travel_um: float = 200.0
     ki_um_per_ns: float = 1500.0
     trace_p_max: float = 1e6
+    slew_um: float = 2.0
 
     def __post_init__(self) -> None:
         for name, (lo, hi) in RANGES.items():
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float):
                 raise TuningError(name, v, f"a number in [{lo:g}, {hi:g}]")
-            if name in _INTEGER and int(v) != v:
-                raise TuningError(name, v, f"a whole number in [{lo:g}, {hi:g}]")
             if not (math.isfinite(v) and lo <= v <= hi):
                 raise TuningError(name, v, f"[{lo:g}, {hi:g}]")
+            if name in _INTEGER and int(v) != v:
+                raise TuningError(name, v, f"a whole number in [{lo:g}, {hi:g}]")
             if name in _INTEGER:
                 object.__setattr__(self, name, int(v))
         th = self.theta0

@@ -12,6 +12,7 @@ import math
 from bisect import bisect_right
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from itertools import pairwise
 
 
 @dataclass(frozen=True)
@@ -26,7 +27,7 @@ class Profile:
         xs = [p[0] for p in self.points]
         if any(not (math.isfinite(x) and math.isfinite(v)) for x, v in self.points):
             raise ValueError("profile points must be finite")
-        if any(b < a for a, b in zip(xs, xs[1:], strict=False)):
+        if any(b < a for a, b in pairwise(xs)):
             raise ValueError("profile x values must not decrease")
         object.__setattr__(self, "_xs", xs)
 

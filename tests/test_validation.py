@@ -1,0 +1,78 @@
+"""Tunables and scenario files: bad input gives an error naming the field, and nothing changes."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from controller import ScenarioError, Simulator, Tuning, TuningError, load_scenario, scenario_from_dict
+from controller.tuning import RANGES
+
+
+@pytest.mark.parametrize("field", sorted(RANGES))
+def test_every_range_is_enforced_and_named(field):
+    lo, hi = RANGES[field]
+    for bad in (hi * 2 + 1, lo - 1, math.nan):
+        with pytest.raises(TuningError) as exc:
+            Tuning().replace(**{field: bad})
+        assert exc.value.field == field and f"{lo:g}" in exc.value.allowed and f"{hi:g}" in exc.value.allowed
+    Tuning().replace(**{field: lo})  # the bounds themselves are allowed
+    Tuning().replace(**{field: hi})
+
+
+@pytest.mark.parametrize("bad", [[1, 2, 3], [0, 0, 0, math.inf], "abc", [0, 0, 0, 1e9]])
+def test_theta0_is_four_finite_numbers(bad):
+    with pytest.raises(TuningError, match="theta0"):
+        Tuning(theta0=bad)
+
+
+def test_unknown_tunable_is_named():
+    with pytest.raises(TuningError, match="omega"):
+        Tuning().replace(omega=3)
+
+
+def test_simulator_state_is_unchanged_by_a_refused_change():
+    sim = Simulator(load_scenario("paper-fig7"))
+    for _ in range(10):
+        sim.step()
+    before = sim.tuning
+    with pytest.raises(TuningError):
+        sim.set_tuning(wn_rad_s=40.0, xi=-1.0)
+    assert sim.tuning == before and sim.controller.tuning == before
+
+
+@pytest.mark.parametrize(
+    ("table", "needle"),
+    [
+        ({"name": "x", "bogus": 1}, "bogus"),
+        ({"name": "x", "tuning": {"wn_rad_s": 0}}, "wn_rad_s"),
+        ({"name": "x", "operating": {"spindle_rpm": 10}}, "spindle_rpm"),
+        ({"name": "x", "workpiece": {"ap_mm": [[1, 2], [0, 2]]}}, "decrease"),
+        ({"name": "x", "schedule": [{"at_s": 0.1, "warp": 9}]}, "warp"),
+        ({"name": "x", "schedule": [{"at_s": 0.1, "fault": "fire"}]}, "fault"),
+        ({"name": "x", "machine": {"guide": {"travel_um": 400}}}, "travel_um"),
+    ],
+)
+def test_bad_scenarios_name_the_key(table, needle):
+    with pytest.raises(ScenarioError, match=needle):
+        scenario_from_dict(table)
+
+
+def test_bad_toml_and_unknown_name(tmp_path):
+    p = tmp_path / "broken.toml"
+    p.write_text("name = [unclosed\n")
+    with pytest.raises(ScenarioError, match="not valid TOML"):
+        load_scenario(p)
+    with pytest.raises(ScenarioError, match="built-ins"):
+        load_scenario("no-such-scenario")
+
+
+def test_scenario_file_round_trip(tmp_path):
+    p = tmp_path / "mine.toml"
+    p.write_text(
+        'name = "mine"\nduration_s = 0.2\n[tuning]\nreference_n = 9.0\n'
+        "[[schedule]]\nat_s = 0.1\nreference_n = 11.0\n"
+    )
+    sc = load_scenario(p)
+    assert sc.tuning.reference_n == 9.0 and sc.schedule[0].changes == (("reference_n", 11.0),)
