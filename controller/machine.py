@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .cutting import TWO_PI, CuttingParams, ForceModel, engagement, mean_force_per_rev
+from .cutting import TWO_PI, CuttingParams, ForceModel, mean_force_per_rev
 from .dynamometer import Dynamometer, DynamometerParams
 from .guide import GuideParams, MagneticGuide
 from .revolution_mean import RevolutionMean
@@ -116,6 +116,9 @@ class Machine:
         capacity = int(60.0 / MIN_RPM / params.ts_s) + 2
         self.mean = RevolutionMean(capacity)
         self.faults = Faults()
+        self._conditions: tuple[float, float, float] = (math.nan, math.nan, math.nan)
+        self._two_over_d = 2.0 / params.cutting.diameter_mm
+        self._up = params.cutting.up_milling
         self.ff_n = self.ffn_n = self.mean_ff_n = self.mean_ffn_n = self.force_n = 0.0
         self.ae_mm = 0.0
         self.reset()
@@ -159,6 +162,7 @@ class Machine:
         self._dx = op.feed_mm_s * self.ts_s
         self._update_fz()
         self._enter_segment(self.x_mm)
+        self._conditions = (math.nan, math.nan, math.nan)
         self.mean.reset(self.samples_per_rev)
         self._noise: list[float] = []
         self._noise_i = 0
@@ -242,8 +246,18 @@ class Machine:
             k *= faults.k_scale * faults.force_scale
         ae = self.ae0_mm + seg.off0 + seg.off1 * x + y_mean_um * 1e-3
         model = self.force_model
-        model.set_conditions(ap_mm=seg.ap0 + seg.ap1 * x, fz_mm=self.fz_mm, k_scale=k)
-        lo, hi = engagement(model.params, ae)
+        ap = seg.ap0 + seg.ap1 * x
+        key = (ap, self.fz_mm, k)
+        if key != self._conditions:  # constant along most of the path: skip the 4 products
+            self._conditions = key
+            model.set_conditions(ap_mm=ap, fz_mm=self.fz_mm, k_scale=k)
+        # engagement(), inlined: this runs 5000 times a second
+        if ae <= 0.0:
+            lo = hi = 0.0
+        else:
+            c = 1.0 - ae * self._two_over_d
+            phi_ex = math.pi if c <= -1.0 else math.acos(c)
+            lo, hi = (0.0, phi_ex) if self._up else (math.pi - phi_ex, math.pi)
         dphi = self._dphi
         phi = self.phi
         sf, sn = model.integral(phi, dphi, lo, hi)
