@@ -1,0 +1,272 @@
+"""CLI commands for scripted sessions, recorded runs, reports and sweeps (plugged into ``app.cli``).
+
+    millforce session FILE [--live URL] [--seed N] [--out DIR] [--junit FILE]
+    millforce record SCENARIO [--controller C] [--seed N] [--duration S] [--set NAME=VALUE ...]
+    millforce runs [--runs-dir D] [--json] [--kind K] [--scenario S] [--controller C] [--limit N]
+    millforce report RUN [RUN ...] --out DIR
+    millforce sweep SCENARIO --grid NAME=V1,V2 [--grid ...] [--seeds N] [--jobs N] [--out DIR]
+
+Exit codes: 0 success (a session: every expectation holds), 1 a session expectation failed, 2 bad
+flags or input (one line naming the flag or key), 3 the work could not be done (server unreachable,
+a run missing).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from controller import MODES
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_ERROR = 0, 1, 2, 3
+
+
+def _err(cmd: str, msg: str, code: int = EXIT_USAGE) -> int:
+    print(f"millforce {cmd}: error: {msg}", file=sys.stderr)
+    return code
+
+
+def _runs_dir_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--runs-dir", metavar="DIR", default=None,
+                   help="runs directory (default: $MILLFORCE_RUNS_DIR, else ./runs)")  # fmt: skip
+
+
+# -- session ---------------------------------------------------------------------------------------
+def cmd_session(args: argparse.Namespace) -> int:
+    from .client import ApiError
+    from .sessions import SessionError, load_session, resolve_session_path, run_session
+
+    try:
+        session = load_session(resolve_session_path(args.file))
+    except SessionError as exc:
+        return _err("session", str(exc))
+    root = args.out or args.runs_dir
+    try:
+        if args.live:
+            from .client import MillforceClient
+
+            with MillforceClient(args.live, token=args.token) as client:
+                report = run_session(session, seed=args.seed, live=client, record=not args.no_record)
+        else:
+            report = run_session(session, seed=args.seed, runs_root=root, record=not args.no_record)
+    except SessionError as exc:
+        return _err("session", str(exc))
+    except ApiError as exc:
+        return _err("session", f"live server: {exc}", EXIT_ERROR)
+    for o in report.outcomes:
+        if not o.passed or not args.quiet:
+            print(o.line())
+    if args.junit:
+        report.write_junit(args.junit)
+    n, bad = len(report.outcomes), len(report.failures())
+    runs = ", ".join(f"{r.controller}: {r.run_id}" for r in report.runs if r.run_id)
+    where = "headless" if report.where == "headless" else f"live {report.where}"
+    verdict = "PASSED" if report.passed else "FAILED"
+    seed = session.seed if args.seed is None else args.seed
+    tail = f"; runs {runs}" if runs else ""
+    print(f"session {session.name} {verdict}: {n - bad}/{n} expectations hold ({where}, seed {seed}){tail}")
+    return EXIT_OK if report.passed else EXIT_FAILED
+
+
+# -- record ----------------------------------------------------------------------------------------
+def _parse_set(specs: list[str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for spec in specs:
+        k, sep, v = spec.partition("=")
+        if not sep:
+            raise ValueError(f"--set {spec!r}: expected NAME=VALUE")
+        try:
+            out[k.strip()] = json.loads(v)
+        except json.JSONDecodeError:
+            raise ValueError(f"--set {spec!r}: VALUE must be a number or a JSON list") from None
+    return out
+
+
+def cmd_record(args: argparse.Namespace) -> int:
+    from controller import ScenarioError, TuningError, load_scenario, simulate
+
+    from .recorder import record_result
+
+    try:
+        sc = load_scenario(args.scenario)
+        sets = _parse_set(args.set or [])
+        sc = sc.with_tuning(**sets) if sets else sc
+        res = simulate(sc, controller=args.controller, seed=args.seed, duration_s=args.duration)
+    except (ScenarioError, TuningError, ValueError) as exc:
+        return _err("record", str(exc))
+    run_id = record_result(res, args.runs_dir, kind="headless", label=args.label)
+    m = res.metrics()
+    print(f"{run_id}  rms_error_n={m['rms_error_n']:.4g}  "
+          f"saturated_fraction={m['saturated_fraction']:.3g}")
+    return EXIT_OK
+
+
+# -- runs ------------------------------------------------------------------------------------------
+def _fmt(v: Any, nd: int = 4) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v:.{nd}g}"
+    return str(v)
+
+
+def cmd_runs(args: argparse.Namespace) -> int:
+    from .recorder import RunStore
+
+    store = RunStore(args.runs_dir)
+    if not (store.root / "index.sqlite").is_file() and not args.json:
+        print(f"no runs in {store.root}")
+        return EXIT_OK
+    runs = store.list(kind=args.kind, scenario=args.scenario, controller=args.controller, limit=args.limit)
+    if args.json:
+        print(json.dumps([r.as_dict() for r in runs], indent=2))
+        return EXIT_OK
+    cols = ["id", "kind", "scenario", "controller", "seed", "started", "dur_s", "status", "verdict",
+            "rms_n", "sat_frac", "reach"]  # fmt: skip
+    rows = [[r.id, r.kind, r.scenario, r.controller, r.seed, r.started_at[:19], r.duration_s, r.status,
+             r.verdict, r.metrics.get("rms_error_n"), r.metrics.get("saturated_fraction"),
+             r.metrics.get("reachable")] for r in runs]  # fmt: skip
+    cells = [cols, *[[_fmt(v) for v in row] for row in rows]]
+    widths = [max(len(c[i]) for c in cells) for i in range(len(cols))]
+    for c in cells:
+        print("  ".join(s.ljust(w) for s, w in zip(c, widths, strict=True)).rstrip())
+    print(f"{len(runs)} runs in {store.root}")
+    return EXIT_OK
+
+
+# -- report ----------------------------------------------------------------------------------------
+def cmd_report(args: argparse.Namespace) -> int:
+    from .recorder import RunNotFoundError
+    from .report import load_runs, write_report
+
+    try:
+        runs = load_runs(args.runs, args.runs_dir)
+    except RunNotFoundError as exc:
+        hint = "give a run id from 'millforce runs' or a run folder"
+        return _err("report", f"no run {exc} ({hint})", EXIT_ERROR)
+    for p in write_report(runs, args.out):
+        print(p)
+    return EXIT_OK
+
+
+# -- sweep -----------------------------------------------------------------------------------------
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from controller import ScenarioError
+
+    from .sweep import (
+        SWEEP_METRICS,
+        Progress,
+        SweepError,
+        default_metric,
+        grid_points,
+        parse_grid,
+        run_sweep,  # fmt: skip
+        write_csv,
+        write_heatmap,
+        write_points_csv,
+    )
+
+    try:
+        grid = parse_grid(args.grid or [])
+        metric = args.metric or default_metric(args.scenario)
+        if metric not in SWEEP_METRICS:
+            raise SweepError(f"--metric must be one of {', '.join(SWEEP_METRICS)}, got {metric!r}")
+        axes = list(grid)
+        x = args.x or axes[0]
+        y = args.y or (next((a for a in axes if a != x), None))
+        for flag, a in (("--x", x), ("--y", y)):
+            if a is not None and a not in grid:
+                raise SweepError(f"{flag} {a!r} is not a grid axis ({', '.join(axes)})")
+        if x == y:
+            raise SweepError("--x and --y must differ")
+        if args.jobs is not None and args.jobs < 1:
+            raise SweepError(f"--jobs must be ≥ 1, got {args.jobs}")
+        if args.duration is not None and not 0 < args.duration <= 3600:
+            raise SweepError(f"--duration must lie in (0, 3600] s, got {args.duration}")
+        total = len(grid_points(grid)) * args.seeds
+        prog = Progress(total) if not args.quiet else None
+        res = run_sweep(args.scenario, grid, seeds=args.seeds, jobs=args.jobs, controller=args.controller,
+                        duration_s=args.duration, progress=prog.update if prog else None)  # fmt: skip
+    except (SweepError, ScenarioError) as exc:
+        return _err("sweep", str(exc))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for p in (write_csv(res, out / "sweep.csv"), write_points_csv(res, out / "points.csv"),
+              write_heatmap(res, out / "heatmap.png", metric, x, y)):  # fmt: skip
+        print(p)
+    print(f"{total} runs in {res.wall_s:.1f} s on {len(res.pids)} worker processes (--jobs {res.jobs})")
+    return EXIT_OK
+
+
+# -- registration ----------------------------------------------------------------------------------
+def add_parser(subparsers: Any) -> None:
+    """Register session, record, runs, report and sweep on the ``millforce`` command."""
+    p = subparsers.add_parser("session", help="run a scripted test session (TOML; see docs/sessions.md)",
+                              description="Run a session headless (default) or against a live server; exit 0 "
+                              "only when every expectation holds.")  # fmt: skip
+    p.add_argument("file", metavar="FILE", help="session file, or the name of a shipped example (paper-fig7)")
+    p.add_argument("--live", metavar="URL", help="run on the server at URL (e.g. http://127.0.0.1:8000)")
+    p.add_argument("--token", metavar="TOKEN", help="API token for --live")
+    p.add_argument("--seed", type=int, metavar="N", help="noise seed (default: the session's)")
+    p.add_argument("--out", metavar="DIR", help="runs directory to record into (same as --runs-dir)")
+    _runs_dir_arg(p)
+    p.add_argument("--no-record", action="store_true", help="do not record the runs")
+    p.add_argument("--junit", metavar="FILE", help="write JUnit XML (one testcase per expectation)")
+    p.add_argument("-q", "--quiet", action="store_true", help="print failed expectations only")
+    p.set_defaults(func=cmd_session)
+
+    p = subparsers.add_parser("record", help="simulate a scenario headless and record the run")
+    p.add_argument("scenario", metavar="SCENARIO", help="built-in scenario name or TOML path")
+    p.add_argument("--controller", choices=MODES, help="controller mode (default: the scenario's)")
+    p.add_argument("--seed", type=int, default=0, metavar="N", help="noise seed (default 0)")
+    p.add_argument("--duration", type=float, metavar="S", help="machine time to simulate (s)")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE", help="tunable override, e.g. lam=0.99")
+    p.add_argument("--label", help="free label stored with the run")
+    _runs_dir_arg(p)
+    p.set_defaults(func=cmd_record)
+
+    p = subparsers.add_parser("runs", help="list recorded runs")
+    _runs_dir_arg(p)
+    p.add_argument("--json", action="store_true", help="JSON instead of a table")
+    p.add_argument("--kind", choices=("headless", "session", "live"))
+    p.add_argument("--scenario")
+    p.add_argument("--controller", choices=MODES)
+    p.add_argument("--limit", type=int, metavar="N")
+    p.set_defaults(func=cmd_runs)
+
+    p = subparsers.add_parser("report", help="PNG plots and a metrics table of recorded runs, side by side")
+    p.add_argument("runs", nargs="+", metavar="RUN", help="run id (see 'millforce runs') or run folder")
+    p.add_argument("--out", required=True, metavar="DIR", help="directory for the PNGs and tables")
+    _runs_dir_arg(p)
+    p.set_defaults(func=cmd_report)
+
+    p = subparsers.add_parser("sweep", help="a grid of tunables × seeds in parallel worker processes")
+    p.add_argument("scenario", metavar="SCENARIO", help="built-in scenario name or TOML path")
+    p.add_argument("--grid", action="append", metavar="NAME=V1,V2,...", help="a grid axis (repeat)")
+    p.add_argument("--seeds", type=int, default=5, metavar="N", help="seeds 0..N-1 per point (default 5)")
+    p.add_argument("--jobs", type=int, metavar="N", help="worker processes (default: CPU count)")
+    p.add_argument("--controller", choices=MODES, help="controller mode (default: the scenario's)")
+    p.add_argument("--duration", type=float, metavar="S", help="machine time per run (s)")
+    p.add_argument("--out", default="sweep-out", metavar="DIR", help="output directory (default sweep-out)")
+    p.add_argument("--metric", help="heatmap metric (default: post-step RMS error when there is a step)")
+    p.add_argument("--x", metavar="AXIS", help="heatmap x axis (default: the first grid axis)")
+    p.add_argument("--y", metavar="AXIS", help="heatmap y axis (default: the second grid axis)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress line")
+    p.set_defaults(func=cmd_sweep)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Stand-alone entry (``python -m app.cli_sessions``) until/unless ``app.cli`` dispatches here."""
+    parser = argparse.ArgumentParser(prog="millforce")
+    add_parser(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
