@@ -172,8 +172,13 @@ class MillforceClient:
         params = {"since": since, "every": every, "fields": ",".join(fields) if fields else None}
         return self._json("GET", "/api/telemetry", params=params)
 
-    def events(self, since: int | None = None) -> list[Event]:
-        return self._json("GET", "/api/events", params={"since": since})["events"]
+    def events(self, since: int | None = None, limit: int | None = None) -> list[Event]:
+        """Events with ``id > since``, oldest first (the server returns at most ``limit``, default 1000)."""
+        return self.events_page(since, limit)["events"]
+
+    def events_page(self, since: int | None = None, limit: int | None = None) -> dict[str, Any]:
+        """The whole ``GET /api/events`` answer (``events`` plus ``oldest_id``/``newest_id`` if served)."""
+        return self._json("GET", "/api/events", params={"since": since, "limit": limit})
 
     def scenarios(self) -> list[ScenarioInfo]:
         return self._json("GET", "/api/scenarios")["scenarios"]

@@ -583,8 +583,11 @@ def run_live(client: MillforceClient, session: Session, controller: str, *, seed
     ts = scenario_from_dict(d).machine.ts_s
     n = round(float(d["duration_s"]) / ts)
     client.pause()
-    evs = client.events()
-    ev0 = evs[-1]["id"] if evs else 0
+    page = client.events_page()
+    ev0 = int(page["newest_id"]) if "newest_id" in page else max([0, *(e["id"] for e in page["events"])])
+    while "newest_id" not in page and page["events"]:  # a server without newest_id: page to the end
+        page = client.events_page(since=ev0)
+        ev0 = max([ev0, *(e["id"] for e in page["events"])])
     st = client.set_scenario(scenario=d, seed=session.seed if seed is None else seed)
     seq0 = int(st["seq"])
     run_id = None
@@ -615,5 +618,11 @@ def run_live(client: MillforceClient, session: Session, controller: str, *, seed
         since = int(got[-1])
     if len(cols["t_s"]) != n:
         raise SessionError(f"live server returned {len(cols['t_s'])} samples for a run of {n}")
-    events = [(float(e["t_s"]), str(e["kind"]), str(e.get("detail", ""))) for e in client.events(since=ev0)]
+    events: list[tuple[float, str, str]] = []
+    while True:  # the server pages its event log
+        page = client.events(since=ev0)
+        if not page:
+            break
+        events += [(float(e["t_s"]), str(e["kind"]), str(e.get("detail", ""))) for e in page]
+        ev0 = int(page[-1]["id"])
     return samples_from_columns(cols, events), run_id

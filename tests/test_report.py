@@ -1,0 +1,94 @@
+"""Reports: the figures hold the runs' data, the PNGs exist with the layout asked for, the table is right."""
+
+from __future__ import annotations
+
+import csv
+
+import matplotlib.image as mpimg
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+
+from app.cli_sessions import main
+from app.recorder import RunStore, record_result
+from app.report import DPI, estimates_figure, force_figure, load_runs, slide_figure, trace_p_figure
+from controller import simulate
+from controller.metrics import reachable_band
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("runs")
+    results = [simulate("paper-fig7", controller=c, seed=0, duration_s=0.5) for c in ("robust", "off")]
+    ids = [record_result(r, root) for r in results]
+    return root, ids, results
+
+
+def by_gid(ax, gid):
+    return [a for a in [*ax.lines, *ax.collections, *ax.texts] if a.get_gid() == gid]
+
+
+def test_force_figure_holds_force_reference_and_band(runs):
+    root, ids, results = runs
+    rr = load_runs(ids, root)
+    fig = force_figure(rr)
+    axes = fig.axes
+    assert len(axes) == 2  # side by side, one column per run
+    for ax, res in zip(axes, results, strict=True):
+        [force] = by_gid(ax, "force")
+        [ref] = by_gid(ax, "reference")
+        assert np.array_equal(force.get_xdata(), res.t_s) and np.array_equal(force.get_ydata(), res.force_n)
+        assert np.array_equal(ref.get_ydata(), res.reference_n)
+        [band] = by_gid(ax, "reachable")
+        # the band's top edge is the model's reachable maximum (independently from controller.metrics)
+        _, _, hi = reachable_band(res)
+        ys = band.get_paths()[0].vertices[:, 1]
+        assert ys.max() == pytest.approx(hi.max(), rel=1e-9)
+        assert res.scenario.name in ax.get_title() and res.mode in ax.get_title()
+    assert axes[0].get_shared_y_axes().joined(axes[0], axes[1])
+    plt.close(fig)
+
+
+def test_slide_estimates_trace_figures(runs):
+    root, ids, results = runs
+    rr = load_runs(ids, root)
+    fig = slide_figure(rr)
+    travel = [ln.get_ydata()[0] for ln in by_gid(fig.axes[0], "travel")]
+    assert sorted(travel) == [-200.0, 200.0]
+    assert np.array_equal(by_gid(fig.axes[0], "command")[0].get_ydata(), results[0].command_um)
+    plt.close(fig)
+    fig = estimates_figure(rr)
+    assert len(fig.axes) == 4  # 2 rows (a, b) × 2 runs
+    a1 = by_gid(fig.axes[0], "theta_a1")[0].get_ydata()
+    assert np.array_equal(a1, results[0].theta_a1, equal_nan=True)
+    assert by_gid(fig.axes[1], "no_estimator")  # the off run has no estimator
+    plt.close(fig)
+    fig = trace_p_figure(rr)
+    assert fig.axes[0].get_yscale() == "log" and by_gid(fig.axes[0], "trace_p")
+    assert by_gid(fig.axes[1], "no_estimator")
+    plt.close(fig)
+
+
+def test_report_cli_writes_pngs_and_table(runs, tmp_path, capsys):
+    root, ids, results = runs
+    out = tmp_path / "rep"
+    assert main(["report", *ids, "--out", str(out), "--runs-dir", str(root)]) == 0
+    for name in ("force", "slide", "estimates", "trace_p"):
+        img = mpimg.imread(out / f"{name}.png")
+        w = img.shape[1]
+        assert w == round(2 * 4.2 * DPI)  # two columns
+        assert img[..., :3].std() > 0.05  # not blank
+    img = mpimg.imread(out / "force.png")[..., :3]
+    blue = np.array([0x1F, 0x77, 0xB4]) / 255  # tab:blue, the force line
+    assert (np.abs(img - blue).max(axis=-1) < 0.08).sum() > 200
+    with open(out / "metrics.csv") as f:
+        rows = list(csv.reader(f))
+    assert rows[0] == ["metric", *ids]
+    rms = next(r for r in rows if r[0] == "rms_error_n")
+    assert [float(v) for v in rms[1:]] == pytest.approx([r.metrics()["rms_error_n"] for r in results])
+    md = (out / "metrics.md").read_text()
+    assert md.startswith("| metric |") and "rms_error_n" in md
+    assert "<table>" in (out / "metrics.html").read_text()
+    # a run folder works as well as an id
+    assert main(["report", str(RunStore(root).path(ids[1])), "--out", str(tmp_path / "one")]) == 0
+    assert main(["report", "no-such-run", "--out", str(tmp_path / "x"), "--runs-dir", str(root)]) == 3

@@ -1,0 +1,113 @@
+"""Sweeps: the grid runs in several worker processes and its table equals running the points one by one."""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+
+from app.cli_sessions import main
+from app.sweep import (
+    SWEEP_METRICS,
+    Progress,
+    SweepError,
+    heatmap_figure,
+    heatmap_matrix,
+    parse_grid,
+    run_sweep,
+    write_csv,
+)  # fmt: skip
+from controller import simulate
+
+GRID = {"wn_rad_s": [20.0, 60.0], "lam": [0.95, 0.99]}
+DUR = 0.4
+
+
+@pytest.fixture(scope="module")
+def sweep():
+    return run_sweep("paper-fig7", GRID, seeds=2, jobs=2, controller="robust", duration_s=DUR)
+
+
+def test_runs_in_two_worker_processes(sweep):
+    assert len(sweep.pids) >= 2 and os.getpid() not in sweep.pids
+    assert len(sweep.runs) == 4 * 2
+
+
+def test_table_matches_points_one_by_one(sweep, tmp_path):
+    p = write_csv(sweep, tmp_path / "s.csv")
+    with open(p) as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 4
+    for row in rows:
+        point = {"wn_rad_s": float(row["wn_rad_s"]), "lam": float(row["lam"])}
+        ms = [simulate("paper-fig7", controller="robust", seed=s, duration_s=DUR, **point).metrics()
+              for s in (0, 1)]
+        for m in ("rms_error_n", "saturated_fraction", "mean_force_n"):
+            vals = [x[m] for x in ms]
+            assert float(row[f"{m}_median"]) == pytest.approx(float(np.median(vals)), rel=1e-12), m
+            assert float(row[f"{m}_min"]) == pytest.approx(min(vals), rel=1e-12)
+            assert float(row[f"{m}_max"]) == pytest.approx(max(vals), rel=1e-12)
+            assert int(row[f"{m}_n"]) == 2
+        assert int(row["n_seeds"]) == 2
+
+
+def test_heatmap_matrix_and_figure(sweep):
+    mat = heatmap_matrix(sweep, "rms_error_n", "wn_rad_s", "lam")
+    med = sweep.median("rms_error_n")
+    assert mat.shape == (2, 2)
+    # point order: first axis slowest → (wn=20, lam=.95), (20, .99), (60, .95), (60, .99); rows are lam
+    assert mat[0, 0] == med[0] and mat[1, 0] == med[1] and mat[0, 1] == med[2] and mat[1, 1] == med[3]
+    fig = heatmap_figure(sweep, "rms_error_n", "wn_rad_s", "lam")
+    ax = fig.axes[0]
+    assert ax.get_xlabel() == "wn_rad_s" and ax.get_ylabel() == "lam"
+    assert np.array_equal(ax.images[0].get_array().data, mat)
+    assert len(ax.texts) == 4
+    plt.close(fig)
+
+
+def test_one_axis_aggregates_the_other(sweep):
+    mat = heatmap_matrix(sweep, "rms_error_n", "lam", None)
+    med = sweep.median("rms_error_n")
+    assert mat.shape == (1, 2)
+    assert mat[0, 0] == pytest.approx(np.median([med[0], med[2]])) and mat[0, 1] == pytest.approx(
+        np.median([med[1], med[3]]))
+
+
+def test_parse_grid_errors_name_the_flag():
+    grid = parse_grid(["wn_rad_s=20,40", "reset_steps=250"])
+    assert grid == {"wn_rad_s": [20.0, 40.0], "reset_steps": [250]}
+    for bad, needle in (["wn=1"], "unknown tunable 'wn'"), (["xi=0.7,x"], "'x' is not a number"), \
+                       (["lam=1.5"], "lam"), (["xi"], "NAME=V1"), (["reset_steps=2.5"], "whole"):
+        with pytest.raises(SweepError, match=needle) as e:
+            parse_grid(bad)
+        assert str(e.value).startswith("--grid")
+
+
+def test_progress_line():
+    buf = io.StringIO()
+    p = Progress(4, stream=buf)
+    for _ in range(4):
+        p.update()
+    last = buf.getvalue().strip().splitlines()[-1]
+    assert "4/4" in last and "#" * 24 in last
+
+
+def test_cli_sweep(tmp_path, capsys):
+    out = tmp_path / "sw"
+    code = main(["sweep", "paper-fig7", "--grid", "xi=0.7,0.95", "--seeds", "1", "--jobs", "1",
+                 "--duration", "0.3", "--controller", "fixed", "--out", str(out)])
+    assert code == 0
+    assert (out / "sweep.csv").is_file() and (out / "heatmap.png").stat().st_size > 1000
+    with open(out / "points.csv") as f:
+        pts = list(csv.DictReader(f))
+    assert len(pts) == 2 and set(SWEEP_METRICS) <= set(pts[0])
+    assert all(math.isfinite(float(p["rms_error_n"])) for p in pts)
+    assert "2/2" in capsys.readouterr().err  # the progress line
+    assert main(["sweep", "paper-fig7", "--grid", "bogus=1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--grid" in err[0] and "bogus" in err[0]
