@@ -1,0 +1,620 @@
+"""Viser 3D scene of the magnetically guided Z-slide: where it sits in the air gap, where it is commanded,
+how close it is to its travel limits, and what the tool is doing.
+
+Sign convention (as everywhere in millforce): slide and command positions are in µm, **+y = slide towards
+the material** (a larger width of cut). The four magnets on the +y side of the slide therefore see their gap
+shrink as the slide moves +y (gap = air_gap − slide), the four on the −y side see it grow (air_gap + slide).
+
+Scales. The scene is schematic, in scene units of metres. Three exaggerations are applied and labelled in
+the scene, because a 200 µm travel is invisible at machine scale:
+
+- **air gap ×k** (GUI slider, default 100): every µm-scale distance in y — the gaps, the slide's actual
+  and commanded offsets, the travel envelope and the width of cut the slide adds — is drawn
+  ``um · 1e-6 · k`` metres. At ×100 a 10 µm move is 1 mm in the scene, 1.4 % of the nominal gap.
+- **path ×10**: 1 mm of tool path is 10 mm in the scene (the workpiece slides under the tool on the X
+  table, so the guide stays in view).
+- **depth ×100**: the axial depth of cut a_p (the step profile) is drawn 100 mm per mm.
+
+Threading. :class:`SlideScene` owns one updater thread that, about 30 times a second, reads the newest
+snapshot from ``state_fn`` (the live loop's latest state, never per control step), and — only while a
+browser is connected, and only when something visible changed — applies it in one short
+``server.atomic()`` block. Viser runs its own server thread; handle assignments queue messages to it.
+
+Starting it from the service (``millforce serve``)::
+
+    from app.scene import SlideScene
+    scene = SlideScene(state_fn=loop.latest_state, host="0.0.0.0", port=8081)  # creates a ViserServer
+    scene.start()
+    scene.port   # the port viser really bound (it moves to the next free port silently when busy)
+    scene.url    # e.g. "http://127.0.0.1:8081" — what GET /api/scene returns / the dashboard iframes
+    ...
+    scene.stop() # joins the updater thread and stops the server it created
+
+or pass an existing ``viser.ViserServer`` as ``server=`` (then ``stop()`` leaves that server running).
+``state_fn`` returns the dict of docs/api.md ``GET /api/state`` (or None before the loop has a state);
+keys used: slide_um, command_um, travel_um, air_gap_um, force_n, reference_n, saturated, mode, x_mm,
+ap_mm, ae_mm, scenario, run ("running" | "paused" | "fault"; missing = running) and alarms.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import math
+import threading
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import viser
+
+from controller import Scenario, builtin_names, load_scenario
+
+log = logging.getLogger(__name__)
+
+Rgb = tuple[int, int, int]
+Vec3 = tuple[float, float, float]
+
+# -- scales and geometry (scene metres) --------------------------------------------------------------
+DEFAULT_EXAGGERATION = 100.0
+EXAGGERATION_RANGE = (1.0, 500.0)
+PATH_SCALE_M_PER_MM = 0.01  # path ×10
+DEPTH_SCALE_M_PER_MM = 0.1  # depth ×100: the 0.2 mm steps of a_p become 2 cm
+FORCE_SCALE_M_PER_N = 0.012  # force arrow length per newton of mean force
+FORCE_ARROW_MAX_M = 0.45  # a spike or a fault must not draw an arrow across the whole scene
+DEFAULT_RATE_HZ = 30.0
+
+SLIDE_HALF_WIDTH_M = 0.06  # half of the slide's extent in y (the gap direction)
+SLIDE_HALF_DEPTH_M = 0.06  # half of its extent in x
+SLIDE_Z_LO_M, SLIDE_Z_HI_M = 0.36, 1.06
+MAGNET_SIZE_M = (0.045, 0.05, 0.10)  # x, y (thickness), z
+TOOL_TIP_Z_M = 0.02
+TOOL_TOP_Z_M = 0.30
+TOOL_RADIUS_M = 0.03
+SPINDLE_RADIUS_M = 0.045
+PART_WIDTH_M = 0.16  # extent of the workpiece in y behind its wall
+TABLE_Z_M = 0.0  # workpiece bottom; the tool tip runs TOOL_TIP_Z_M above it
+
+GREEN: Rgb = (46, 184, 92)
+YELLOW: Rgb = (240, 200, 40)
+RED: Rgb = (220, 40, 40)
+AMBER: Rgb = (245, 150, 20)
+ENVELOPE_OK: Rgb = (120, 130, 150)
+SLIDE_OK: Rgb = (160, 170, 185)
+SLIDE_FAULT: Rgb = (200, 55, 55)
+GHOST: Rgb = (80, 160, 255)
+NEAR_LIMIT_FRACTION = 0.9  # the envelope turns amber when |command| reaches 90 % of the travel
+
+
+@dataclass(frozen=True)
+class Magnet:
+    """One electromagnet of the guide. side: +1 on the +y (material) side of the slide, −1 opposite;
+    x_m, z_m: its centre along the slide (two along x, two heights per side: four per side)."""
+
+    name: str
+    side: int
+    x_m: float
+    z_m: float
+
+
+MAGNETS: tuple[Magnet, ...] = tuple(
+    Magnet(f"Y{'+' if side > 0 else '-'}{i + 1}", side, x, z)
+    for side in (1, -1)
+    for i, (x, z) in enumerate(((-0.03, 0.89), (0.03, 0.89), (-0.03, 0.51), (0.03, 0.51)))
+)
+
+
+# -- pure computations (testable without a browser) -------------------------------------------------
+def magnet_gaps_um(slide_um: float, air_gap_um: float) -> list[float]:
+    """Air gap at each magnet of :data:`MAGNETS`, µm: air_gap − slide on the +y side (the slide closes in
+    on those magnets as it moves towards the material), air_gap + slide on the −y side."""
+    return [air_gap_um - m.side * slide_um for m in MAGNETS]
+
+
+def critical_gap_um(air_gap_um: float, travel_um: float) -> float:
+    """The smallest gap the travel limit allows (µm): reached at the magnets the slide closes in on when
+    it stands at ±travel."""
+    return air_gap_um - travel_um
+
+
+def _lerp_rgb(a: Rgb, b: Rgb, t: float) -> Rgb:
+    return (round(a[0] + (b[0] - a[0]) * t), round(a[1] + (b[1] - a[1]) * t), round(a[2] + (b[2] - a[2]) * t))
+
+
+def gap_colour(gap_um: float, nominal_um: float, critical_um: float) -> Rgb:
+    """Colour of a magnet's gap: green at (or above) nominal, yellow half way, red at (or below) critical.
+    A gap wider than nominal is no danger, so it stays green; NaN reads as critical."""
+    if not math.isfinite(gap_um) or nominal_um <= critical_um:
+        return RED
+    t = min(1.0, max(0.0, (nominal_um - gap_um) / (nominal_um - critical_um)))
+    return _lerp_rgb(GREEN, YELLOW, 2 * t) if t <= 0.5 else _lerp_rgb(YELLOW, RED, 2 * t - 1)
+
+
+def exaggerated_m(um: float, exaggeration: float) -> float:
+    """A µm-scale distance in y as drawn, in scene metres: um · 1e-6 · exaggeration."""
+    return um * 1e-6 * exaggeration
+
+
+def envelope_colour(saturated: bool, command_um: float, travel_um: float) -> Rgb:
+    """Red when the command saturates at the travel limit, amber from 90 % of the travel, grey below."""
+    if saturated:
+        return RED
+    if math.isfinite(command_um) and abs(command_um) >= NEAR_LIMIT_FRACTION * travel_um:
+        return AMBER
+    return ENVELOPE_OK
+
+
+def force_arrow_length_m(force_n: float) -> float:
+    """Length of the force arrow (scene m): proportional to the mean force, capped; 0 when not finite."""
+    if not math.isfinite(force_n):
+        return 0.0
+    return min(FORCE_ARROW_MAX_M, max(0.0, force_n) * FORCE_SCALE_M_PER_N)
+
+
+def status_text(snap: Mapping[str, Any]) -> str:
+    """The state banner: FAULT (with the newest unacknowledged alarm), SATURATED, PAUSED, or running."""
+    run = snap.get("run") or "running"
+    parts: list[str] = []
+    if run == "fault":
+        parts.append("FAULT")
+    if snap.get("saturated"):
+        parts.append("SATURATED")
+    if run == "paused":
+        parts.append("PAUSED")
+    alarms = [a for a in (snap.get("alarms") or []) if not a.get("acknowledged")]
+    text = " · ".join(parts) if parts else "running"
+    if alarms:
+        text += f" — {alarms[-1].get('message', '')}"
+    return text
+
+
+def _num(snap: Mapping[str, Any], key: str, default: float = 0.0) -> float:
+    """A float field; absent, None or non-finite → default (the geometry must never be NaN)."""
+    v = snap.get(key)
+    if v is None:
+        return default
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return default
+    return f if math.isfinite(f) else default
+
+
+def _fmt(v: Any, spec: str) -> str:
+    """Format a possibly missing or non-finite number (a dropout delivers NaN forces)."""
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return "—"
+    return format(f, spec) if math.isfinite(f) else "—"
+
+
+@dataclass(frozen=True)
+class SceneView:
+    """Everything that changes with the state, computed from one snapshot; equal views need no update."""
+
+    exaggeration: float
+    slide_y_m: float
+    ghost_y_m: float
+    gaps_um: tuple[float, ...]
+    gap_colours: tuple[Rgb, ...]
+    magnet_y_m: float  # |y| of the magnets' centres (they sit at the nominal gap from the centred slide)
+    wall_y_m: float  # |y| of the air-gap walls (the magnets' pole faces)
+    envelope_y_m: float  # |y| of the travel limits of the slide's faces
+    envelope_rgb: Rgb
+    slide_rgb: Rgb
+    force_len_m: float
+    reference_len_m: float
+    table_x_m: float
+    trail_len_m: float
+    ap_draw_m: float
+    gap_texts: tuple[str, ...]
+    force_text: str
+    mode_text: str
+    status: str
+    slide_text: str
+    cut_text: str
+    scale_text: str
+    envelope_text: str
+    scenario: str
+
+
+def compute_view(snap: Mapping[str, Any], exaggeration: float, x_start_mm: float = 0.0) -> SceneView:
+    """The scene for one state snapshot (docs/api.md) at an air-gap exaggeration factor. x_start_mm: the
+    path position where the drawn workpiece (and the cut trail) begins."""
+    k = exaggeration
+    air = _num(snap, "air_gap_um", 700.0)
+    travel = _num(snap, "travel_um", 200.0)
+    slide = _num(snap, "slide_um")
+    command = _num(snap, "command_um")
+    gaps = magnet_gaps_um(slide, air)
+    crit = critical_gap_um(air, travel)
+    run = snap.get("run") or "running"
+    saturated = bool(snap.get("saturated"))
+    x_mm = _num(snap, "x_mm")
+    mode = str(snap.get("mode", "?"))
+    return SceneView(
+        exaggeration=k,
+        slide_y_m=exaggerated_m(slide, k),
+        ghost_y_m=exaggerated_m(command, k),
+        gaps_um=tuple(round(g, 1) for g in gaps),
+        gap_colours=tuple(gap_colour(g, air, crit) for g in gaps),
+        magnet_y_m=SLIDE_HALF_WIDTH_M + exaggerated_m(air, k) + MAGNET_SIZE_M[1] / 2,
+        wall_y_m=SLIDE_HALF_WIDTH_M + exaggerated_m(air, k),
+        envelope_y_m=SLIDE_HALF_WIDTH_M + exaggerated_m(travel, k),
+        envelope_rgb=envelope_colour(saturated, command, travel),
+        slide_rgb=SLIDE_FAULT if run == "fault" else SLIDE_OK,
+        force_len_m=force_arrow_length_m(_num(snap, "force_n", math.nan)),
+        reference_len_m=force_arrow_length_m(_num(snap, "reference_n", math.nan)),
+        table_x_m=-x_mm * PATH_SCALE_M_PER_MM,
+        trail_len_m=max(0.0, (x_mm - x_start_mm) * PATH_SCALE_M_PER_MM),
+        ap_draw_m=_num(snap, "ap_mm", 2.0) * DEPTH_SCALE_M_PER_MM,
+        gap_texts=tuple(f"{m.name} {g:.0f} µm" for m, g in zip(MAGNETS, gaps, strict=True)),
+        force_text=f"F {_fmt(snap.get('force_n'), '.2f')} N (ref {_fmt(snap.get('reference_n'), '.2f')} N)",
+        mode_text=f"mode: {mode}",
+        status=status_text(snap),
+        slide_text=(f"slide {_fmt(snap.get('slide_um'), '+.1f')} µm"
+                    f" · command {_fmt(snap.get('command_um'), '+.1f')} µm"),
+        cut_text=(f"x {_fmt(snap.get('x_mm'), '.1f')} mm · ap {_fmt(snap.get('ap_mm'), '.2f')} mm"
+                  f" · ae {_fmt(snap.get('ae_mm'), '.3f')} mm"),
+        scale_text=(f"air gap ×{k:g} · path ×{1e3 * PATH_SCALE_M_PER_MM:g}"
+                    f" · depth ×{1e3 * DEPTH_SCALE_M_PER_MM:g}"),
+        envelope_text=f"travel ±{travel:.0f} µm",
+        scenario=str(snap.get("scenario") or ""),
+    )
+
+
+@dataclass(frozen=True)
+class PartProfile:
+    """The workpiece as drawn: columns (x_mm, ap_mm, ae_base_mm) along the path, where ae_base is the width
+    of cut with the slide centred (ae0 + the geometry's offset); two columns at one x make a step."""
+
+    columns: tuple[tuple[float, float, float], ...]
+
+    @classmethod
+    def from_scenario(cls, scenario: Scenario) -> PartProfile:
+        wp, op = scenario.workpiece, scenario.operating
+        bps = sorted({*wp.ap_mm.breakpoints(), *wp.ae_offset_mm.breakpoints()})
+        x0 = op.x_start_mm
+        if wp.repeat_mm > 0:
+            x1 = x0 + wp.repeat_mm
+        else:
+            run_mm = op.feed_mm_s * (scenario.duration_s or scenario.default_duration_s)
+            x1 = max([x0 + run_mm, *bps]) + 5.0
+        xs = [x0, *(b for b in bps if x0 < b < x1), x1]
+        cols: list[tuple[float, float, float]] = []
+        for x in xs:
+            # the limit from the left, then the value at x: differing → a vertical step face at x
+            left = (x, wp.ap_mm(x - 1e-9), op.ae0_mm + wp.ae_offset_mm(x - 1e-9))
+            right = (x, wp.ap_mm(x), op.ae0_mm + wp.ae_offset_mm(x))
+            if x > x0 and left != right:
+                cols.append(left)
+            cols.append(right)
+        return cls(tuple(cols))
+
+    @classmethod
+    def flat(cls, x0_mm: float, length_mm: float, ap_mm: float, ae_mm: float) -> PartProfile:
+        return cls(((x0_mm, ap_mm, ae_mm), (x0_mm + length_mm, ap_mm, ae_mm)))
+
+    def mesh(self, exaggeration: float) -> tuple[np.ndarray, np.ndarray]:
+        """Vertices (V, 3) and triangles (F, 3) of the part in table coordinates (scene m): x along the
+        path, the wall facing the tool at y = r_tool − ae_base (exaggerated like the slide, so the tool
+        overlaps the part by the drawn width of cut), top at the tool tip + a_p (depth scale)."""
+        verts: list[Vec3] = []
+        for x_mm, ap, ae in self.columns:
+            x = x_mm * PATH_SCALE_M_PER_MM
+            # capped so a large factor cannot push the wall through the tool's far side
+            y_wall = TOOL_RADIUS_M - min(exaggerated_m(ae * 1e3, exaggeration), 1.9 * TOOL_RADIUS_M)
+            y_back = TOOL_RADIUS_M + PART_WIDTH_M
+            top = TOOL_TIP_Z_M + ap * DEPTH_SCALE_M_PER_MM
+            verts += [(x, y_wall, TABLE_Z_M), (x, y_wall, top), (x, y_back, top), (x, y_back, TABLE_Z_M)]
+        faces: list[tuple[int, int, int]] = []
+        for c in range(len(self.columns) - 1):
+            a, b = 4 * c, 4 * (c + 1)
+            for i in range(4):  # wall, top, back, bottom strips between two columns
+                j = (i + 1) % 4
+                faces += [(a + i, b + i, b + j), (a + i, b + j, a + j)]
+        last = 4 * (len(self.columns) - 1)
+        faces += [(0, 1, 2), (0, 2, 3), (last, last + 2, last + 1), (last, last + 3, last + 2)]
+        return np.asarray(verts, dtype=np.float32), np.asarray(faces, dtype=np.uint32)
+
+
+@functools.lru_cache(maxsize=16)
+def builtin_scenario(name: str) -> Scenario | None:
+    """The built-in scenario of that name (for its workpiece profile), None for an inline one."""
+    return load_scenario(name) if name in builtin_names() else None
+
+
+# -- the scene ---------------------------------------------------------------------------------------
+class SlideScene:
+    """Mirrors the loop state into a viser scene (see the module docstring for scales and start-up).
+
+    server: an existing ViserServer, or None to create one on host:port (then owned, stopped by stop()).
+    state_fn: returns the newest snapshot dict (docs/api.md) or None; called from the updater thread.
+    scenario_fn: name → Scenario for the workpiece drawing (default: the built-in scenarios); when it
+    returns None the part is drawn flat from the snapshot's ap_mm / ae_mm.
+    rate_hz: update rate of the scene (the loop's own rate does not matter: latest state wins).
+
+    ``handles`` maps names to viser handles (slide, ghost, magnet/Y+1, gap/Y+1, label/gap/Y+1, wall/+y,
+    envelope/+y, force, reference, table, part, trail, label/status, label/force, label/mode,
+    label/slide, label/cut, label/scale, label/envelope) so tests can read positions, colours and texts.
+    """
+
+    def __init__(
+        self,
+        server: viser.ViserServer | None = None,
+        state_fn: Callable[[], Mapping[str, Any] | None] | None = None,
+        *,
+        host: str = "127.0.0.1",
+        port: int = 8081,
+        rate_hz: float = DEFAULT_RATE_HZ,
+        exaggeration: float = DEFAULT_EXAGGERATION,
+        scenario_fn: Callable[[str], Scenario | None] = builtin_scenario,
+    ) -> None:
+        if state_fn is None:
+            raise ValueError("SlideScene needs a state_fn returning the latest state snapshot")
+        if not rate_hz > 0:
+            raise ValueError(f"rate_hz must be > 0, got {rate_hz}")
+        self._owns_server = server is None
+        self.server: viser.ViserServer = server or viser.ViserServer(
+            host=host, port=port, label="millforce · Z-slide in the magnetic guide", verbose=False
+        )
+        self.state_fn = state_fn
+        self.scenario_fn = scenario_fn
+        self.period_s = 1.0 / rate_hz
+        self.handles: dict[str, Any] = {}
+        self.last_view: SceneView | None = None
+        self.updates_applied = 0
+        self._lock = threading.Lock()  # update_once from a test and the updater thread never interleave
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._part_key: tuple[str, float] | None = None
+        self._x_start_mm = 0.0
+        self._build(exaggeration)
+
+    # -- addresses ---------------------------------------------------------------------------------
+    @property
+    def port(self) -> int:
+        """The port viser really bound (read back: viser moves to the next free port silently)."""
+        return self.server.get_port()
+
+    @property
+    def url(self) -> str:
+        """http URL of the scene page; a wildcard bind address is reported as loopback."""
+        host = self.server.get_host()
+        if host in ("0.0.0.0", "::", ""):
+            host = "127.0.0.1"
+        return f"http://{host}:{self.port}"
+
+    # -- static scene ------------------------------------------------------------------------------
+    def _build(self, exaggeration: float) -> None:
+        sc = self.server.scene
+        h = self.handles
+        cam = self.server.initial_camera
+        # from the front (+x), a little to the −y side and above: y (the gap direction) runs across the
+        # screen, so the two rows of gaps sit left and right of the slide
+        cam.position = (1.35, -0.45, 0.95)
+        cam.look_at = (0.0, 0.04, 0.5)
+        cam.up = (0.0, 0.0, 1.0)
+
+        lo, hi = EXAGGERATION_RANGE
+        h["gui/exaggeration"] = self.server.gui.add_slider(
+            "air gap ×", min=lo, max=hi, step=1.0, initial_value=float(exaggeration),
+            hint="Exaggeration of all µm-scale distances in y (gaps, slide offset, travel, width of cut)",
+        )  # fmt: skip
+
+        sc.add_light_ambient("/light/ambient", intensity=0.6)
+        sc.add_light_directional("/light/key", intensity=1.6, position=(1.5, -1.0, 2.0))
+        sc.add_grid("/floor", width=2.0, height=2.0, cell_size=0.1, section_size=0.5,
+                    position=(0.0, 0.0, -0.06))  # fmt: skip
+        # the machine's axes: X (path, the table moves), Y (width of cut, + towards the material), Z (spindle)
+        sc.add_frame("/axes", axes_length=0.18, axes_radius=0.006, position=(-0.75, -0.45, -0.05))
+        for name, pos in (("X path", (-0.55, -0.45, -0.05)), ("+Y towards material", (-0.75, -0.25, -0.05)),
+                          ("Z spindle", (-0.75, -0.45, 0.15))):  # fmt: skip
+            sc.add_label(f"/axes/label/{name}", name, position=pos, font_screen_scale=0.8)
+        for s in (-1, 1):  # X rails under the table, Y rails above the guide carrying the Z housing
+            sc.add_box(f"/rail/x{s:+d}", color=(90, 95, 105), dimensions=(1.9, 0.04, 0.03),
+                       position=(0.0, 0.1 + s * 0.2, -0.045))  # fmt: skip
+            sc.add_box(f"/rail/y{s:+d}", color=(90, 95, 105), dimensions=(0.04, 1.2, 0.04),
+                       position=(s * 0.16, 0.0, 1.21))  # fmt: skip
+        sc.add_box("/carriage/y", color=(110, 115, 125), dimensions=(0.40, 0.36, 0.06), position=(0, 0, 1.15))
+        sc.add_label("/carriage/y/label", "Y carriage (Z-axis housing)", position=(0.0, -0.2, 0.05),
+                     font_screen_scale=0.7)  # fmt: skip
+
+        # the slide assembly moves as one node: body, spindle, tool and force arrows are its children
+        h["slide"] = sc.add_frame("/slide", show_axes=False)
+        zc = (SLIDE_Z_LO_M + SLIDE_Z_HI_M) / 2
+        h["slide/body"] = sc.add_box(
+            "/slide/body", color=SLIDE_OK, position=(0.0, 0.0, zc),
+            dimensions=(2 * SLIDE_HALF_DEPTH_M, 2 * SLIDE_HALF_WIDTH_M, SLIDE_Z_HI_M - SLIDE_Z_LO_M),
+        )  # fmt: skip
+        h["spindle"] = sc.add_cylinder(
+            "/slide/spindle", radius=SPINDLE_RADIUS_M, height=SLIDE_Z_LO_M - TOOL_TOP_Z_M,
+            color=(70, 75, 85), position=(0.0, 0.0, (SLIDE_Z_LO_M + TOOL_TOP_Z_M) / 2),
+        )  # fmt: skip
+        h["tool"] = sc.add_cylinder(
+            "/slide/tool", radius=TOOL_RADIUS_M, height=TOOL_TOP_Z_M - TOOL_TIP_Z_M, color=(215, 175, 60),
+            position=(0.0, 0.0, (TOOL_TOP_Z_M + TOOL_TIP_Z_M) / 2),
+        )  # fmt: skip
+        h["ghost"] = sc.add_box(
+            "/ghost", color=GHOST, opacity=0.25, position=(0.0, 0.0, zc), cast_shadow=False,
+            dimensions=(2 * SLIDE_HALF_DEPTH_M + 0.004, 2 * SLIDE_HALF_WIDTH_M,
+                        SLIDE_Z_HI_M - SLIDE_Z_LO_M + 0.004),
+        )  # fmt: skip
+        h["label/ghost"] = sc.add_label("/ghost/label", "commanded", font_screen_scale=0.7,
+                                        position=(0.0, 0.0, SLIDE_Z_HI_M - zc + 0.03),
+                                        anchor="bottom-center")  # fmt: skip
+
+        for m in MAGNETS:
+            h[f"magnet/{m.name}"] = sc.add_box(f"/magnet/{m.name}", color=GREEN, dimensions=MAGNET_SIZE_M)
+            h[f"gap/{m.name}"] = sc.add_box(
+                f"/gap/{m.name}", color=GREEN, opacity=0.45, cast_shadow=False,
+                dimensions=(MAGNET_SIZE_M[0], 0.01, MAGNET_SIZE_M[2]),
+            )  # fmt: skip
+            h[f"label/gap/{m.name}"] = sc.add_label(
+                f"/label/gap/{m.name}", m.name, font_screen_scale=0.65,
+                anchor="center-left" if m.side > 0 else "center-right",
+            )  # fmt: skip
+        wall_dims = (2 * SLIDE_HALF_DEPTH_M + 0.04, 0.002, SLIDE_Z_HI_M - SLIDE_Z_LO_M + 0.06)
+        env_dims = (2 * SLIDE_HALF_DEPTH_M + 0.02, 0.002, SLIDE_Z_HI_M - SLIDE_Z_LO_M + 0.03)
+        for tag in ("+y", "-y"):
+            h[f"wall/{tag}"] = sc.add_box(f"/wall/{tag}", color=(120, 190, 255), opacity=0.3,
+                                          dimensions=wall_dims, cast_shadow=False)  # fmt: skip
+            h[f"envelope/{tag}"] = sc.add_box(f"/envelope/{tag}", color=ENVELOPE_OK, opacity=0.55,
+                                              dimensions=env_dims, cast_shadow=False)  # fmt: skip
+
+        # force on the tool from the material: it pushes the tool out of the cut, towards −y
+        fz = TOOL_TIP_Z_M + 0.05
+        h["force"] = sc.add_arrows("/slide/force", points=np.zeros((1, 2, 3), np.float32),
+                                   colors=(235, 110, 30), shaft_radius=0.008, head_radius=0.02,
+                                   head_length=0.04)  # fmt: skip
+        h["reference"] = sc.add_arrows("/slide/reference", points=np.zeros((1, 2, 3), np.float32),
+                                       colors=(150, 150, 160), shaft_radius=0.003, head_radius=0.01,
+                                       head_length=0.02)  # fmt: skip
+        self._force_z_m = fz
+
+        # the X table carries the workpiece under the tool; its x follows the tool's path position
+        h["table"] = sc.add_frame("/table", show_axes=False)
+        h["trail"] = sc.add_box("/table/trail", color=(235, 110, 30), dimensions=(0.001, 0.006, 0.006))
+
+        zt = SLIDE_Z_HI_M + 0.22
+        h["label/status"] = sc.add_label("/label/status", "starting", position=(0.0, 0.0, zt + 0.08),
+                                         font_screen_scale=1.4, anchor="bottom-center")  # fmt: skip
+        h["label/mode"] = sc.add_label("/label/mode", "mode", position=(0.0, 0.0, zt), anchor="bottom-center")
+        h["label/slide"] = sc.add_label("/label/slide", "slide", position=(0.0, 0.0, zt - 0.06),
+                                        anchor="bottom-center")  # fmt: skip
+        h["label/scale"] = sc.add_label("/label/scale", "air gap", position=(0.0, 0.0, SLIDE_Z_LO_M - 0.03),
+                                        font_screen_scale=0.8, anchor="top-center")  # fmt: skip
+        h["label/envelope"] = sc.add_label("/label/envelope", "travel", font_screen_scale=0.7,
+                                           anchor="bottom-left")  # fmt: skip
+        h["label/force"] = sc.add_label("/slide/force_label", "F", position=(0.0, -0.05, fz + 0.04),
+                                        anchor="bottom-right")  # fmt: skip
+        h["label/cut"] = sc.add_label("/label/cut", "x", position=(0.0, 0.0, -0.04), anchor="top-center")
+
+    def _ensure_part(self, scenario: str, snap: Mapping[str, Any], k: float) -> None:
+        """(Re)build the workpiece mesh when the scenario or the exaggeration changes (its wall depends
+        on k)."""
+        key = (scenario, k)
+        if key == self._part_key:
+            return
+        sc_obj = self.scenario_fn(scenario) if scenario else None
+        if sc_obj is not None:
+            profile = PartProfile.from_scenario(sc_obj)
+        else:  # unknown geometry: a flat part at the present depth and width of cut (slide taken out)
+            x = _num(snap, "x_mm")
+            ae_base = _num(snap, "ae_mm", 0.2) - _num(snap, "slide_um") * 1e-3
+            profile = PartProfile.flat(x - 10.0, 70.0, _num(snap, "ap_mm", 2.0), ae_base)
+        self._x_start_mm = profile.columns[0][0]
+        verts, faces = profile.mesh(k)
+        self.handles["part"] = self.server.scene.add_mesh_simple(
+            "/table/part", verts, faces, color=(175, 185, 200), flat_shading=True, side="double"
+        )
+        # the nominal tool path along the part, at the tool tip, with the slide centred
+        x0, x1 = profile.columns[0][0] * PATH_SCALE_M_PER_MM, profile.columns[-1][0] * PATH_SCALE_M_PER_MM
+        self.handles["path"] = self.server.scene.add_line_segments(
+            "/table/path", np.array([[[x0, 0.0, TOOL_TIP_Z_M], [x1, 0.0, TOOL_TIP_Z_M]]], np.float32),
+            colors=(60, 60, 70), thickness=2.0, thickness_units="screen",
+        )  # fmt: skip
+        # the X table plate under the part, moving with it
+        self.handles["plate"] = self.server.scene.add_box(
+            "/table/plate", color=(150, 140, 125), dimensions=(x1 - x0 + 0.2, 0.4, 0.02),
+            position=((x0 + x1) / 2, 0.08, TABLE_Z_M - 0.011),
+        )  # fmt: skip
+        self._part_key = key
+
+    # -- updates -----------------------------------------------------------------------------------
+    def update_once(self, snapshot: Mapping[str, Any] | None = None) -> bool:
+        """Apply one snapshot (default: ``state_fn()``) to the scene, whether or not a client is
+        connected. Returns False when there was no state or nothing visible changed."""
+        snap = self.state_fn() if snapshot is None else snapshot
+        if snap is None:
+            return False
+        k = float(self.handles["gui/exaggeration"].value)
+        with self._lock:
+            scenario = str(snap.get("scenario") or "")
+            self._ensure_part(scenario, snap, k)
+            view = compute_view(snap, k, self._x_start_mm)
+            if view == self.last_view:
+                return False
+            with self.server.atomic():
+                self._apply(view)
+            self.last_view = view
+            self.updates_applied += 1
+            return True
+
+    def _apply(self, v: SceneView) -> None:
+        h = self.handles
+        zc = (SLIDE_Z_LO_M + SLIDE_Z_HI_M) / 2
+        h["slide"].position = (0.0, v.slide_y_m, 0.0)
+        h["slide/body"].color = v.slide_rgb
+        h["ghost"].position = (0.0, v.ghost_y_m, zc)
+        for m, gap, rgb, text in zip(MAGNETS, v.gaps_um, v.gap_colours, v.gap_texts, strict=True):
+            gap_m = exaggerated_m(gap, v.exaggeration)
+            face = v.slide_y_m + m.side * SLIDE_HALF_WIDTH_M  # the slide's face towards this magnet
+            h[f"magnet/{m.name}"].position = (m.x_m, m.side * v.magnet_y_m, m.z_m)
+            h[f"magnet/{m.name}"].color = rgb
+            gap_box = h[f"gap/{m.name}"]
+            gap_box.position = (m.x_m, face + m.side * gap_m / 2, m.z_m)
+            gap_box.dimensions = (MAGNET_SIZE_M[0], max(gap_m, 1e-4), MAGNET_SIZE_M[2])
+            gap_box.color = rgb
+            lbl = h[f"label/gap/{m.name}"]
+            # front and back magnets share y and z: lift the back label so the two texts never overlap
+            lbl.position = (m.x_m, m.side * (v.magnet_y_m + MAGNET_SIZE_M[1]), m.z_m + m.x_m)
+            lbl.text = text
+        for s, tag in ((1, "+y"), (-1, "-y")):
+            h[f"wall/{tag}"].position = (0.0, s * v.wall_y_m, zc)
+            h[f"envelope/{tag}"].position = (0.0, s * v.envelope_y_m, zc)
+            h[f"envelope/{tag}"].color = v.envelope_rgb
+        h["label/envelope"].position = (SLIDE_HALF_DEPTH_M, v.envelope_y_m, SLIDE_Z_HI_M + 0.02)
+        h["label/envelope"].text = v.envelope_text
+        fz = self._force_z_m
+        h["force"].points = np.array([[[0.0, 0.0, fz], [0.0, -v.force_len_m, fz]]], np.float32)
+        h["reference"].points = np.array([[[0.0, 0.0, fz + 0.025], [0.0, -v.reference_len_m, fz + 0.025]]],
+                                         np.float32)  # fmt: skip
+        h["table"].position = (v.table_x_m, 0.0, 0.0)
+        trail = h["trail"]
+        trail.dimensions = (max(v.trail_len_m, 1e-4), 0.006, 0.006)
+        # the trail runs from the part's start to the present path position (part-local coordinates)
+        trail.position = (-v.table_x_m - v.trail_len_m / 2, 0.0, TOOL_TIP_Z_M)
+        h["label/status"].text = v.status
+        h["label/mode"].text = v.mode_text
+        h["label/slide"].text = v.slide_text
+        h["label/force"].text = v.force_text
+        h["label/cut"].text = v.cut_text
+        h["label/scale"].text = v.scale_text
+
+    # -- the updater thread ------------------------------------------------------------------------
+    def start(self) -> None:
+        """Start the ~30 Hz updater thread (idempotent)."""
+        if self._thread is not None and self._thread.is_alive():
+            return
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name="millforce-scene", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        """Stop and join the updater thread; stop the viser server too if this scene created it."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+            self._thread = None
+        if self._owns_server:
+            self.server.stop()
+
+    def _run(self) -> None:
+        next_t = time.monotonic()
+        while not self._stop.is_set():
+            # nobody watching: viser keeps the last state for late joiners, nothing to send meanwhile
+            if self.server.get_clients():
+                try:
+                    self.update_once()
+                except Exception:  # a bad snapshot must not kill the view for the rest of the session
+                    log.exception("scene update failed")
+            next_t += self.period_s
+            now = time.monotonic()
+            if next_t < now:  # fell behind (GIL held by the loop): skip, never burst to catch up
+                next_t = now
+            self._stop.wait(next_t - now)
+

@@ -1,0 +1,269 @@
+"""The viser scene of the Z-slide: pure geometry/colour functions, and a real ViserServer on a loopback port
+driven into known states (slide at +150 µm, at the +200 µm limit saturated, in fault), asserting the scene
+handles' positions, colours and labels against values computed here by hand."""
+
+from __future__ import annotations
+
+import contextlib
+import socket
+import threading
+import time
+from collections.abc import Iterator
+from typing import Any
+
+import msgspec
+import pytest
+import viser
+from websockets.sync.client import connect
+
+from app import scene as sm
+from controller import Simulator, load_scenario
+
+K = 100.0  # the default exaggeration the scene starts with
+CAMERA_MESSAGE = {
+    "type": "ViewerCameraMessage", "wxyz": [1.0, 0.0, 0.0, 0.0], "position": [1.0, -0.5, 1.0], "fov": 1.0,
+    "near": 0.01, "far": 100.0, "image_height": 600, "image_width": 800, "look_at": [0.0, 0.0, 0.5],
+    "up_direction": [0.0, 0.0, 1.0],
+}  # fmt: skip
+
+
+def free_port() -> int:
+    """A port that was free a moment ago on the loopback interface."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.fixture
+def server() -> Iterator[viser.ViserServer]:
+    srv = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
+    yield srv
+    srv.stop()
+
+
+def demo_snapshot(**override: Any) -> dict[str, Any]:
+    """A real snapshot of the demo scenario (all keys as the loop delivers them), fields overridden."""
+    sim = Simulator(load_scenario("demo"))
+    for _ in range(50):
+        sim.step()
+    snap = sim.snapshot()
+    snap.update(run="running", alarms=[])
+    snap.update(override)
+    return snap
+
+
+@contextlib.contextmanager
+def ws_client(port: int) -> Iterator[None]:
+    """A minimal viser websocket client (what a browser tab is to the server), draining its messages."""
+    ws = connect(f"ws://127.0.0.1:{port}", subprotocols=[f"viser-v{viser.__version__}"])  # type: ignore[list-item]
+    # viser counts a client as connected once it has reported its camera, as the browser does first
+    ws.send(msgspec.msgpack.encode(CAMERA_MESSAGE))
+
+    def drain() -> None:
+        with contextlib.suppress(Exception):
+            while True:
+                ws.recv()
+
+    t = threading.Thread(target=drain, daemon=True)
+    t.start()
+    try:
+        yield
+    finally:
+        ws.close()
+        t.join(timeout=2)
+
+
+def y_of(handle: Any) -> float:
+    return float(handle.position[1])
+
+
+# -- pure functions ---------------------------------------------------------------------------------
+def test_magnet_gaps_follow_the_slide() -> None:
+    gaps = sm.magnet_gaps_um(150.0, 700.0)
+    assert len(gaps) == 8
+    for m, g in zip(sm.MAGNETS, gaps, strict=True):
+        assert g == (550.0 if m.side > 0 else 850.0)
+    assert sum(m.side > 0 for m in sm.MAGNETS) == 4  # four magnets on each side
+
+
+def test_gap_colour_runs_green_yellow_red() -> None:
+    assert sm.gap_colour(700, 700, 500) == sm.GREEN
+    assert sm.gap_colour(900, 700, 500) == sm.GREEN  # wider than nominal is no danger
+    assert sm.gap_colour(600, 700, 500) == sm.YELLOW
+    assert sm.gap_colour(500, 700, 500) == sm.RED
+    assert sm.gap_colour(450, 700, 500) == sm.RED
+    assert sm.gap_colour(float("nan"), 700, 500) == sm.RED
+    # a quarter of the way: half way from green to yellow
+    mid = tuple(round((a + b) / 2) for a, b in zip(sm.GREEN, sm.YELLOW, strict=True))
+    assert sm.gap_colour(650, 700, 500) == mid
+
+
+def test_exaggeration_makes_10_um_visible() -> None:
+    assert sm.exaggerated_m(10.0, K) == pytest.approx(1e-3)  # 1 mm in the scene
+    assert sm.exaggerated_m(-200.0, 250.0) == pytest.approx(-0.05)
+
+
+def test_envelope_and_force_arrow() -> None:
+    assert sm.envelope_colour(True, 200.0, 200.0) == sm.RED
+    assert sm.envelope_colour(False, 185.0, 200.0) == sm.AMBER
+    assert sm.envelope_colour(False, -185.0, 200.0) == sm.AMBER
+    assert sm.envelope_colour(False, 100.0, 200.0) == sm.ENVELOPE_OK
+    assert sm.force_arrow_length_m(10.0) == pytest.approx(10.0 * sm.FORCE_SCALE_M_PER_N)
+    assert sm.force_arrow_length_m(1e6) == sm.FORCE_ARROW_MAX_M
+    assert sm.force_arrow_length_m(float("nan")) == 0.0
+
+
+def test_part_profile_has_the_demo_steps() -> None:
+    prof = sm.PartProfile.from_scenario(load_scenario("demo"))
+    at12 = [c for c in prof.columns if c[0] == 12.0]
+    assert [c[1] for c in at12] == [2.0, 2.2]  # the axial step at x = 12 mm: a vertical face
+    assert prof.columns[0][0] == 0.0 and prof.columns[-1][0] == 60.0  # one repeat of the part
+    verts, faces = prof.mesh(K)
+    assert verts.shape == (4 * len(prof.columns), 3) and faces.max() < len(verts)
+    tops = {round(float(z), 6) for z in verts[:, 2]}
+    assert round(sm.TOOL_TIP_Z_M + 2.2 * sm.DEPTH_SCALE_M_PER_MM, 6) in tops
+
+
+# -- the scene on a real server ---------------------------------------------------------------------
+def test_slide_at_plus_150(server: viser.ViserServer) -> None:
+    snap = demo_snapshot(slide_um=150.0, command_um=160.0, saturated=False, force_n=9.5, reference_n=10.5)
+    sc = sm.SlideScene(server, lambda: snap)
+    assert sc.update_once() is True
+    h = sc.handles
+    assert y_of(h["slide"]) == pytest.approx(150e-6 * K)
+    assert y_of(h["ghost"]) == pytest.approx(160e-6 * K)
+    wall = y_of(h["wall/+y"])
+    assert wall == pytest.approx(sm.SLIDE_HALF_WIDTH_M + 700e-6 * K)
+    for m in sm.MAGNETS:
+        expect_um = 700.0 - 150.0 if m.side > 0 else 700.0 + 150.0
+        assert h[f"label/gap/{m.name}"].text == f"{m.name} {expect_um:.0f} µm"
+        gap = h[f"gap/{m.name}"]
+        assert gap.dimensions[1] == pytest.approx(expect_um * 1e-6 * K)
+        # the coloured gap fills exactly the space between the slide's face and the magnet's pole face
+        outer = y_of(gap) + m.side * gap.dimensions[1] / 2
+        assert outer == pytest.approx(m.side * wall)
+        inner = y_of(gap) - m.side * gap.dimensions[1] / 2
+        assert inner == pytest.approx(150e-6 * K + m.side * sm.SLIDE_HALF_WIDTH_M)
+        # 550 µm is 75 % of the way from nominal (700) to critical (500): half way yellow → red
+        yellow_red = tuple(round((a + b) / 2) for a, b in zip(sm.YELLOW, sm.RED, strict=True))
+        rgb = yellow_red if m.side > 0 else sm.GREEN
+        assert tuple(gap.color) == rgb and tuple(h[f"magnet/{m.name}"].color) == rgb
+    assert tuple(h["envelope/+y"].color) == sm.ENVELOPE_OK
+    assert h["label/status"].text == "running"
+    assert h["label/mode"].text == f"mode: {snap['mode']}"
+    assert h["label/force"].text == "F 9.50 N (ref 10.50 N)"
+    assert h["label/slide"].text == "slide +150.0 µm · command +160.0 µm"
+    arrow = h["force"].points
+    assert float(arrow[0, 1, 1] - arrow[0, 0, 1]) == pytest.approx(-9.5 * sm.FORCE_SCALE_M_PER_N, rel=1e-5)
+    assert "air gap ×100" in h["label/scale"].text
+    # the tool's place along the path: the table carries the part so that x_mm sits under the tool
+    assert float(h["table"].position[0]) == pytest.approx(-snap["x_mm"] * sm.PATH_SCALE_M_PER_MM)
+
+
+def test_real_simulator_at_the_limit_saturates(server: viser.ViserServer) -> None:
+    sim = Simulator(load_scenario("demo"))
+    sim.set_tuning(reference_n=80.0)  # far beyond what the travel can reach: the command runs to +200 µm
+    for _ in range(3000):
+        sim.step()
+    snap = sim.snapshot()
+    assert snap["saturated"] and snap["slide_um"] == pytest.approx(200.0, abs=0.05)
+    sc = sm.SlideScene(server, sim.snapshot)
+    sc.update_once()
+    h = sc.handles
+    assert "SATURATED" in h["label/status"].text
+    assert tuple(h["envelope/+y"].color) == sm.RED and tuple(h["envelope/-y"].color) == sm.RED
+    # the +y magnets at the critical gap 700 − 200 = 500 µm: red; the −y ones at 900 µm: green
+    for m in sm.MAGNETS:
+        expect = 700.0 - m.side * snap["slide_um"]
+        assert h[f"label/gap/{m.name}"].text == f"{m.name} {expect:.0f} µm"
+        assert tuple(h[f"magnet/{m.name}"].color) == (sm.RED if m.side > 0 else sm.GREEN)
+    # the slide's +y face sits on the travel limit
+    assert y_of(h["slide"]) + sm.SLIDE_HALF_WIDTH_M == pytest.approx(y_of(h["envelope/+y"]), abs=1e-5)
+
+
+def test_fault_tints_and_labels(server: viser.ViserServer) -> None:
+    alarm = {"kind": "fault", "message": "dynamometer dropout", "t_s": 1.2, "acknowledged": False}
+    snap = demo_snapshot(run="fault", alarms=[alarm], force_n=float("nan"), slide_um=-40.0, command_um=-40.0)
+    sc = sm.SlideScene(server, lambda: snap)
+    sc.update_once()
+    h = sc.handles
+    assert h["label/status"].text == "FAULT — dynamometer dropout"
+    assert tuple(h["slide/body"].color) == sm.SLIDE_FAULT
+    assert h["label/force"].text.startswith("F — N")
+    assert float(abs(h["force"].points[0, 1, 1] - h["force"].points[0, 0, 1])) == 0.0
+    # −40 µm: the −y magnets close in (660 µm), the +y ones open (740 µm)
+    assert h["label/gap/Y-1"].text == "Y-1 660 µm" and h["label/gap/Y+1"].text == "Y+1 740 µm"
+    # clearing the fault restores the body colour
+    snap2 = dict(snap, run="running", alarms=[])
+    sc.update_once(snap2)
+    assert tuple(h["slide/body"].color) == sm.SLIDE_OK and h["label/status"].text == "running"
+
+
+def test_exaggeration_slider_rescales_and_relabels(server: viser.ViserServer) -> None:
+    snap = demo_snapshot(slide_um=10.0, command_um=10.0)
+    sc = sm.SlideScene(server, lambda: snap)
+    sc.update_once()
+    assert y_of(sc.handles["slide"]) == pytest.approx(10e-6 * K)
+    sc.handles["gui/exaggeration"].value = 250.0
+    assert sc.update_once() is True
+    assert y_of(sc.handles["slide"]) == pytest.approx(10e-6 * 250.0)
+    assert "air gap ×250" in sc.handles["label/scale"].text
+
+
+def test_updates_are_coalesced(server: viser.ViserServer) -> None:
+    snap = demo_snapshot(slide_um=20.0)
+    sc = sm.SlideScene(server, lambda: snap)
+    assert sc.update_once() is True
+    assert sc.update_once() is False  # nothing visible changed: no atomic block, no messages
+    assert sc.updates_applied == 1
+    assert sc.update_once(dict(snap, slide_um=21.0)) is True
+
+
+def test_thread_idles_without_clients_and_runs_at_about_30_hz_with_one(server: viser.ViserServer) -> None:
+    calls = [0]
+    snap = demo_snapshot()
+
+    def state() -> dict[str, Any]:
+        calls[0] += 1
+        return dict(snap, slide_um=float(calls[0] % 50))  # every state differs: every tick applies
+
+    sc = sm.SlideScene(server, state)
+    sc.start()
+    try:
+        time.sleep(0.4)
+        assert calls[0] == 0 and sc.updates_applied == 0  # nobody connected: not even a read
+        with ws_client(server.get_port()):
+            deadline = time.monotonic() + 5.0
+            while not server.get_clients() and time.monotonic() < deadline:
+                time.sleep(0.02)
+            assert server.get_clients()
+            c0, t0 = calls[0], time.monotonic()
+            time.sleep(1.0)
+            rate = (calls[0] - c0) / (time.monotonic() - t0)
+        assert 10.0 <= rate <= 35.0, rate  # ~30 Hz; a loaded 2-core machine may lose some ticks
+        assert sc.updates_applied >= 10
+    finally:
+        sc.stop()
+    assert sc._thread is None
+    n = calls[0]
+    time.sleep(0.1)
+    assert calls[0] == n  # stopped means stopped
+
+
+def test_port_is_read_back_when_busy() -> None:
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = int(busy.getsockname()[1])
+        sc = sm.SlideScene(state_fn=lambda: None, host="127.0.0.1", port=port)
+        try:
+            assert sc.port != port
+            assert sc.url == f"http://127.0.0.1:{sc.port}"
+            assert sc.update_once() is False  # no state yet
+        finally:
+            sc.stop()
+
+
+def test_needs_a_state_fn(server: viser.ViserServer) -> None:
+    with pytest.raises(ValueError, match="state_fn"):
+        sm.SlideScene(server)
