@@ -277,7 +277,8 @@ def heatmap_figure(res: SweepResult, metric: str, x: str, y: str | None) -> Any:
     else:
         ax.set_yticks([])
     finite = mat[np.isfinite(mat)]
-    mid = float(np.median(finite)) if len(finite) else 0.0
+    # viridis_r is dark at the top of the range: white text on the upper half of the colour scale
+    mid = float((finite.min() + finite.max()) / 2) if len(finite) else 0.0
     for (iy, ix), v in np.ndenumerate(mat):
         ax.text(ix, iy, "–" if not math.isfinite(v) else f"{v:.3g}", ha="center", va="center", fontsize=8,
                 color="white" if math.isfinite(v) and v > mid else "black")  # fmt: skip
