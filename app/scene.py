@@ -594,12 +594,16 @@ class SlideScene:
         self._thread = threading.Thread(target=self._run, name="millforce-scene", daemon=True)
         self._thread.start()
 
-    def stop(self) -> None:
-        """Stop and join the updater thread; stop the viser server too if this scene created it."""
+    def stop_updates(self) -> None:
+        """Stop and join the updater thread, leaving the server (and the scene as last drawn) up."""
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=5.0)
             self._thread = None
+
+    def stop(self) -> None:
+        """Stop and join the updater thread; stop the viser server too if this scene created it."""
+        self.stop_updates()
         if self._owns_server:
             self.server.stop()
 
