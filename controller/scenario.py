@@ -19,6 +19,7 @@ from .cutting import CuttingParams
 from .dynamometer import DynamometerParams
 from .guide import GuideParams
 from .machine import MachineParams, OperatingPoint, check_feed, check_rpm
+from .overload import SafetyParams
 from .tuning import MODES, Tuning, TuningError, check_mode, field_names
 from .workpiece import MaterialZone, Profile, Workpiece
 
@@ -61,6 +62,8 @@ class Scenario:
     tuning: Tuning = field(default_factory=Tuning)
     schedule: tuple[ScheduleEvent, ...] = ()
     metrics: MetricsSpec = field(default_factory=MetricsSpec)
+    # overload limits and fault-detector thresholds (issue 7; controller/overload.py)
+    safety: SafetyParams = field(default_factory=SafetyParams)
 
     def with_tuning(self, **changes: Any) -> Scenario:
         return dataclasses.replace(self, tuning=self.tuning.replace(**changes))
@@ -133,7 +136,7 @@ def check_fault(v: Any) -> str:
 
 
 TOP_KEYS = {"name", "description", "endless", "duration_s", "default_duration_s", "mode", "machine",
-            "operating", "workpiece", "tuning", "schedule", "metrics"}  # fmt: skip
+            "operating", "workpiece", "tuning", "schedule", "metrics", "safety"}  # fmt: skip
 
 
 def scenario_from_dict(d: Mapping[str, Any], *, name: str | None = None) -> Scenario:
@@ -200,6 +203,7 @@ def scenario_from_dict(d: Mapping[str, Any], *, name: str | None = None) -> Scen
         tuning=tuning,
         schedule=_schedule(d.get("schedule", [])),
         metrics=_table(d.get("metrics", {}), MetricsSpec, "metrics"),
+        safety=_table(d.get("safety", {}), SafetyParams, "safety"),  # errors name [safety] and the key
     )
 
 

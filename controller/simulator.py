@@ -17,7 +17,9 @@ import numpy as np
 from .adaptive import AdaptiveController
 from .baseline import FixedGainController, OffController
 from .design import RSTDesign
+from .faults import FaultDetectors
 from .machine import Machine
+from .overload import Alarm, OverloadMonitor
 from .poles import desired_poles
 from .safety import safe_command
 from .scenario import Scenario
@@ -27,6 +29,16 @@ Controller = AdaptiveController | FixedGainController | OffController
 
 SPIKE_N = 25.0  # size of an injected dynamometer spike
 INCLUSION_K = 1.8  # coefficient scale of an injected hard inclusion
+ALARM_KEEP = 100  # alarms kept in Simulator.alarms (the oldest acknowledged ones go first)
+# issue 7: what a detected fault raises — condition -> (alarm kind, reaction); spike: event only.
+# stale and stuck also hold the controller's input (see Simulator.step); dropout is held by the controller.
+FAULT_ALARMS = {
+    "dropout": ("sensor_fault", "message"),
+    "stale": ("sensor_fault", "message"),
+    "stuck": ("slide_stuck", "feed_hold"),
+    "tool_breakage": ("tool_breakage", "retract"),
+    "inclusion": ("inclusion", "message"),
+}
 
 
 def make_controller(mode: str, tuning: Tuning, ts_s: float) -> Controller:
@@ -54,6 +66,11 @@ class Simulator:
         self.machine = Machine(scenario.machine, scenario.workpiece, scenario.operating, self.rng)
         self.controller = make_controller(self.mode, self.tuning, self.ts_s)
         self.events: list[tuple[float, str, str]] = []
+        # issue 7: overload monitor and fault detectors (thresholds from the scenario's [safety] table)
+        self.safety = scenario.safety
+        self.overload = OverloadMonitor.from_params(self.safety)
+        self.detectors = FaultDetectors(self.safety, self.ts_s, self.machine.samples_per_rev)
+        self.alarms: list[dict[str, Any]] = []
         self.reset()
 
     # -- state ---------------------------------------------------------------------------------
@@ -72,6 +89,15 @@ class Simulator:
         sched = self.scenario.schedule
         self._next_at = sched[0].at_s if sched else math.inf
         self.events.clear()
+        # issue 7: a new run forgets alarms and reactions
+        self.overload.reset()
+        self.detectors.set_revolution(self.machine.samples_per_rev)
+        self.detectors.reset(self.force_n)
+        self.alarms.clear()
+        self._prev_slide_um = self.machine.slide_um
+        self._hold_input = False  # stale signal or stuck slide: the controller gets NaN, i.e. holds
+        self._feed_held: float | None = None  # feed (mm/s) to restore on acknowledgement
+        self.retracted = False  # retract reaction: mode "off" at −travel until the operator sets a mode
 
     @property
     def reference_n(self) -> float:
@@ -87,6 +113,7 @@ class Simulator:
     def set_mode(self, mode: str) -> None:
         """Switch controller; the new one starts from the slide's present command (bumpless)."""
         check_mode(mode)
+        self.retracted = False  # an explicit mode choice ends a retract (issue 7)
         if mode == self.mode:
             return
         self.mode = mode
@@ -103,7 +130,8 @@ class Simulator:
             self._apply_schedule()
         ctrl = self.controller
         travel = self.tuning.travel_um
-        u = safe_command(ctrl.step(self.force_n, self.tuning.reference_n), self.command_um, travel)
+        f_in = math.nan if self._hold_input else self.force_n  # NaN: the controller holds its command
+        u = safe_command(ctrl.step(f_in, self.tuning.reference_n), self.command_um, travel)
         sat = u >= travel or u <= -travel
         if sat != self.saturated:
             self.saturated = sat
@@ -113,9 +141,19 @@ class Simulator:
             self.events.extend((k * ts, kind, detail) for k, kind, detail in ctrl.events)
             ctrl.events.clear()
         self.command_um = u
-        self.force_n = self.machine.step(u)
+        m = self.machine
+        f = self.force_n = m.step(u)
         self.k += 1
         self.t_s = self.k * self.ts_s
+        # issue 7: supervision, a few comparisons per sample (controller/faults.py, overload.py)
+        y = m.guide.position_um
+        evs = self.detectors.update(f, m.ff_n, m.ffn_n, u, y, self._prev_slide_um, m.ae_mm)
+        self._prev_slide_um = y
+        if evs:
+            self._on_detected(evs)
+        alarm = self.overload.update(self.t_s, f)
+        if alarm is not None:
+            self._raise_alarm(alarm)
 
     def _apply_schedule(self) -> None:
         sched = self.scenario.schedule
@@ -126,12 +164,18 @@ class Simulator:
             tun = {k: v for k, v in changes.items() if k in Tuning.__dataclass_fields__}
             if tun:
                 self.set_tuning(**tun)
-            if "mode" in changes:
+            if "mode" in changes and not self.retracted:  # a retract holds until the operator acts
                 self.set_mode(changes["mode"])
             if "spindle_rpm" in changes:
                 self.machine.set_spindle(changes["spindle_rpm"])
+                self.detectors.set_revolution(self.machine.samples_per_rev)
+                self.detectors.rebase(self.force_n)
             if "feed_mm_s" in changes:
-                self.machine.set_feed(changes["feed_mm_s"])
+                if self._feed_held is not None:  # under feed hold: the new feed applies on acknowledgement
+                    self._feed_held = float(changes["feed_mm_s"])
+                else:
+                    self.machine.set_feed(changes["feed_mm_s"])
+                    self.detectors.rebase(self.force_n)
             if "fault" in changes:
                 self.inject_fault(changes["fault"])
             self.log("scenario", ", ".join(f"{k}={v}" for k, v in changes.items()))
@@ -160,6 +204,76 @@ class Simulator:
         f.refresh()
         self.log("fault", fault)
 
+    # -- alarms and reactions (issue 7) --------------------------------------------------------
+    def _on_detected(self, evs: list[tuple[str, str]]) -> None:
+        """Log detector events, raise the alarms of FAULT_ALARMS, update the input hold."""
+        active = self.detectors.active
+        for kind, detail in evs:
+            self.events.append((self.t_s, kind, detail))
+            cond = detail.split(":", 1)[0]
+            if kind == "fault_detected" and cond in FAULT_ALARMS:
+                akind, reaction = FAULT_ALARMS[cond]
+                self._raise_alarm(Alarm(akind, f"{detail}; reaction: {reaction}", self.t_s, reaction))
+        self._hold_input = "stale" in active or "stuck" in active
+
+    def _raise_alarm(self, alarm: Alarm) -> None:
+        """Latch ``alarm`` (one unacknowledged alarm per kind), log it and perform its reaction."""
+        if any(a["kind"] == alarm.kind and not a["acknowledged"] for a in self.alarms):
+            return
+        self.alarms.append({"kind": alarm.kind, "message": alarm.message, "t_s": alarm.t_s,
+                            "reaction": alarm.reaction, "acknowledged": False})  # fmt: skip
+        if len(self.alarms) > ALARM_KEEP:
+            old = next((i for i, a in enumerate(self.alarms) if a["acknowledged"]), 0)
+            del self.alarms[old]
+        self.events.append((self.t_s, "alarm", alarm.message))
+        if alarm.reaction == "feed_hold":
+            self._hold_feed()
+        elif alarm.reaction == "retract":
+            self._retract()
+
+    def _hold_feed(self) -> None:
+        m = self.machine
+        if self._feed_held is None:
+            self._feed_held = m.feed_mm_s
+            m.set_feed(0.0)
+            self.log("command", "feed hold (alarm)")
+
+    def _retract(self) -> None:
+        """Slide to −travel (the tool leaves the cut) and no adaptation: mode "off" holding −travel."""
+        travel = self.tuning.travel_um
+        self.set_mode("off")
+        ctrl = self.controller
+        assert isinstance(ctrl, OffController)
+        ctrl.u_um = -travel
+        self.retracted = True
+        self.log("command", f"retract to {-travel:+.1f} µm, adaptation stopped (alarm)")
+
+    def acknowledge_alarms(self) -> int:
+        """Acknowledge every alarm; returns how many were unacknowledged. Releases the overload latch and
+        a feed hold (the feed comes back unless the slide is still detected stuck, which raises anew).
+        A retract stays: the slide holds −travel in mode "off" until a mode is chosen."""
+        n = 0
+        for a in self.alarms:
+            if not a["acknowledged"]:
+                a["acknowledged"] = True
+                n += 1
+        self.overload.acknowledge()
+        if n:
+            self.log("alarm", f"{n} alarm(s) acknowledged")
+        active = self.detectors.active
+        for cond in sorted(active):  # conditions that persist alarm again
+            if cond in FAULT_ALARMS:
+                akind, reaction = FAULT_ALARMS[cond]
+                self._raise_alarm(Alarm(akind, f"{cond}: still detected; reaction: {reaction}", self.t_s,
+                                        reaction))  # fmt: skip
+        held = self._feed_held
+        if held is not None and "stuck" not in active:
+            self._feed_held = None
+            self.machine.set_feed(held)
+            self.detectors.rebase(self.force_n)
+            self.log("command", f"feed {held:g} mm/s restored")
+        return n
+
     # -- introspection -------------------------------------------------------------------------
     def design(self) -> RSTDesign | None:
         ctrl = self.controller
@@ -186,6 +300,10 @@ class Simulator:
             "scenario": self.scenario.name, "seed": self.seed,
             "faults": m.faults.names() + (["stuck"] if m.guide.stuck else []),
             "estimators": None, "active": None, "design": None,
+            # issue 7: what the detectors see (not the injected truth in "faults") and the alarms
+            "faults_detected": sorted(self.detectors.active),
+            "alarms": [dict(a) for a in self.alarms],
+            "feed_hold": self._feed_held is not None, "retracted": self.retracted,
         }  # fmt: skip
         if isinstance(ctrl, AdaptiveController):
             snap["estimators"] = [
