@@ -1,0 +1,200 @@
+"""Error responses. Every refusal has the same shape, readable by people and programs:
+
+    {"detail": [{"field": "wn_rad_s", "message": "must lie in [1, 500]", "allowed": "[1, 500]",
+                 "loc": ["body", "wn_rad_s"], "type": "less_than_equal", "input": 900}]}
+
+422: validation (pydantic, or the core's TuningError / ScenarioError); 409: the command does not fit the
+run state; 503: the loop is not running or is overloaded; 500: a bug (no stack trace is sent).
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import math
+import typing
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from pydantic import BaseModel
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from controller import ScenarioError, TuningError
+
+from ..loop import LoopConflictError, LoopUnavailableError
+from .deps import JSONText
+from .schemas import FIELD_RANGES, INTEGER_FIELDS
+
+log = logging.getLogger("millforce.api")
+
+_RANGE_TYPES = {"greater_than_equal", "less_than_equal", "greater_than", "less_than"}
+_OPS = {"greater_than_equal": "≥", "less_than_equal": "≤", "greater_than": ">", "less_than": "<"}
+_NUMBER_TYPES = {"float_type", "float_parsing", "int_type", "int_parsing", "int_from_float", "finite_number"}
+
+
+def _num(v: float) -> str:
+    """1000000 rather than 1e+06 for whole numbers a person would type out."""
+    if float(v).is_integer() and abs(v) < 1e7:
+        return str(int(v))
+    return f"{v:g}"
+
+
+def _fmt_range(lo: float, hi: float) -> str:
+    return f"[{_num(lo)}, {_num(hi)}]"
+
+
+def _input(v: Any) -> Any:
+    """The offending input, JSON-safe (NaN becomes the string 'NaN')."""
+    if isinstance(v, float) and not math.isfinite(v):
+        return str(v)
+    if isinstance(v, str | int | bool) or v is None:
+        return v
+    if isinstance(v, float):
+        return v
+    text = repr(v)
+    return text if len(text) <= 200 else text[:200] + "…"
+
+
+def _field(loc: tuple[Any, ...]) -> str:
+    """The field a location names: the first name after 'body'/'query', with list indices appended."""
+    parts = [p for p in loc if p not in ("body", "query", "path")]
+    if not parts:
+        return str(loc[0]) if loc else "body"
+    out = str(parts[0])
+    for p in parts[1:]:
+        out += f"[{p}]" if isinstance(p, int) else f".{p}"
+    return out
+
+
+def describe(err: dict[str, Any]) -> dict[str, Any]:
+    """One pydantic error as {field, message, allowed?, loc, type, input}."""
+    loc = tuple(err.get("loc", ()))
+    typ = err.get("type", "")
+    field = _field(loc)
+    name = next((p for p in reversed(loc) if isinstance(p, str) and p not in ("body", "query")), field)
+    base = field.split("[")[0].split(".")[0]
+    rng = FIELD_RANGES.get(name) or FIELD_RANGES.get(base)
+    ctx = err.get("ctx") or {}
+    allowed: str | None = None
+    if typ in _RANGE_TYPES or typ in _NUMBER_TYPES:
+        kind = "a whole number" if (name in INTEGER_FIELDS or typ.startswith("int")) else "a number"
+        if rng is not None:
+            allowed = _fmt_range(*rng)
+            message = f"must lie in {allowed}" if typ in _RANGE_TYPES else f"must be {kind} in {allowed}"
+            if typ == "finite_number":
+                message = f"must be a finite number in {allowed}"
+        elif typ in _RANGE_TYPES:
+            bound = next(iter(ctx.values()), "?")
+            op = _OPS[typ]
+            allowed = f"{op} {bound}"
+            message = f"must be {allowed}"
+        else:
+            message = "must be a finite number" if typ == "finite_number" else f"must be {kind}"
+    elif typ == "extra_forbidden":
+        message = "unknown field"
+    elif typ == "missing":
+        message = "is required"
+    elif typ in ("enum", "literal_error"):
+        allowed = str(ctx.get("expected", ""))
+        message = f"must be one of {allowed}"
+    elif typ == "json_invalid":  # loc is ("body", character offset)
+        pos = loc[1] if len(loc) > 1 else "?"
+        field = "body"
+        message = f"the body is not valid JSON ({ctx.get('error', 'parse error')} at character {pos})"
+    elif typ in ("too_short", "too_long"):
+        n = ctx.get("min_length") if typ == "too_short" else ctx.get("max_length")
+        allowed = "four numbers [a1, a2, b0, b1]" if base == "theta0" else f"{n} items"
+        message = f"must be {allowed}"
+    else:
+        message = str(err.get("msg", "invalid"))
+        if message.startswith("Value error, "):
+            message = message[len("Value error, ") :]
+    out: dict[str, Any] = {"field": field, "message": message}
+    if allowed is not None:
+        out["allowed"] = allowed
+    out["loc"] = [p if isinstance(p, str | int) else str(p) for p in loc]
+    out["type"] = typ
+    if "input" in err:
+        out["input"] = _input(err["input"])
+    return out
+
+
+@functools.lru_cache(maxsize=256)
+def _body_fields(endpoint: Any) -> list[str]:
+    """The field names of the endpoint's request-body model (for 'unknown field; allowed: …')."""
+    try:
+        hints = typing.get_type_hints(endpoint)
+    except Exception:
+        return []
+    for h in hints.values():
+        if isinstance(h, type) and issubclass(h, BaseModel):
+            return list(h.model_fields)
+    return []
+
+
+def _tuning_message(exc: TuningError) -> str:
+    allowed = exc.allowed
+    if allowed.startswith("["):
+        return f"must lie in {allowed}"
+    if allowed.startswith("unknown"):
+        return allowed
+    return f"must be {allowed}"
+
+
+QUERY_FIELDS = frozenset({"fields"})  # core-validated query parameters
+
+
+def error_body(field: str, message: str, *, type_: str, allowed: str | None = None,
+               value: Any = None) -> dict[str, Any]:  # fmt: skip
+    item: dict[str, Any] = {"field": field, "message": message}
+    if allowed is not None:
+        item["allowed"] = allowed
+    item["loc"] = ["query" if field in QUERY_FIELDS else "body", field]
+    item["type"] = type_
+    if value is not None:
+        item["input"] = _input(value)
+    return {"detail": [item]}
+
+
+def install(app: FastAPI) -> None:
+    """Register the handlers on ``app``."""
+
+    @app.exception_handler(RequestValidationError)
+    async def _validation(request: Request, exc: RequestValidationError) -> JSONText:
+        items = [describe(e) for e in exc.errors()]
+        # an extra field: say which fields the endpoint does take
+        known = _body_fields(request.scope.get("endpoint"))
+        for it in items:
+            if it["type"] == "extra_forbidden" and known:
+                it["message"] = f"unknown field; allowed: {', '.join(known)}"
+        return JSONText({"detail": items}, status_code=422)
+
+    @app.exception_handler(TuningError)
+    async def _tuning(request: Request, exc: TuningError) -> JSONText:
+        return JSONText(error_body(exc.field, _tuning_message(exc), type_="tuning_error",
+                                   allowed=exc.allowed, value=exc.value), status_code=422)  # fmt: skip
+
+    @app.exception_handler(ScenarioError)
+    async def _scenario(request: Request, exc: ScenarioError) -> JSONText:
+        return JSONText(error_body("scenario", str(exc), type_="scenario_error"), status_code=422)
+
+    @app.exception_handler(LoopConflictError)
+    async def _conflict(request: Request, exc: LoopConflictError) -> JSONText:
+        return JSONText(error_body(exc.field, exc.message, type_="conflict"), status_code=409)
+
+    @app.exception_handler(LoopUnavailableError)
+    async def _unavailable(request: Request, exc: LoopUnavailableError) -> JSONText:
+        return JSONText(error_body("loop", str(exc), type_="unavailable"), status_code=503)
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http(request: Request, exc: StarletteHTTPException) -> JSONText:
+        detail = exc.detail if isinstance(exc.detail, str) else "error"
+        return JSONText({"detail": [{"field": None, "message": detail, "type": "http"}]},
+                        status_code=exc.status_code, headers=getattr(exc, "headers", None))  # fmt: skip
+
+    @app.exception_handler(Exception)
+    async def _internal(request: Request, exc: Exception) -> JSONText:
+        log.exception("internal error on %s %s", request.method, request.url.path)
+        return JSONText({"detail": [{"field": None, "message": "internal error", "type": "internal"}]},
+                        status_code=500)  # fmt: skip

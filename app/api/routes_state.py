@@ -1,0 +1,41 @@
+"""Reads: the state snapshot, the event log, the built-in scenarios."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Query
+
+from controller.scenario import describe_builtins
+
+from .deps import JSONText, LoopDep
+
+router = APIRouter(prefix="/api", tags=["state"])
+
+_scenarios_cache: list[dict[str, str]] | None = None
+
+
+@router.get("/state", response_class=JSONText, summary="The latest state snapshot")
+async def get_state(loop: LoopDep) -> JSONText:
+    """Machine time, forces, slide, mode, tuning, estimators, design, reachability, health, run, alarms
+    (docs/api.md). The snapshot is at most ~20 ms old while the loop runs; a write returns a fresh one."""
+    return JSONText(loop.state())
+
+
+@router.get("/events", response_class=JSONText, summary="The event log")
+async def get_events(
+    loop: LoopDep,
+    since: Annotated[int, Query(ge=0, description="return events with id > since")] = 0,
+    limit: Annotated[int, Query(ge=1, le=10_000, description="at most this many (the oldest)")] = 1000,
+) -> JSONText:
+    evs = loop.events(since, limit)
+    oldest, newest = loop.event_ids
+    return JSONText({"events": evs, "oldest_id": oldest, "newest_id": newest})
+
+
+@router.get("/scenarios", response_class=JSONText, summary="Built-in scenarios")
+def get_scenarios() -> JSONText:
+    global _scenarios_cache
+    if _scenarios_cache is None:  # parsing every TOML file costs a few ms; they are package data
+        _scenarios_cache = describe_builtins()
+    return JSONText({"scenarios": _scenarios_cache})

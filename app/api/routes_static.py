@@ -1,0 +1,44 @@
+"""Browser files: the dashboard (package ``static``) and the chart library from its installed package.
+
+Both are located with importlib.resources, so they are served from a non-editable ``pip install .``
+as well as from a checkout. Third-party browser code is never copied into the repository (DESIGN §1):
+uPlot comes from the ``uplot-python`` package, where pip put it.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+from fastapi import APIRouter, HTTPException
+from fastapi.responses import FileResponse
+from fastapi.staticfiles import StaticFiles
+
+router = APIRouter(tags=["static"], include_in_schema=False)
+
+UPLOT_FILES = {"uPlot.iife.js": "text/javascript", "uPlot.min.css": "text/css",
+               "uPlot.iife.min.js": "text/javascript", "uPlot.mousewheel.js": "text/javascript"}  # fmt: skip
+
+
+def package_dir(package: str, sub: str = "") -> Path:
+    """The directory of an installed package's data (a regular install: a real directory)."""
+    trav = resources.files(package)
+    if sub:
+        trav = trav / sub
+    return Path(str(trav))
+
+
+@router.get("/vendor/uplot/{name}")
+def uplot_file(name: str) -> FileResponse:
+    """uPlot's script and style sheet, from the installed ``uplot`` package (only the known files)."""
+    if name not in UPLOT_FILES:
+        raise HTTPException(404, f"no such file: {name}")
+    path = package_dir("uplot", "static") / name
+    if not path.is_file():
+        raise HTTPException(404, f"{name} is not in the installed uplot package")
+    return FileResponse(path, media_type=UPLOT_FILES[name])
+
+
+def static_files() -> StaticFiles:
+    """The dashboard at ``/`` (index.html for the directory)."""
+    return StaticFiles(directory=package_dir("static"), html=True)

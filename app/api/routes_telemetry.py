@@ -1,0 +1,146 @@
+"""Telemetry: columnar samples from the ring buffer, CSV export, and the live WebSocket."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import io
+import time
+from typing import Annotated, Any
+
+import numpy as np
+from fastapi import APIRouter, Query, WebSocket, WebSocketDisconnect
+from fastapi.responses import Response
+
+from controller.tuning import TuningError
+
+from ..loop import LiveLoop
+from ..ring import FIELDS, column_list
+from .deps import JSONText, LoopDep, LoopWsDep, dumps
+
+router = APIRouter(tags=["telemetry"])
+
+MAX_ROWS = 300_000
+DEFAULT_LIMIT = 20_000
+WS_MAX_ROWS = 2_000  # per frame: a client that fell behind gets the newest rows (latest wins)
+
+
+def parse_fields(fields: str | None) -> tuple[str, ...]:
+    """Comma-separated field names (None or empty: all); unknown names raise TuningError on 'fields'."""
+    if not fields:
+        return FIELDS
+    names = tuple(f.strip() for f in fields.split(",") if f.strip())
+    for f in names:
+        if f not in FIELDS:
+            raise TuningError("fields", f, f"comma-separated names from: {', '.join(FIELDS)}")
+    return names
+
+
+def columns(loop: LiveLoop, since: int, every: int, fields: tuple[str, ...], limit: int) -> dict[str, Any]:
+    """{"seq": [...], field: [...], ...} plus oldest_seq, newest_seq, more."""
+    seq, cols = loop.ring.read(since, every=every, fields=fields, limit=limit)
+    out: dict[str, Any] = {"seq": seq.tolist()}
+    for f in fields:
+        out[f] = column_list(f, cols[f])
+    newest = loop.ring.written
+    out["oldest_seq"] = loop.ring.oldest
+    out["newest_seq"] = newest
+    last = int(seq[-1]) if len(seq) else max(since, loop.ring.oldest - 1)
+    out["more"] = newest - last >= every
+    return out
+
+
+@router.get("/api/telemetry", response_class=JSONText, summary="Columnar samples after a sequence number")
+def get_telemetry(
+    loop: LoopDep,
+    since: Annotated[int, Query(ge=0, description="samples with seq > since")] = 0,
+    every: Annotated[int, Query(ge=1, le=MAX_ROWS, description="every N-th sample (seq % N == 0)")] = 1,
+    fields: Annotated[str | None, Query(description="comma-separated field names (default: all)")] = None,
+    limit: Annotated[int, Query(ge=1, le=MAX_ROWS, description="at most this many rows (oldest first)")] = (
+        DEFAULT_LIMIT
+    ),
+) -> JSONText:
+    return JSONText(columns(loop, since, every, parse_fields(fields), limit))
+
+
+@router.get("/api/export.csv", summary="The last N seconds of samples as CSV", response_class=Response)
+def export_csv(
+    loop: LoopDep,
+    seconds: Annotated[float, Query(gt=0, le=60, allow_inf_nan=False, description="window (s)")] = 10.0,
+) -> Response:
+    """Samples of the present run (run_id) only; header row with the field names (units in them)."""
+    ts = loop.scenario.machine.ts_s
+    n = max(1, round(seconds / ts))
+    since = max(0, loop.ring.written - n)
+    seq, cols = loop.ring.read(since, fields=FIELDS, limit=n)
+    run_id = loop.state()["run_id"]
+    keep = cols["run_id"] == run_id
+    table = np.column_stack([seq[keep].astype(float)] + [cols[f][keep] for f in FIELDS]) if len(seq) else None
+    buf = io.StringIO()
+    buf.write(",".join(("seq", *FIELDS)) + "\n")
+    if table is not None and len(table):
+        np.savetxt(buf, table, delimiter=",", fmt="%.10g")
+    name = f"millforce-{loop.scenario.name}-run{run_id}.csv"
+    return Response(buf.getvalue(), media_type="text/csv",
+                    headers={"Content-Disposition": f'attachment; filename="{name}"'})  # fmt: skip
+
+
+@router.websocket("/ws/telemetry")
+async def ws_telemetry(
+    websocket: WebSocket,
+    loop: LoopWsDep,
+    hz: Annotated[float, Query(ge=1, le=60, allow_inf_nan=False, description="frames per second")] = 30.0,
+    every: Annotated[int, Query(ge=1, le=MAX_ROWS, description="every N-th sample in a frame")] = 10,
+    fields: Annotated[str | None, Query(description="comma-separated sample fields (default: all)")] = None,
+) -> None:
+    """Frames {"type": "frame", "state": {…}, "samples": {…columnar since the last frame…}} at ``hz``.
+    Each frame is built from the newest data when it is sent, so a slow client skips frames instead of
+    queueing them (latest wins) and the loop never waits for anyone."""
+    try:
+        names = parse_fields(fields)
+    except TuningError as exc:
+        await websocket.close(code=1008, reason=f"fields: {exc.allowed}"[:120])
+        return
+    await websocket.accept()
+    period = 1.0 / hz
+    since = loop.ring.written
+    closed = asyncio.Event()
+
+    async def receive() -> None:  # notices the client leaving even when nothing is sent
+        try:
+            while True:
+                msg = await websocket.receive()
+                if msg["type"] == "websocket.disconnect":
+                    break
+        except (WebSocketDisconnect, RuntimeError):
+            pass
+        finally:
+            closed.set()
+
+    receiver = asyncio.create_task(receive())
+    next_t = time.monotonic()
+    try:
+        while not closed.is_set():
+            floor = loop.ring.written - WS_MAX_ROWS * every
+            samples = columns(loop, max(since, floor), every, names, WS_MAX_ROWS)
+            seqs = samples["seq"]
+            if seqs:
+                since = seqs[-1]
+            for k in ("oldest_seq", "more"):
+                samples.pop(k)
+            frame = {"type": "frame", "state": loop.state(), "samples": samples}
+            await websocket.send_text(dumps(frame))
+            next_t += period
+            now = time.monotonic()
+            if next_t < now:  # fell behind (slow client or busy server): skip, don't burst
+                next_t = now
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(closed.wait(), timeout=next_t - now)
+    except (WebSocketDisconnect, RuntimeError, OSError):
+        pass  # the client went away mid-send
+    finally:
+        receiver.cancel()
+        with contextlib.suppress(asyncio.CancelledError, Exception):
+            await receiver
+        with contextlib.suppress(Exception):
+            await websocket.close()

@@ -1,0 +1,130 @@
+"""Request schemas. Units are in the field names; bounds come from ``controller.tuning.RANGES`` (the one
+source of truth) and appear in the OpenAPI schema. Every model forbids unknown fields and NaN/±inf, and
+numbers are strict (a string or a boolean is not a number)."""
+
+from __future__ import annotations
+
+import dataclasses
+from enum import StrEnum
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, create_model, model_validator
+
+from controller import MODES, Tuning
+from controller.tuning import RANGES, THETA_BOUND, field_names
+
+from ..loop import ACTIONS, MAX_STEP, SPEED_RANGE
+
+TUNABLES = tuple(field_names())
+
+
+def _args(annotation: Any) -> tuple[Any, ...]:
+    return getattr(annotation, "__args__", (annotation,))
+
+
+# name -> (min, max) of every bounded number a client can send: the tunables, plus the API's own
+FIELD_RANGES: dict[str, tuple[float, float]] = {
+    **RANGES,
+    "force_n": RANGES["reference_n"],
+    "steps": (1, MAX_STEP),
+    "factor": SPEED_RANGE,
+    "theta0": (-THETA_BOUND, THETA_BOUND),  # each element
+}
+INTEGER_FIELDS = frozenset({"steps", "since", "every", "limit", "seed"})
+
+Mode = StrEnum("Mode", {m: m for m in MODES})  # type: ignore[misc]  # built from the core's list
+Action = Literal["start", "pause", "resume", "step", "reset"]
+assert set(Action.__args__) == set(ACTIONS)  # type: ignore[attr-defined]
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+
+class SetpointIn(Strict):
+    force_n: Annotated[
+        float,
+        Field(ge=RANGES["reference_n"][0], le=RANGES["reference_n"][1], strict=True,
+              description="reference force F_ref (N)"),
+    ]
+
+
+_DESCRIPTIONS = {
+    "reference_n": "set-point F_ref (N)",
+    "wn_rad_s": "desired closed-loop natural frequency ωn (rad/s)",
+    "xi": "desired closed-loop damping ξ (1)",
+    "lam": "forgetting factor λ of the RLS estimators (1)",
+    "reset_steps": "covariance reset period per estimator (samples)",
+    "p0": "initial / reset covariance P(0) = p0·I",
+    "theta0": "initial estimate θ0 = [a1, a2, b0, b1]",
+    "d": "dead time of the design (samples)",
+    "travel_um": "command limit ± (µm)",
+    "ki_um_per_ns": "integral gain of the fixed controller (µm per N·s)",
+    "trace_p_max": "covariance bound of the robust controller (trace P)",
+}
+
+
+def _tuning_field(f: dataclasses.Field[Any]) -> tuple[Any, Any]:
+    """(annotation, default) of one optional tunable, bounds from RANGES. The annotation is not
+    Optional: a field left out keeps its value (the default is not validated), an explicit null is
+    refused like any other non-number."""
+    desc = _DESCRIPTIONS.get(f.name, f.name)
+    if f.name == "theta0":
+        item = Annotated[float, Field(ge=-THETA_BOUND, le=THETA_BOUND, strict=True)]
+        typ: Any = Annotated[list[item], Field(min_length=4, max_length=4)]  # type: ignore[valid-type]
+        return typ, Field(default=None, description=desc)
+    kind = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", "")
+    if f.name in RANGES:
+        lo, hi = RANGES[f.name]
+        base: Any = int if kind == "int" else float
+        return base, Field(default=None, ge=lo, le=hi, strict=True, description=desc)
+    if kind == "bool":
+        return bool, Field(default=None, strict=True, description=desc)
+    return Any, Field(default=None, description=desc)  # the core validates it
+
+
+class _TuningBase(Strict):
+    def changes(self) -> dict[str, Any]:
+        """The fields the client sent."""
+        return {k: getattr(self, k) for k in self.model_fields_set}
+
+
+# Generated from controller.Tuning, so a tunable added to the core is at once part of the API.
+TuningIn = create_model(  # type: ignore[call-overload]
+    "TuningIn",
+    __base__=_TuningBase,
+    __doc__="Any subset of the tunables; the rest stay as they are.",
+    **{f.name: _tuning_field(f) for f in dataclasses.fields(Tuning)},
+)
+INTEGER_FIELDS = INTEGER_FIELDS | {n for n, f in TuningIn.model_fields.items() if int in _args(f.annotation)}
+
+
+class ControllerIn(Strict):
+    mode: Mode = Field(description="controller: " + ", ".join(MODES))
+
+
+class ScenarioIn(Strict):
+    """Exactly one of ``name`` (a built-in) and ``scenario`` (an inline table, as in a TOML file)."""
+
+    name: str | None = Field(default=None, min_length=1, max_length=100, description="built-in scenario")
+    scenario: dict[str, Any] | None = Field(default=None, description="inline scenario table")
+    seed: Annotated[int, Field(ge=0, le=2**32 - 1, strict=True)] | None = Field(
+        default=None, description="noise seed (default: keep the present one)"
+    )
+
+    @model_validator(mode="after")
+    def _one_of(self) -> ScenarioIn:
+        if (self.name is None) == (self.scenario is None):
+            raise ValueError("give exactly one of 'name' (built-in) and 'scenario' (an inline table)")
+        return self
+
+
+class RunIn(Strict):
+    action: Action
+    steps: Annotated[int, Field(ge=1, le=MAX_STEP, strict=True, description="samples for 'step'")] = 1
+
+
+class SpeedIn(Strict):
+    factor: Annotated[float, Field(ge=SPEED_RANGE[0], le=SPEED_RANGE[1], strict=True)] | None = Field(
+        description="real-time factor, or null for as fast as possible"
+    )

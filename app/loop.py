@@ -1,0 +1,799 @@
+"""The live loop: one thread owns the :class:`controller.Simulator` and steps it in soft real time.
+
+Pacing. The loop thread wakes every ``TICK_S`` (10 ms) of wall time and advances the machine by the
+samples due since its pacing anchor: ``speed · TICK_S / Ts`` per tick (50 at 1×, 5 at 0.1×, 500 at 10×).
+Fractional counts carry over, so every speed is exact on average. A wake-up more than one tick late is an
+*overrun*: that tick's samples are still run, the backlog of missed ticks is dropped (the loop re-anchors
+rather than bursting to catch up) and the real-time factor shows the loss. ``speed=None`` runs as fast as
+the machine allows, in slices of about 10 ms of wall time.
+
+Commands. Other threads never touch the simulator. They call the public methods below, which validate in
+the caller's thread where possible (bad input raises and changes nothing), put a closure on a queue and
+wait on a :class:`concurrent.futures.Future`. The loop thread applies queued commands between batches of
+samples (it sleeps *on the queue*, so a command is applied at once when the loop is idle or waiting for
+its next tick), publishes a fresh snapshot and resolves the future with the state the command produced.
+
+Telemetry. Every sample goes into a preallocated :class:`app.ring.Ring` (60 s at 5 kHz); the reachable
+force range is recomputed every ``REACH_EVERY_S`` (10 ms) of machine time and held in between. The event
+log is a bounded deque with monotonic ids. A snapshot (``Simulator.snapshot()``, about 0.1–0.3 ms) is taken
+at ``publish_hz`` of wall time and after every command; readers get the latest one (latest wins).
+
+Faults. An exception inside a step does not kill the service: the loop enters the ``fault`` run state,
+raises an alarm and logs it, holds the feed and commands the slide to the retract position
+(−travel, the tool leaves the cut) for ``FAULT_SETTLE_S`` of machine time, stepping only the machine
+model, then stands still. ``reset`` (or a scenario switch) clears the fault.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import queue
+import sys
+import threading
+import time
+import tomllib
+from collections import deque
+from collections.abc import Callable, Collection, Mapping
+from concurrent.futures import Future
+from concurrent.futures import TimeoutError as FutureTimeout
+from dataclasses import dataclass
+from importlib import resources
+from typing import Any
+
+import numpy as np
+
+from controller import (
+    Scenario,
+    ScenarioError,
+    Simulator,
+    Tuning,
+    builtin_names,
+    load_scenario,
+    scenario_from_dict,
+)
+from controller.adaptive import AdaptiveController
+from controller.scenario import check_fault
+from controller.tuning import TuningError, check_mode
+
+from .ring import STORED, Ring
+
+TICK_S = 0.01  # wall period of the paced loop
+REACH_EVERY_S = 0.01  # machine time between two evaluations of the reachable force range
+FAULT_SETTLE_S = 0.2  # machine time the slide is driven to the retract position after a fault
+SPEED_RANGE = (0.1, 10.0)  # allowed speed factors (None: as fast as possible)
+MAX_STEP = 50_000  # longest single-step command (10 s of machine time at 5 kHz)
+EVENT_LOG_LEN = 10_000
+COMMAND_TIMEOUT_S = 10.0  # a caller waits at most this long for the loop to apply its command
+HEALTH_WINDOW_TICKS = 1000  # lateness percentiles over the last 10 s of ticks
+RTF_WINDOW_S = 2.0  # real-time factor measured over the last 2 s of wall time
+
+RUNNING, PAUSED, FINISHED, FAULT = "running", "paused", "finished", "fault"
+RUN_STATES = (RUNNING, PAUSED, FINISHED, FAULT)
+ACTIONS = ("start", "pause", "resume", "step", "reset")
+
+_NAN = math.nan
+_NO_ESTIMATOR = (_NAN, _NAN, _NAN, *([_NAN] * 8))  # active, trace_p0, trace_p1, θ0 (4), θ1 (4)
+
+
+class LoopError(Exception):
+    """Base of the errors a command can raise besides validation errors."""
+
+
+class LoopConflictError(LoopError):
+    """The command does not fit the run state (for example ``resume`` while in ``fault``)."""
+
+    def __init__(self, field: str, message: str) -> None:
+        self.field = field
+        self.message = message
+        super().__init__(message)
+
+
+class LoopUnavailableError(LoopError):
+    """The loop thread is not running, is busy beyond the timeout, or has stopped."""
+
+
+@dataclass
+class Alarm:
+    """A latched alarm. ``active`` turns false when its cause is cleared (reset); issue 7 adds
+    acknowledgement, which sets ``acknowledged``."""
+
+    id: int
+    kind: str
+    message: str
+    t_s: float
+    acknowledged: bool = False
+    active: bool = True
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"id": self.id, "kind": self.kind, "message": self.message, "t_s": self.t_s,
+                "acknowledged": self.acknowledged, "active": self.active}  # fmt: skip
+
+
+def jsonable(obj: Any) -> Any:
+    """``obj`` with tuples as lists, numpy scalars as Python numbers and NaN/±inf as None (JSON has no
+    NaN; a dropout fault puts NaN in the force)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, Mapping):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.generic):
+        return jsonable(obj.item())
+    if isinstance(obj, np.ndarray):
+        return jsonable(obj.tolist())
+    return obj
+
+
+def resolve_scenario(spec: str | Mapping[str, Any]) -> tuple[Scenario, frozenset[str], bool]:
+    """A built-in name or an inline table (TOML-equivalent) → (scenario, the tuning keys it sets, whether
+    it sets the mode). Only built-ins are looked up by name: a remote client must not make the server
+    read files. Errors: TuningError on ``name``, ScenarioError naming the key."""
+    if isinstance(spec, str):
+        names = builtin_names()
+        if spec not in names:
+            raise TuningError("name", spec, f"one of the built-in scenarios {', '.join(names)}")
+        raw = tomllib.loads((resources.files("controller") / "scenarios" / f"{spec}.toml").read_text("utf-8"))
+        sc = load_scenario(spec)
+    else:
+        raw = dict(spec)
+        nm = raw.get("name") or "inline"
+        try:
+            sc = scenario_from_dict(raw, name=nm)
+        except ScenarioError:
+            raise
+        except (TypeError, ValueError, KeyError, AttributeError) as exc:  # a malformed table
+            raise ScenarioError(f"invalid scenario table: {exc}") from None
+    tun = raw.get("tuning", {})
+    return sc, frozenset(tun) if isinstance(tun, Mapping) else frozenset(), "mode" in raw
+
+
+def merge_tuning(user: Tuning, scenario: Tuning, explicit: Collection[str] | None) -> Tuning:
+    """The tuning after a scenario switch: the user's tuning with the scenario's values for the keys the
+    scenario sets explicitly (all of them when ``explicit`` is None)."""
+    if explicit is None:
+        return scenario
+    sd = scenario.as_dict()
+    return user.replace(**{k: sd[k] for k in explicit if k in sd})
+
+
+class LiveLoop:
+    """The live machine. Construct, :meth:`start`, call commands from any thread, :meth:`stop`.
+
+    ``scenario``: built-in name, TOML path or :class:`Scenario`; ``mode``: controller (default: the
+    scenario's); ``speed``: real-time factor in [0.1, 10] or None (as fast as possible); ``running``:
+    whether the loop runs at once or waits for ``start``; ``publish_hz``: snapshot rate (wall).
+    """
+
+    def __init__(
+        self,
+        scenario: str | Scenario = "demo",
+        *,
+        mode: str | None = None,
+        seed: int = 0,
+        speed: float | None = 1.0,
+        running: bool = True,
+        publish_hz: float = 50.0,
+        ring_capacity: int = 300_000,
+        event_log_len: int = EVENT_LOG_LEN,
+    ) -> None:
+        sc = load_scenario(scenario) if isinstance(scenario, str) else scenario
+        if mode is not None:
+            check_mode(mode)
+        self._check_speed(speed)
+        self.ring = Ring(ring_capacity)
+        self._max_write = self.ring.max_write
+        self._queue: queue.Queue[tuple[Callable[[], None], Future[dict[str, Any]]] | None] = queue.Queue(
+            maxsize=1000
+        )
+        self._thread: threading.Thread | None = None
+        self._stop = False
+        self._publish_period = 1.0 / publish_hz
+        self._next_publish = 0.0
+        # event log and alarms: written by the loop thread, read by any thread
+        self._events: deque[dict[str, Any]] = deque(maxlen=event_log_len)
+        self._next_event_id = 1
+        self._alarms: list[Alarm] = []
+        self._next_alarm_id = 1
+        self._alarm_lock = threading.Lock()
+        # health
+        self.speed: float | None = speed
+        self.overruns = 0
+        self.ticks = 0
+        self._lateness: deque[float] = deque(maxlen=HEALTH_WINDOW_TICKS)
+        self._rtf_samples: deque[tuple[float, float]] = deque()
+        self._machine_s = 0.0  # machine time advanced since the loop was made (never reset)
+        self._work_s = 0.0  # wall time spent stepping, for the cost per step
+        self._work_steps = 0
+        self.run_id = 0
+        self.run_state = RUNNING if running else PAUSED
+        self._fault_left = 0
+        self._install(Simulator(sc, mode=mode or sc.mode, seed=seed), log=False)
+        self._anchor(time.perf_counter())
+        self._publish()
+
+    # ================================================================================================
+    # lifecycle
+    # ================================================================================================
+    def start(self) -> None:
+        """Start the loop thread (idempotent)."""
+        if self._thread is not None and self._thread.is_alive():
+            return
+        # the loop holds the GIL for whole batches; a 1 ms switch interval keeps the web thread responsive
+        sys.setswitchinterval(0.001)
+        self._stop = False
+        self._anchor(time.perf_counter())
+        self._thread = threading.Thread(target=self._main, name="millforce-loop", daemon=True)
+        self._thread.start()
+
+    def stop(self, timeout: float = 2.0) -> bool:
+        """Stop the loop thread and join it; pending commands fail. Returns whether it ended in time."""
+        self._stop = True
+        with contextlib.suppress(queue.Full):
+            self._queue.put_nowait(None)  # wake it
+        t = self._thread
+        ended = True
+        if t is not None and t is not threading.current_thread():
+            t.join(timeout)
+            ended = not t.is_alive()
+        while True:  # nobody will apply these any more
+            try:
+                item = self._queue.get_nowait()
+            except queue.Empty:
+                break
+            if item is not None:
+                item[1].set_exception(LoopUnavailableError("the loop has stopped"))
+        return ended
+
+    @property
+    def alive(self) -> bool:
+        return self._thread is not None and self._thread.is_alive() and not self._stop
+
+    def __enter__(self) -> LiveLoop:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    # ================================================================================================
+    # reads (any thread)
+    # ================================================================================================
+    def state(self) -> dict[str, Any]:
+        """The latest snapshot (docs/api.md "state") with the loop's health, run state and alarms."""
+        st = dict(self._snapshot)
+        st["health"] = jsonable(self.health())
+        st["alarms"] = self.alarms()
+        return st
+
+    @property
+    def tuning(self) -> Tuning:
+        """The tuning in force (immutable; republished by the loop thread)."""
+        return self._tuning
+
+    @property
+    def scenario(self) -> Scenario:
+        return self._scenario
+
+    def health(self) -> dict[str, Any]:
+        """rtf: measured machine/wall time over the last 2 s (0 when not stepping); lateness of the
+        paced ticks (ms, None when not paced); overruns since start; step_us: wall cost per sample."""
+        lat = list(self._lateness)  # one C call: atomic under the GIL
+        rtf_s = list(self._rtf_samples)
+        rtf = 0.0
+        if len(rtf_s) >= 2 and rtf_s[-1][0] > rtf_s[0][0]:
+            rtf = (rtf_s[-1][1] - rtf_s[0][1]) / (rtf_s[-1][0] - rtf_s[0][0])
+        p50 = p99 = None
+        if lat:
+            a = np.asarray(lat)
+            p50, p99 = (float(v) * 1e3 for v in np.percentile(a, [50.0, 99.0]))
+        steps = self._work_steps
+        return {
+            "rtf": rtf if self._stepping() else 0.0,
+            "speed": self.speed,
+            "lateness_p50_ms": p50,
+            "lateness_p99_ms": p99,
+            "overruns": self.overruns,
+            "ticks": self.ticks,
+            "step_us": self._work_s / steps * 1e6 if steps else None,
+        }
+
+    def alarms(self) -> list[dict[str, Any]]:
+        with self._alarm_lock:
+            return [a.as_dict() for a in self._alarms]
+
+    def events(self, since: int = 0, limit: int | None = None) -> list[dict[str, Any]]:
+        """Events with ``id > since``, oldest first (at most ``limit``, the oldest of them)."""
+        evs = list(self._events)  # atomic copy
+        if not evs:
+            return []
+        start = max(0, since - evs[0]["id"] + 1)  # ids are contiguous
+        out = evs[start:]
+        return out[:limit] if limit is not None else out
+
+    @property
+    def event_ids(self) -> tuple[int, int]:
+        """(oldest, newest) id in the log; (next, next − 1) when empty."""
+        evs = list(self._events)
+        if not evs:
+            return self._next_event_id, self._next_event_id - 1
+        return evs[0]["id"], evs[-1]["id"]
+
+    # ================================================================================================
+    # commands (any thread): validate here, apply in the loop thread, return the resulting state
+    # ================================================================================================
+    def set_reference(self, force_n: float) -> dict[str, Any]:
+        """New set-point F_ref (N)."""
+        self._tuning.replace(reference_n=force_n)  # validates: TuningError names the field
+
+        def apply() -> None:
+            self.sim.set_tuning(reference_n=force_n)
+            self.sim.log("command", f"reference_n {force_n:g} N")
+
+        return self._call(apply)
+
+    def set_tuning(self, **changes: Any) -> dict[str, Any]:
+        """Change tunables (any of controller.tuning's fields); validated as a whole."""
+        self._tuning.replace(**changes)
+
+        def apply() -> None:
+            if changes:
+                self.sim.set_tuning(**changes)
+                self.sim.log("command", "tuning " + ", ".join(f"{k}={v}" for k, v in changes.items()))
+
+        return self._call(apply)
+
+    def set_mode(self, mode: str) -> dict[str, Any]:
+        """Switch the controller (bumpless: the new one starts from the present command)."""
+        check_mode(mode)
+
+        def apply() -> None:
+            self.sim.set_mode(mode)  # logs its own "command" event
+
+        return self._call(apply)
+
+    def set_scenario(
+        self,
+        scenario: Scenario,
+        *,
+        explicit_tuning: Collection[str] | None = None,
+        explicit_mode: bool = True,
+        seed: int | None = None,
+    ) -> dict[str, Any]:
+        """Switch to another scenario: a new simulator from t = 0. The user's tuning is kept except for
+        the keys the scenario sets (``explicit_tuning``; None: take all of the scenario's tuning); the
+        user's mode is kept unless the scenario sets one (``explicit_mode``). The run state is kept
+        (``finished`` and ``fault`` become ``paused``)."""
+        if seed is not None and not (isinstance(seed, int) and seed >= 0):
+            raise TuningError("seed", seed, "a whole number ≥ 0")
+
+        def apply() -> None:
+            tuning = merge_tuning(self.sim.tuning, scenario.tuning, explicit_tuning)
+            mode = scenario.mode if explicit_mode else self.sim.mode
+            sim = Simulator(scenario, mode=mode, seed=self.sim.seed if seed is None else seed, tuning=tuning)
+            self._install(sim, log=True)
+            self._clear_fault()
+            if self.run_state in (FINISHED, FAULT):
+                self.run_state = PAUSED
+            self._restart_health()
+
+        return self._call(apply)
+
+    def run(self, action: str, steps: int = 1) -> dict[str, Any]:
+        """start | pause | resume | step (``steps`` samples, pausing first) | reset (to t = 0).
+
+        start: run (from ``finished``: reset first); resume: continue a paused run; pause: hold;
+        step: advance exactly ``steps`` samples (stops at a finite scenario's end); reset: back to t = 0,
+        clears a fault (``fault``/``finished`` → ``paused``, otherwise the run state is kept)."""
+        if action not in ACTIONS:
+            raise TuningError("action", action, f"one of {', '.join(ACTIONS)}")
+        if action == "step" and (
+            isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= MAX_STEP
+        ):
+            raise TuningError("steps", steps, f"a whole number in [1, {MAX_STEP}]")
+
+        def apply() -> None:
+            st = self.run_state
+            if action == "reset":
+                self._reset()
+                return
+            if st == FAULT and action in ("start", "resume", "step"):
+                raise LoopConflictError("action", f"the loop is in fault; reset before '{action}'")
+            if action == "pause":
+                if st == RUNNING:
+                    self._set_run(PAUSED)
+            elif action == "start":
+                if st == FINISHED:
+                    self._reset()
+                self._set_run(RUNNING)
+            elif action == "resume":
+                if st == FINISHED:
+                    raise LoopConflictError("action", "the scenario has finished; 'start' or 'reset' it")
+                self._set_run(RUNNING)
+            elif action == "step":
+                if st == FINISHED:
+                    raise LoopConflictError("action", "the scenario has finished; 'reset' it to step again")
+                if st == RUNNING:
+                    self._set_run(PAUSED)
+                left = steps
+                while left > 0 and self.run_state == PAUSED:
+                    n = min(left, self._max_write)
+                    done = self._advance(n)
+                    left -= n
+                    if done < n:
+                        break
+
+        return self._call(apply)
+
+    def set_speed(self, factor: float | None) -> dict[str, Any]:
+        """Real-time factor in [0.1, 10], or None for as fast as possible."""
+        self._check_speed(factor)
+
+        def apply() -> None:
+            self.speed = factor
+            self._restart_health()
+            self._log("command", "speed " + ("max" if factor is None else f"{factor:g}x"))
+
+        return self._call(apply)
+
+    def inject_fault(self, name: str) -> dict[str, Any]:
+        """Inject a machine fault (dropout, stale, spike, stuck, tool_breakage, inclusion, clear)."""
+        try:
+            check_fault(name)
+        except ValueError as exc:
+            raise TuningError("fault", name, str(exc)) from None
+
+        def apply() -> None:
+            self.sim.inject_fault(name)
+
+        return self._call(apply)
+
+    def call(self, fn: Callable[[Simulator], None]) -> dict[str, Any]:
+        """Run ``fn(simulator)`` in the loop thread between steps (for extensions); returns the state."""
+        return self._call(lambda: fn(self.sim))
+
+    # ================================================================================================
+    # loop thread
+    # ================================================================================================
+    @staticmethod
+    def _check_speed(factor: float | None) -> None:
+        lo, hi = SPEED_RANGE
+        if factor is None:
+            return
+        if isinstance(factor, bool) or not isinstance(factor, int | float) or not (lo <= factor <= hi):
+            raise TuningError("factor", factor, f"[{lo:g}, {hi:g}] or null (as fast as possible)")
+
+    def _call(self, fn: Callable[[], None]) -> dict[str, Any]:
+        if threading.current_thread() is self._thread:  # from inside the loop (an extension): apply now
+            fn()
+            self._publish()
+            return self.state()
+        if not self.alive:
+            raise LoopUnavailableError("the loop is not running")
+        fut: Future[dict[str, Any]] = Future()
+        try:
+            self._queue.put_nowait((fn, fut))
+        except queue.Full:
+            raise LoopUnavailableError("the loop is busy; too many pending commands") from None
+        try:
+            return fut.result(timeout=COMMAND_TIMEOUT_S)
+        except FutureTimeout:
+            fut.cancel()
+            msg = f"the loop did not apply the command within {COMMAND_TIMEOUT_S:g} s"
+            raise LoopUnavailableError(msg) from None
+
+    def _main(self) -> None:
+        while not self._stop:
+            try:
+                self._once()
+            except Exception as exc:  # a bug in the loop itself: fault, keep serving the API
+                self._enter_fault(exc, where="loop")
+                time.sleep(TICK_S)
+
+    def _once(self) -> None:
+        self._drain()
+        if self._stop:
+            return
+        now = time.perf_counter()
+        if now >= self._next_publish:
+            self._publish()
+        if not self._stepping():
+            self._wait(self._next_publish - now)
+            return
+        if self.speed is None:
+            self._tick_fast()
+            return
+        if now < self._next_tick:
+            self._wait(min(self._next_tick, self._next_publish) - now)
+            return
+        late = now - self._next_tick
+        self._lateness.append(late)
+        self._tick_i += 1
+        target = int(self._tick_i * self._steps_per_tick + 1e-9)
+        n = target - self._anchor_steps
+        self._anchor_steps = target
+        if n > 0:
+            self._timed_advance(n)
+        self.ticks += 1
+        self._rtf_samples.append((now, self._machine_s))
+        self._trim_rtf(now)
+        if late > TICK_S:  # missed at least one whole tick: count it and drop the backlog
+            self.overruns += 1
+            self._anchor(time.perf_counter())
+        else:
+            self._next_tick += TICK_S
+
+    def _stepping(self) -> bool:
+        return self.run_state == RUNNING or (self.run_state == FAULT and self._fault_left > 0)
+
+    def _tick_fast(self) -> None:
+        """As fast as possible: 10 ms machine-time chunks for about 10 ms of wall time."""
+        t0 = time.perf_counter()
+        chunk = max(1, round(0.01 / self.sim.ts_s))
+        while True:
+            done = self._timed_advance(chunk)
+            now = time.perf_counter()
+            if done < chunk or now - t0 >= TICK_S or not self._queue.empty():
+                break
+            if self.run_state not in (RUNNING, FAULT):
+                break
+        self.ticks += 1
+        self._rtf_samples.append((now, self._machine_s))
+        self._trim_rtf(now)
+
+    def _trim_rtf(self, now: float) -> None:
+        r = self._rtf_samples
+        while len(r) > 2 and r[0][0] < now - RTF_WINDOW_S:
+            r.popleft()
+
+    def _wait(self, timeout: float) -> None:
+        """Sleep up to ``timeout`` s, waking at once to apply a command."""
+        try:
+            item = self._queue.get(timeout=max(0.0, timeout))
+        except queue.Empty:
+            return
+        self._apply(item)
+
+    def _drain(self) -> None:
+        while True:
+            try:
+                item = self._queue.get_nowait()
+            except queue.Empty:
+                return
+            self._apply(item)
+
+    def _apply(self, item: tuple[Callable[[], None], Future[dict[str, Any]]] | None) -> None:
+        if item is None:  # the stop sentinel
+            return
+        fn, fut = item
+        if not fut.set_running_or_notify_cancel():
+            return
+        try:
+            fn()
+        except Exception as exc:  # validation or conflict: the caller gets it; the loop goes on
+            fut.set_exception(exc)
+            self._drain_sim_events()
+            self._publish()
+            return
+        self._drain_sim_events()  # the command's own log lines
+        self._publish()
+        fut.set_result(self.state())
+
+    def _anchor(self, now: float) -> None:
+        """Restart pacing from ``now``: the next tick is one period away, no backlog."""
+        self._next_tick = now + TICK_S
+        self._tick_i = 0
+        self._anchor_steps = 0
+        ts = self.sim.ts_s
+        self._steps_per_tick = (self.speed or 1.0) * TICK_S / ts
+
+    def _restart_health(self) -> None:
+        self._anchor(time.perf_counter())
+        self._lateness.clear()
+        self._rtf_samples.clear()
+
+    def _set_run(self, state: str) -> None:
+        if state != self.run_state:
+            self.run_state = state
+            self._log("command", f"run {state}")
+            self._restart_health()
+
+    def _install(self, sim: Simulator, *, log: bool) -> None:
+        """Make ``sim`` the live simulator (loop thread, or the constructor before the thread runs)."""
+        self.sim = sim
+        self._scenario = sim.scenario
+        self._tuning = sim.tuning
+        self.run_id += 1
+        self._begin_run()
+        if log:
+            self._log("scenario", f"scenario {sim.scenario.name} (mode {sim.mode}, seed {sim.seed})")
+
+    def _begin_run(self) -> None:
+        sim = self.sim
+        self._reach = sim.machine.reachable_range(sim.tuning.travel_um)
+        self._reach_every = max(1, round(REACH_EVERY_S / sim.ts_s))
+        self._next_reach = self._reach_every
+        dur = sim.scenario.duration_s
+        self._end_k = None if dur is None else round(dur / sim.ts_s)
+        self._fault_left = 0
+
+    def _reset(self) -> None:
+        if self.run_state == FAULT:
+            # the simulator raised mid-step: its state is suspect, build a fresh one
+            old = self.sim
+            self.sim = Simulator(old.scenario, mode=old.mode, seed=old.seed, tuning=old.tuning)
+        else:
+            self.sim.reset()
+        self._tuning = self.sim.tuning
+        self.run_id += 1
+        self._begin_run()
+        self._clear_fault()
+        if self.run_state in (FAULT, FINISHED):
+            self.run_state = PAUSED
+        self._log("command", f"reset (run {self.run_id})")
+        self._restart_health()
+
+    def _timed_advance(self, n: int) -> int:
+        t0 = time.perf_counter()
+        done = 0
+        while n > 0:
+            k = min(n, self._max_write)
+            d = self._advance(k)
+            done += d
+            n -= k
+            if d < k:
+                break
+        self._work_s += time.perf_counter() - t0
+        self._work_steps += done
+        return done
+
+    def _advance(self, n: int) -> int:
+        """Step up to ``n`` (≤ max_write) samples, record them; returns how many were done."""
+        sim = self.sim
+        if self.run_state == FAULT:
+            n = min(n, self._fault_left)
+            step = self._safe_step
+        else:
+            step = sim.step
+        if self._end_k is not None:
+            n = min(n, self._end_k - sim.k)
+        if n <= 0:
+            if self.run_state != FAULT:
+                self._finish()
+            return 0
+        m = sim.machine
+        guide = m.guide
+        rows: list[tuple[float, ...]] = []
+        append = rows.append
+        run_id = float(self.run_id)
+        reach_lo, reach_hi = self._reach
+        next_reach = self._next_reach
+        every = self._reach_every
+        error: BaseException | None = None
+        done = 0
+        try:
+            for _ in range(n):
+                step()
+                k = sim.k
+                tun = sim.tuning
+                if k >= next_reach:
+                    reach_lo, reach_hi = m.reachable_range(tun.travel_um)
+                    next_reach = k + every
+                ctrl = sim.controller
+                if isinstance(ctrl, AdaptiveController):
+                    e0, e1 = ctrl.estimators
+                    est = (float(ctrl.active), e0.trace_p(), e1.trace_p(), *e0.theta, *e1.theta)
+                else:
+                    est = _NO_ESTIMATOR
+                append((sim.t_s, m.x_mm, tun.reference_n, sim.force_n, m.ff_n, m.ffn_n, sim.command_um,
+                        guide.position_um, 1.0 if sim.saturated else 0.0, *est, reach_lo, reach_hi,
+                        run_id))  # fmt: skip
+                done += 1
+        except Exception as exc:  # the controller or the model raised: record what we have, then fault
+            error = exc
+        self._reach = (reach_lo, reach_hi)
+        self._next_reach = next_reach
+        if rows:
+            self.ring.write(rows)
+        self._machine_s += done * sim.ts_s
+        self._drain_sim_events()
+        self._tuning = sim.tuning  # the schedule may have changed it
+        if self.run_state == FAULT:
+            self._fault_left -= done
+        if error is not None:
+            self._enter_fault(error, where="step")
+        elif self._end_k is not None and sim.k >= self._end_k and self.run_state != FAULT:
+            self._finish()
+        return done
+
+    def _safe_step(self) -> None:
+        """One sample of the machine alone, the slide commanded to the retract position (fault state)."""
+        sim = self.sim
+        u = -sim.tuning.travel_um
+        sim.force_n = sim.machine.step(u)
+        sim.command_um = u
+        sim.saturated = True
+        sim.k += 1
+        sim.t_s = sim.k * sim.ts_s
+
+    def _finish(self) -> None:
+        if self.run_state in (RUNNING, PAUSED):
+            self.run_state = FINISHED
+            self._log("scenario", f"scenario {self._scenario.name} finished at t = {self.sim.t_s:.4f} s")
+            self._restart_health()
+
+    def _enter_fault(self, exc: BaseException, *, where: str) -> None:
+        msg = f"loop fault in {where}: {type(exc).__name__}: {exc}"
+        first = self.run_state != FAULT
+        self.run_state = FAULT
+        sim = self.sim
+        try:
+            sim.machine.set_feed(0.0)  # feed hold
+        except Exception:  # the machine itself may be what failed; then it simply stands still
+            self._fault_left = 0
+        else:
+            if first:
+                self._fault_left = round(FAULT_SETTLE_S / sim.ts_s)
+        if not first:  # the retract steps themselves failed: stand still
+            self._fault_left = 0
+        t_s = float(getattr(sim, "t_s", 0.0))
+        with self._alarm_lock:
+            self._alarms.append(Alarm(self._next_alarm_id, "fault", msg, t_s))
+            self._next_alarm_id += 1
+        self._log("alarm", msg)
+        self._restart_health()
+        with contextlib.suppress(Exception):  # a failing snapshot keeps the last one
+            self._publish()
+
+    def _clear_fault(self) -> None:
+        with self._alarm_lock:
+            for a in self._alarms:
+                if a.kind == "fault" and a.active:
+                    a.active = False
+                    self._log("alarm", f"alarm {a.id} cleared: fault reset")
+            # the list holds current alarms; the event log keeps their history
+            self._alarms = [a for a in self._alarms if a.active]
+
+    def _drain_sim_events(self) -> None:
+        evs = self.sim.events
+        if evs:
+            batch = evs[:]
+            evs.clear()
+            for t_s, kind, detail in batch:
+                self._append_event(t_s, kind, detail)
+
+    def _log(self, kind: str, detail: str) -> None:
+        self._drain_sim_events()  # keep the log in order
+        self._append_event(self.sim.t_s, kind, detail)
+
+    def _append_event(self, t_s: float, kind: str, detail: str) -> None:
+        self._events.append({"id": self._next_event_id, "t_s": float(t_s), "kind": kind, "detail": detail,
+                             "run_id": self.run_id})  # fmt: skip
+        self._next_event_id += 1
+
+    def _publish(self) -> None:
+        """Take a snapshot for the readers (latest wins)."""
+        sim = self.sim
+        try:
+            snap = sim.snapshot()
+        except Exception as exc:
+            if self.run_state != FAULT:
+                self._enter_fault(exc, where="snapshot")
+            snap = dict(getattr(self, "_snapshot", {}))
+        snap["k"] = sim.k
+        snap["seq"] = self.ring.written
+        snap["run_id"] = self.run_id
+        snap["t_s"] = sim.t_s
+        snap["duration_s"] = sim.scenario.duration_s
+        snap["run"] = self.run_state  # in the snapshot, so that run and the values agree
+        self._snapshot = jsonable(snap)
+        self._tuning = sim.tuning
+        self._next_publish = time.perf_counter() + self._publish_period
+
+
+__all__ = [
+    "ACTIONS", "FAULT", "FINISHED", "PAUSED", "RUNNING", "RUN_STATES", "SPEED_RANGE", "STORED", "Alarm",
+    "LiveLoop", "LoopConflictError", "LoopError", "LoopUnavailableError", "jsonable", "merge_tuning",
+    "resolve_scenario",
+]  # fmt: skip

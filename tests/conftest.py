@@ -1,0 +1,109 @@
+"""Shared fixtures: live loops, a TestClient, and a real uvicorn server on a free loopback port.
+
+Reusable by any test module:
+
+- ``free_port()``: a TCP port on 127.0.0.1 that was free a moment ago.
+- ``make_loop(**kw)``: a started :class:`app.loop.LiveLoop` (default: ``demo``, paused, small ring),
+  stopped at teardown.
+- ``client``: a ``TestClient`` around a paused ``demo`` loop (``client.loop`` is the loop).
+- ``make_live_server(**kw)`` / ``live_server``: the full app under uvicorn in a thread on 127.0.0.1, with
+  ``.url``, ``.ws_url``, ``.port``, ``.loop``; shut down (threads joined) at teardown.
+"""
+
+from __future__ import annotations
+
+import socket
+import warnings
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from typing import Any
+
+import pytest
+
+warnings.filterwarnings("ignore", message=".*httpx.*", category=DeprecationWarning)
+
+from fastapi.testclient import TestClient  # noqa: E402
+
+from app.loop import LiveLoop  # noqa: E402
+from app.main import create_app  # noqa: E402
+from app.server import Server  # noqa: E402
+
+TEST_RING = 50_000  # 10 s of samples: enough for any test, cheap to allocate
+
+
+def free_port() -> int:
+    """A port on 127.0.0.1 that was free when asked (prefer binding port 0 where you can)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.fixture
+def make_loop() -> Iterator[Callable[..., LiveLoop]]:
+    loops: list[LiveLoop] = []
+
+    def make(scenario: str = "demo", **kw: Any) -> LiveLoop:
+        kw.setdefault("running", False)
+        kw.setdefault("ring_capacity", TEST_RING)
+        loop = LiveLoop(scenario, **kw)
+        loop.start()
+        loops.append(loop)
+        return loop
+
+    yield make
+    for loop in loops:
+        loop.stop()
+
+
+@pytest.fixture
+def client(make_loop: Callable[..., LiveLoop]) -> Iterator[TestClient]:
+    loop = make_loop("demo")
+    with TestClient(create_app(loop)) as c:
+        c.loop = loop  # type: ignore[attr-defined]
+        yield c
+
+
+@dataclass
+class LiveServer:
+    server: Server
+    loop: LiveLoop
+
+    @property
+    def port(self) -> int:
+        return self.server.port
+
+    @property
+    def url(self) -> str:
+        return self.server.url
+
+    @property
+    def ws_url(self) -> str:
+        return self.server.url.replace("http://", "ws://", 1)
+
+    def stop(self, timeout: float = 2.0) -> bool:
+        """Stop uvicorn (its lifespan stops the loop) and join both threads; True when in time."""
+        ok = self.server.stop(timeout)
+        return self.loop.stop(timeout) and ok
+
+
+@pytest.fixture
+def make_live_server() -> Iterator[Callable[..., LiveServer]]:
+    servers: list[LiveServer] = []
+
+    def make(scenario: str = "demo", **kw: Any) -> LiveServer:
+        kw.setdefault("ring_capacity", TEST_RING)
+        loop = LiveLoop(scenario, **kw)
+        app = create_app(loop, manage_loop=True)
+        srv = LiveServer(Server(app, "127.0.0.1", 0).start(), loop)
+        servers.append(srv)
+        return srv
+
+    yield make
+    for s in servers:
+        s.stop()
+
+
+@pytest.fixture
+def live_server(make_live_server: Callable[..., LiveServer]) -> LiveServer:
+    """The demo at 1× real time, running, behind a real uvicorn on 127.0.0.1."""
+    return make_live_server("demo", speed=1.0, running=True)
