@@ -107,7 +107,8 @@ class Alarm:
 
     def as_dict(self) -> dict[str, Any]:
         return {"id": self.id, "kind": self.kind, "message": self.message, "t_s": self.t_s,
-                "acknowledged": self.acknowledged, "active": self.active}  # fmt: skip
+                "reaction": "retract", "acknowledged": self.acknowledged, "active": self.active,
+                "source": "loop"}  # fmt: skip
 
 
 def jsonable(obj: Any) -> Any:
@@ -264,7 +265,8 @@ class LiveLoop:
         """The latest snapshot (docs/api.md "state") with the loop's health, run state and alarms."""
         st = dict(self._snapshot)
         st["health"] = jsonable(self.health())
-        st["alarms"] = self.alarms()
+        # the machine's alarms (overload, detected faults: controller.Simulator) and the loop's own
+        st["alarms"] = list(st.get("alarms") or []) + self.alarms()
         return st
 
     @property
@@ -300,6 +302,7 @@ class LiveLoop:
         }
 
     def alarms(self) -> list[dict[str, Any]]:
+        """The loop's own alarms (a fault inside a step); the machine's are in the snapshot."""
         with self._alarm_lock:
             return [a.as_dict() for a in self._alarms]
 
@@ -446,6 +449,20 @@ class LiveLoop:
 
         def apply() -> None:
             self.sim.inject_fault(name)
+
+        return self._call(apply)
+
+    def acknowledge_alarms(self) -> dict[str, Any]:
+        """Acknowledge every alarm: the machine's (releases an overload latch or a feed hold, see
+        ``Simulator.acknowledge_alarms``) and the loop's (a loop fault stays until ``reset``)."""
+
+        def apply() -> None:
+            ack = getattr(self.sim, "acknowledge_alarms", None)
+            if ack is not None:
+                ack()
+            with self._alarm_lock:
+                for a in self._alarms:
+                    a.acknowledged = True
 
         return self._call(apply)
 

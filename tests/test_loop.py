@@ -272,8 +272,9 @@ def test_exception_in_a_step_enters_fault_and_reset_clears_it(make_loop: MakeLoo
     assert _wait_for(lambda: loop.state()["run"] == FAULT)
     st = loop.state()
     assert st["k"] >= 104  # the four good steps before the exception are kept
-    alarms = st["alarms"]
+    alarms = [a for a in st["alarms"] if a["source"] == "loop"]
     assert len(alarms) == 1 and alarms[0]["kind"] == "fault" and "ZeroDivisionError" in alarms[0]["message"]
+    assert alarms[0]["active"] and not alarms[0]["acknowledged"]
     assert any(e["kind"] == "alarm" for e in loop.events())
     # the slide is driven to the retract position with the feed held, then the machine stands still
     assert _wait_for(lambda: loop.state()["slide_um"] < -190.0)
@@ -281,6 +282,9 @@ def test_exception_in_a_step_enters_fault_and_reset_clears_it(make_loop: MakeLoo
     assert st["command_um"] == -st["tuning"]["travel_um"] and st["feed_mm_s"] == 0.0
     with pytest.raises(LoopConflictError):
         loop.run("resume")
+    st = loop.acknowledge_alarms()  # acknowledged, but a loop fault holds until reset
+    (a,) = [a for a in st["alarms"] if a.get("source") == "loop"]
+    assert a["acknowledged"] and a["active"] and st["run"] == FAULT
     st = loop.run("reset")
     assert st["run"] == PAUSED and st["alarms"] == [] and st["k"] == 0
     assert st["feed_mm_s"] == 10.0

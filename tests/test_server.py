@@ -131,7 +131,9 @@ def test_fault_in_a_step_while_the_api_keeps_answering(live_server: LiveServer) 
         sim.step = step_once_broken  # type: ignore[method-assign]
         assert _wait_for(lambda: http.get("/api/state").json()["run"] == "fault")
         st = http.get("/api/state").json()
-        assert st["alarms"] and "RuntimeError: injected fault" in st["alarms"][0]["message"]
+        assert any("RuntimeError: injected fault" in a["message"] for a in st["alarms"])
+        st = http.post("/api/alarms/ack").json()
+        assert all(a["acknowledged"] for a in st["alarms"]) and st["run"] == "fault"
         assert http.get("/api/events").json()["events"][-1]["kind"] in ("alarm", "command")
         r = http.post("/api/run", json={"action": "resume"})
         assert r.status_code == 409

@@ -46,3 +46,10 @@ def post_run(body: RunIn, loop: LoopDep) -> JSONText:
 @router.put("/run/speed", response_class=JSONText, summary="Real-time factor (null: as fast as possible)")
 def put_speed(body: SpeedIn, loop: LoopDep) -> JSONText:
     return JSONText(loop.set_speed(body.factor))
+
+
+@router.post("/alarms/ack", response_class=JSONText, summary="Acknowledge every alarm")
+def post_alarms_ack(loop: LoopDep) -> JSONText:
+    """Latched alarms are acknowledged (an overload latch or a feed hold is released); a loop fault
+    stays active until ``reset``."""
+    return JSONText(loop.acknowledge_alarms())
