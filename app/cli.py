@@ -94,8 +94,14 @@ def cmd_serve(args: argparse.Namespace) -> int:
 
     from .loop import LiveLoop
     from .main import create_app
+    from .security import SecurityError, check_bind, resolve_token
     from .server import Server
 
+    token = resolve_token(args.token)  # issue 7: --token or MILLFORCE_TOKEN
+    try:
+        check_bind(args.host, token)  # a non-loopback host needs a token
+    except SecurityError as exc:
+        return fail("serve", f"--host: {exc}")
     try:
         loop = LiveLoop(args.scenario, mode=args.controller, speed=args.speed, running=True)
     except ScenarioError as exc:
@@ -103,7 +109,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     except TuningError as exc:
         return fail("serve", f"--controller: {exc}")
     routers, services, urls = serve_extras(loop, args)
-    app = create_app(loop, extra_routers=routers, services=services, manage_loop=True)
+    app = create_app(loop, extra_routers=routers, services=services, manage_loop=True, token=token)
     try:
         server = Server(app, args.host, args.port, log_level=args.log_level)
     except OSError as exc:
@@ -263,6 +269,9 @@ def add_parser(subparsers: Any) -> None:
                    help="real-time factor in [0.1, 10], or 'max' (default 1)")  # fmt: skip
     p.add_argument("--controller", choices=MODES, default=None,
                    help="controller mode (default: the scenario's, robust for the built-ins)")  # fmt: skip
+    p.add_argument("--token", default=None, metavar="TOKEN",
+                   help="access token for writes and the WebSocket (default: $MILLFORCE_TOKEN); "
+                        "required when --host is not loopback")  # fmt: skip
     p.add_argument("--log-level", default="warning", help="uvicorn log level (default warning)",
                    choices=("critical", "error", "warning", "info", "debug"))
     p.set_defaults(func=cmd_serve)

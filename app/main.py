@@ -15,8 +15,9 @@ from typing import Protocol
 
 from fastapi import APIRouter, FastAPI
 
-from .api import errors, routes_control, routes_state, routes_static, routes_telemetry
+from .api import errors, routes_control, routes_safety, routes_state, routes_static, routes_telemetry
 from .loop import LiveLoop
+from .security import install_security
 
 
 class Service(Protocol):
@@ -33,13 +34,16 @@ def create_app(
     extra_routers: Sequence[APIRouter] = (),
     services: Sequence[Service] = (),
     manage_loop: bool | None = None,
+    token: str | None = None,
 ) -> FastAPI:
     """The FastAPI app around ``loop``. ``manage_loop``: start/stop the loop with the app (default:
-    only when the app made the loop itself)."""
+    only when the app made the loop itself). ``token``: access token for writes and the WebSocket
+    (app/security.py; None: open, for loopback)."""
     if loop is None:
         loop = LiveLoop("demo")
         manage_loop = True if manage_loop is None else manage_loop
     own_loop = bool(manage_loop)
+    services = (*services, routes_safety.HealthWatch(loop))  # issue 7: a lagging loop raises an alarm
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
@@ -65,7 +69,9 @@ def create_app(
     )
     app.state.loop = loop
     errors.install(app)
-    for r in (routes_state.router, routes_control.router, routes_telemetry.router, *extra_routers):
+    install_security(app, token)  # issue 7: token, same-origin CORS, body size limit
+    routers = (routes_state.router, routes_control.router, routes_telemetry.router, routes_safety.router)
+    for r in (*routers, *extra_routers):
         app.include_router(r)
     app.include_router(routes_static.router)
     app.mount("/", routes_static.static_files(), name="static")  # last: it answers every other path

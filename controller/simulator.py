@@ -216,6 +216,11 @@ class Simulator:
                 self._raise_alarm(Alarm(akind, f"{detail}; reaction: {reaction}", self.t_s, reaction))
         self._hold_input = "stale" in active or "stuck" in active
 
+    def raise_alarm(self, kind: str, message: str, reaction: str = "message") -> None:
+        """Raise an alarm from outside the machine (the live loop's health watch: ``lagging_loop``);
+        latched and reacted to like the machine's own."""
+        self._raise_alarm(Alarm(kind, message, self.t_s, reaction))
+
     def _raise_alarm(self, alarm: Alarm) -> None:
         """Latch ``alarm`` (one unacknowledged alarm per kind), log it and perform its reaction."""
         if any(a["kind"] == alarm.kind and not a["acknowledged"] for a in self.alarms):

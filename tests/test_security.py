@@ -145,3 +145,49 @@ def test_bind_check_and_token_resolution() -> None:
     assert resolve_token(None, {"MILLFORCE_TOKEN": " abc "}) == "abc"
     assert resolve_token("cli", {"MILLFORCE_TOKEN": "env"}) == "cli"
     assert resolve_token(None, {}) is None and resolve_token("", {"MILLFORCE_TOKEN": ""}) is None
+
+
+# -- the real service --------------------------------------------------------------------------
+def service(make_loop, token: str | None = TOKEN) -> TestClient:  # type: ignore[no-untyped-def]
+    from app.main import create_app
+
+    loop = make_loop("paper-fig7", running=False)
+    return TestClient(create_app(loop, token=token))
+
+
+def test_service_writes_need_the_token_reads_do_not(make_loop) -> None:  # type: ignore[no-untyped-def]
+    with service(make_loop) as c:
+        assert c.get("/api/state").status_code == 200
+        assert c.put("/api/setpoint", json={"force_n": 9.0}).status_code == 401
+        assert c.post("/api/faults", json={"fault": "spike"}).status_code == 401
+        h = {"Authorization": f"Bearer {TOKEN}"}
+        r = c.put("/api/setpoint", json={"force_n": 9.0}, headers=h)
+        assert r.status_code == 200 and r.json()["reference_n"] == 9.0
+        with pytest.raises(WebSocketDisconnect), c.websocket_connect("/ws/telemetry"):
+            pass
+        with c.websocket_connect(f"/ws/telemetry?token={TOKEN}") as ws:
+            assert ws.receive_json()["type"] == "frame"
+        assert c.put("/api/setpoint", content=b" " * 70_000, headers=h).status_code == 413
+
+
+def test_service_fault_injection_validated_detected_and_shown(make_loop) -> None:  # type: ignore[no-untyped-def]
+    with service(make_loop, token=None) as c:
+        r = c.post("/api/faults", json={"fault": "meteor"})
+        assert r.status_code == 422 and r.json()["detail"][0]["field"] == "fault"
+        assert c.post("/api/faults", json={"fault": "lag", "lag_ms": 1e6}).status_code == 422
+        assert c.post("/api/faults", json={"fault": "tool_breakage"}).status_code == 200
+        st = c.post("/api/run", json={"action": "step", "steps": 300}).json()
+        assert "tool_breakage" in st["faults_detected"] and st["retracted"] and st["mode"] == "off"
+        assert any(a["kind"] == "tool_breakage" for a in st["alarms"])
+        evs = c.get("/api/events").json()["events"]
+        assert any(e["kind"] == "fault_detected" and e["detail"].startswith("tool_breakage") for e in evs)
+        assert any(e["kind"] == "alarm" for e in evs)
+
+
+def test_cli_refuses_public_host_without_token(capsys: pytest.CaptureFixture[str], monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    from app.cli import main
+
+    monkeypatch.delenv("MILLFORCE_TOKEN", raising=False)
+    assert main(["serve", "--host", "0.0.0.0", "--port", "0"]) == 2
+    err = capsys.readouterr().err
+    assert "--token" in err and "0.0.0.0" in err and "MILLFORCE_TOKEN" in err

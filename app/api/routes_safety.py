@@ -1,0 +1,100 @@
+"""Fault injection (``POST /api/faults``) and the loop-health watch that turns a lagging loop into an
+alarm (issue 7). Alarm acknowledgement is ``POST /api/alarms/ack`` in routes_control.
+
+Faults: the machine faults of :func:`controller.Simulator.inject_fault` (``dropout``, ``stale``,
+``spike``, ``stuck``, ``tool_breakage``, ``inclusion``, ``clear``) and ``lag``, which stalls the loop
+thread once for ``lag_ms`` (1 … 2000 ms, default 100) to exercise the lagging-loop detection: the
+:class:`HealthWatch` sees the overrun and raises a ``lagging_loop`` alarm.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import threading
+import time
+from typing import Literal
+
+from fastapi import APIRouter
+from pydantic import BaseModel, ConfigDict, Field
+
+from controller.faults import FAULT_CLEARED, FAULT_DETECTED, judge_loop_health
+
+from ..loop import RUNNING, LiveLoop, LoopError
+from .deps import JSONText, LoopDep
+
+router = APIRouter(prefix="/api", tags=["safety"])
+
+FaultName = Literal["dropout", "stale", "spike", "stuck", "tool_breakage", "inclusion", "clear", "lag"]
+
+
+class FaultIn(BaseModel):
+    """A fault to inject now. ``lag_ms`` only applies to ``lag``."""
+
+    model_config = ConfigDict(extra="forbid")
+    fault: FaultName = Field(description="machine fault, 'clear' (ends all), or 'lag' (stall the loop once)")
+    lag_ms: float = Field(100.0, ge=1.0, le=2000.0, description="stall of the loop thread for 'lag' (ms)")
+
+
+@router.post("/faults", response_class=JSONText, summary="Inject a fault (or clear all)")
+def post_fault(body: FaultIn, loop: LoopDep) -> JSONText:
+    """The fault is applied by the loop thread between steps; the answer is the state it produced.
+    Detection shows in ``faults_detected``, ``alarms`` and the event log (``fault_detected``)."""
+    if body.fault == "lag":
+        stall_s = body.lag_ms / 1000.0
+
+        def stall(sim: object) -> None:  # holds the loop thread: the next tick is late (an overrun)
+            sim.log("fault", f"lag: loop stalled for {body.lag_ms:g} ms")  # type: ignore[attr-defined]
+            time.sleep(stall_s)
+
+        return JSONText(loop.call(stall))
+    return JSONText(loop.inject_fault(body.fault))
+
+
+class HealthWatch:
+    """A service (start/stop) that judges the loop's health every ``period_s`` of wall time with
+    :func:`controller.faults.judge_loop_health` and, on a transition to lagging (or new overruns), logs
+    ``fault_detected`` and raises a latched ``lagging_loop`` alarm in the machine (message only: the
+    machine keeps its own safe state; what lags is the service's pacing, not the control law)."""
+
+    def __init__(self, loop: LiveLoop, period_s: float = 0.25) -> None:
+        self.loop = loop
+        self.period_s = period_s
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self.lagging = False
+
+    def start(self) -> None:
+        if self._thread is not None and self._thread.is_alive():
+            return
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name="millforce-healthwatch", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(2.0)
+
+    def _run(self) -> None:
+        prev_overruns = self.loop.overruns
+        while not self._stop.wait(self.period_s):
+            loop = self.loop
+            if not loop.alive or loop.run_state != RUNNING:
+                prev_overruns = loop.overruns
+                continue
+            h = loop.health()
+            evs = judge_loop_health(h, speed=loop.speed, prev_overruns=prev_overruns)
+            prev_overruns = int(h.get("overruns") or 0)
+            with contextlib.suppress(LoopError):
+                if evs and (not self.lagging or any("overrun" in d for _, d in evs)):
+                    self.lagging = True
+                    msg = "; ".join(d for _, d in evs)
+
+                    def report(sim: object, msg: str = msg) -> None:
+                        sim.log(FAULT_DETECTED, msg)  # type: ignore[attr-defined]
+                        sim.raise_alarm("lagging_loop", f"{msg}; reaction: message")  # type: ignore[attr-defined]
+
+                    loop.call(report)
+                elif not evs and self.lagging:
+                    self.lagging = False
+                    loop.call(lambda sim: sim.log(FAULT_CLEARED, "lagging_loop: real time again"))
