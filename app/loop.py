@@ -3,8 +3,10 @@
 Pacing. The loop thread wakes every ``TICK_S`` (10 ms) of wall time and advances the machine by the
 samples due since its pacing anchor: ``speed · TICK_S / Ts`` per tick (50 at 1×, 5 at 0.1×, 500 at 10×).
 Fractional counts carry over, so every speed is exact on average. A wake-up more than one tick late is an
-*overrun*: that tick's samples are still run, the backlog of missed ticks is dropped (the loop re-anchors
-rather than bursting to catch up) and the real-time factor shows the loss. ``speed=None`` runs as fast as
+*overrun*: the samples due so far are run at once (machine time stays locked to the wall clock) as long
+as the backlog is at most ``BACKLOG_MAX_S`` (100 ms); beyond that the loop drops the backlog and
+re-anchors rather than bursting, counts the machine time lost in ``dropped_s``, and the real-time factor
+shows the loss. ``speed=None`` runs as fast as
 the machine allows, in slices of about 10 ms of wall time.
 
 Commands. Other threads never touch the simulator. They call the public methods below, which validate in
@@ -59,6 +61,7 @@ from controller.tuning import TuningError, check_mode
 from .ring import STORED, Ring
 
 TICK_S = 0.01  # wall period of the paced loop
+BACKLOG_MAX_S = 0.1  # a late tick catches up on at most this much wall time; beyond it the backlog is dropped
 REACH_EVERY_S = 0.01  # machine time between two evaluations of the reachable force range
 FAULT_SETTLE_S = 0.2  # machine time the slide is driven to the retract position after a fault
 SPEED_RANGE = (0.1, 10.0)  # allowed speed factors (None: as fast as possible)
@@ -114,8 +117,17 @@ class Alarm:
 def jsonable(obj: Any) -> Any:
     """``obj`` with tuples as lists, numpy scalars as Python numbers and NaN/±inf as None (JSON has no
     NaN; a dropout fault puts NaN in the force)."""
+    t = type(obj)  # exact-type checks first: this runs over every snapshot, ABC checks are slow
+    if t is float:
+        return obj if obj - obj == 0.0 else None
+    if t is dict:
+        return {k if type(k) is str else str(k): jsonable(v) for k, v in obj.items()}
+    if t is list or t is tuple:
+        return [jsonable(v) for v in obj]
+    if t is str or t is int or t is bool or obj is None:
+        return obj
     if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
+        return float(obj) if math.isfinite(obj) else None
     if isinstance(obj, Mapping):
         return {str(k): jsonable(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple):
@@ -175,7 +187,7 @@ class LiveLoop:
         seed: int = 0,
         speed: float | None = 1.0,
         running: bool = True,
-        publish_hz: float = 50.0,
+        publish_hz: float = 30.0,
         ring_capacity: int = 300_000,
         event_log_len: int = EVENT_LOG_LEN,
     ) -> None:
@@ -201,6 +213,7 @@ class LiveLoop:
         # health
         self.speed: float | None = speed
         self.overruns = 0
+        self.dropped_s = 0.0  # machine time never simulated because the loop was starved
         self.ticks = 0
         self._lateness: deque[float] = deque(maxlen=HEALTH_WINDOW_TICKS)
         self._rtf_samples: deque[tuple[float, float]] = deque()
@@ -280,7 +293,8 @@ class LiveLoop:
 
     def health(self) -> dict[str, Any]:
         """rtf: measured machine/wall time over the last 2 s (0 when not stepping); lateness of the
-        paced ticks (ms, None when not paced); overruns since start; step_us: wall cost per sample."""
+        paced ticks (ms, None when not paced); overruns: ticks that woke more than one tick late, since
+        start; dropped_s: machine time skipped after starvation; step_us: wall cost per sample."""
         lat = list(self._lateness)  # one C call: atomic under the GIL
         rtf_s = list(self._rtf_samples)
         rtf = 0.0
@@ -297,6 +311,7 @@ class LiveLoop:
             "lateness_p50_ms": p50,
             "lateness_p99_ms": p99,
             "overruns": self.overruns,
+            "dropped_s": self.dropped_s,
             "ticks": self.ticks,
             "step_us": self._work_s / steps * 1e6 if steps else None,
         }
@@ -526,20 +541,28 @@ class LiveLoop:
             return
         late = now - self._next_tick
         self._lateness.append(late)
-        self._tick_i += 1
-        target = int(self._tick_i * self._steps_per_tick + 1e-9)
+        if late > BACKLOG_MAX_S:
+            # starved for long (the OS or another thread held us): drop the backlog instead of a burst
+            self.overruns += 1
+            self.dropped_s += (late - TICK_S) * (self.speed or 1.0)
+            due = self._tick_i + 1
+        else:
+            if late > TICK_S:  # missed a deadline; the due samples below catch up
+                self.overruns += 1
+            due = int((now - self._anchor_wall) / TICK_S + 1e-9)
+        target = int(due * self._steps_per_tick + 1e-9)
         n = target - self._anchor_steps
         self._anchor_steps = target
+        self._tick_i = due
         if n > 0:
             self._timed_advance(n)
         self.ticks += 1
         self._rtf_samples.append((now, self._machine_s))
         self._trim_rtf(now)
-        if late > TICK_S:  # missed at least one whole tick: count it and drop the backlog
-            self.overruns += 1
+        if late > BACKLOG_MAX_S:
             self._anchor(time.perf_counter())
         else:
-            self._next_tick += TICK_S
+            self._next_tick = self._anchor_wall + (due + 1) * TICK_S
 
     def _stepping(self) -> bool:
         return self.run_state == RUNNING or (self.run_state == FAULT and self._fault_left > 0)
@@ -599,6 +622,7 @@ class LiveLoop:
 
     def _anchor(self, now: float) -> None:
         """Restart pacing from ``now``: the next tick is one period away, no backlog."""
+        self._anchor_wall = now
         self._next_tick = now + TICK_S
         self._tick_i = 0
         self._anchor_steps = 0

@@ -73,6 +73,26 @@ def test_speed_paces_machine_time_to_the_wall_clock(make_loop: MakeLoop) -> None
     assert h["rtf"] == pytest.approx(0.5, rel=0.3)
 
 
+def test_a_stalled_tick_is_an_overrun_and_a_long_stall_drops_the_backlog(make_loop: MakeLoop) -> None:
+    loop = make_loop(speed=1.0)
+    sim = loop.sim
+    real = sim.step
+    stalls = [0.04, 0.3]  # a short stall is caught up, a long one (> 100 ms) is dropped
+
+    def stalling_step() -> None:
+        if stalls and sim.k % 400 == 399:
+            time.sleep(stalls.pop(0))
+        real()
+
+    sim.step = stalling_step  # type: ignore[method-assign]
+    loop.run("start")
+    assert _wait_for(lambda: not stalls and loop.state()["k"] > 1300, timeout=10)
+    h = loop.state()["health"]
+    assert h["overruns"] >= 2
+    assert 0.1 < h["dropped_s"] < 0.5  # the 0.3 s stall, less the 100 ms it may catch up
+    assert loop.state()["run"] == RUNNING
+
+
 def test_as_fast_as_possible_outruns_real_time(make_loop: MakeLoop) -> None:
     loop = make_loop(speed=None)
     loop.run("start")

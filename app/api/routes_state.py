@@ -18,7 +18,7 @@ _scenarios_cache: list[dict[str, str]] | None = None
 @router.get("/state", response_class=JSONText, summary="The latest state snapshot")
 async def get_state(loop: LoopDep) -> JSONText:
     """Machine time, forces, slide, mode, tuning, estimators, design, reachability, health, run, alarms
-    (docs/api.md). The snapshot is at most ~20 ms old while the loop runs; a write returns a fresh one."""
+    (docs/api.md). The snapshot is at most ~33 ms old while the loop runs; a write returns a fresh one."""
     return JSONText(loop.state())
 
 
