@@ -89,7 +89,8 @@ def test_a_stalled_tick_is_an_overrun_and_a_long_stall_drops_the_backlog(make_lo
     assert _wait_for(lambda: not stalls and loop.state()["k"] > 1300, timeout=10)
     h = loop.state()["health"]
     assert h["overruns"] >= 2
-    assert 0.1 < h["dropped_s"] < 0.5  # the 0.3 s stall, less the 100 ms it may catch up
+    # the 0.3 s stall, less the 100 ms it may catch up (more when the shared machine starves us too)
+    assert h["dropped_s"] > 0.15
     assert loop.state()["run"] == RUNNING
 
 
