@@ -3,7 +3,7 @@ alarm (issue 7). Alarm acknowledgement is ``POST /api/alarms/ack`` in routes_con
 
 Faults: the machine faults of :func:`controller.Simulator.inject_fault` (``dropout``, ``stale``,
 ``spike``, ``stuck``, ``tool_breakage``, ``inclusion``, ``clear``) and ``lag``, which stalls the loop
-thread once for ``lag_ms`` (1 … 2000 ms, default 100) to exercise the lagging-loop detection: the
+thread once for ``lag_ms`` (1 … 500 ms, default 100) to exercise the lagging-loop detection: the
 :class:`HealthWatch` sees the overrun and raises a ``lagging_loop`` alarm.
 """
 
@@ -32,7 +32,7 @@ class FaultIn(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
     fault: FaultName = Field(description="machine fault, 'clear' (ends all), or 'lag' (stall the loop once)")
-    lag_ms: float = Field(100.0, ge=1.0, le=2000.0, description="stall of the loop thread for 'lag' (ms)")
+    lag_ms: float = Field(100.0, ge=1.0, le=500.0, description="stall of the loop thread for 'lag' (ms)")
 
 
 @router.post("/faults", response_class=JSONText, summary="Inject a fault (or clear all)")

@@ -1,0 +1,195 @@
+"""Load benchmark of the live service (a script, not a test; issue 7).
+
+Starts ``millforce serve`` at 1× real time in its own process on a free loopback port, then for
+``--seconds`` (default 60) keeps ``--ws`` (default 8) WebSocket clients reading telemetry frames and
+sends ``--rps`` (default 200) REST requests per second from ``--workers`` (default 4) threads, each on
+its own schedule (4 in 5 ``GET /api/state``, 1 in 5 ``GET /api/telemetry`` since the worker's last
+sample, decimated by 10). Reports the loop's real-time factor (machine time over wall time across the
+run), overruns during the run, tick lateness, REST latency p50/p99/max and errors, WebSocket frames/s and
+the server's resident memory (VmRSS of the server process) before and after.
+
+    python benchmarks/bench_load.py [--seconds 60] [--ws 8] [--rps 200] [--json]
+
+Targets (issue 7): real-time factor ≥ 0.99, zero overruns, REST p99 ≤ 20 ms, memory growth ≤ 10 MB.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import httpx
+import numpy as np
+from websockets.sync.client import connect
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_server import start_server  # same directory: one way to start the server
+
+
+def rss_mb(pid: int) -> float:
+    """Resident set size of process ``pid`` (MB, from /proc)."""
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024.0
+    raise RuntimeError("no VmRSS")
+
+
+def ws_reader(url: str, stop: threading.Event, out: list[int]) -> None:
+    frames = 0
+    with connect(
+        url.replace("http://", "ws://") + "/ws/telemetry", open_timeout=10, close_timeout=1, max_size=None
+    ) as ws:
+        while not stop.is_set():
+            try:
+                ws.recv(timeout=1)
+            except TimeoutError:
+                continue
+            frames += 1
+    out.append(frames)
+
+
+def rest_worker(url: str, rps: float, seconds: float, since: int, lat: list[float], errs: list[int]) -> None:
+    period = 1.0 / rps
+    with httpx.Client(base_url=url, timeout=5) as http:
+        t_start = time.perf_counter()
+        t_next = t_start
+        i = 0
+        while (now := time.perf_counter()) - t_start < seconds:
+            if now < t_next:
+                time.sleep(t_next - now)
+            t_next += period
+            t0 = time.perf_counter()
+            try:
+                if i % 5 == 4:
+                    r = http.get(
+                        "/api/telemetry", params={"since": since, "every": 10, "fields": "t_s,force_n"}
+                    )
+                    if r.status_code == 200 and r.json()["seq"]:
+                        since = r.json()["seq"][-1]
+                else:
+                    r = http.get("/api/state")
+                ok = r.status_code == 200
+            except httpx.HTTPError:
+                ok = False
+            lat.append(time.perf_counter() - t0)
+            if not ok:
+                errs.append(1)
+            i += 1
+
+
+def run(
+    seconds: float, n_ws: int, rps: float, workers: int, speed: str = "1", rss_every_s: float = 0.0
+) -> dict[str, Any]:
+    """The load run; with ``rss_every_s`` > 0 also a list of (t_s, RSS MB) samples (the soak uses it)."""
+    proc, url = start_server(speed)
+    try:
+        with httpx.Client(base_url=url, timeout=5) as http:
+            time.sleep(1.0)  # the loop settles; the ring buffer is preallocated (np.full) at start
+            rss0 = rss_mb(proc.pid)
+            st0 = http.get("/api/state").json()
+            stop = threading.Event()
+            frames: list[int] = []
+            readers = [
+                threading.Thread(target=ws_reader, args=(url, stop, frames), daemon=True) for _ in range(n_ws)
+            ]
+            for t in readers:
+                t.start()
+            lat: list[float] = []
+            errs: list[int] = []
+            pool = [
+                threading.Thread(
+                    target=rest_worker, args=(url, rps / workers, seconds, st0["seq"], lat, errs), daemon=True
+                )
+                for _ in range(workers)
+            ]
+            t_start = time.perf_counter()
+            for t in pool:
+                t.start()
+            trace: list[tuple[float, float]] = []
+            while any(t.is_alive() for t in pool):
+                time.sleep(min(1.0, rss_every_s) if rss_every_s else 0.5)
+                el = time.perf_counter() - t_start
+                if rss_every_s and (not trace or el - trace[-1][0] >= rss_every_s):
+                    trace.append((el, rss_mb(proc.pid)))
+            wall = time.perf_counter() - t_start
+            st1 = http.get("/api/state").json()
+            stop.set()
+            for t in readers:
+                t.join(5)
+            rss1 = rss_mb(proc.pid)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+    a = np.asarray(lat) * 1e3
+    h = st1["health"]
+    same_run = st1["run_id"] == st0["run_id"]
+    return {
+        "seconds": wall,
+        "ws_clients": n_ws,
+        "rps_target": rps,
+        "rtf_run": (st1["t_s"] - st0["t_s"]) / wall if same_run else float("nan"),
+        "rtf_loop": h["rtf"],
+        "overruns": h["overruns"] - st0["health"]["overruns"],
+        "lateness_p50_ms": h["lateness_p50_ms"],
+        "lateness_p99_ms": h["lateness_p99_ms"],
+        "rest_requests": len(lat),
+        "rest_rps": len(lat) / wall,
+        "rest_errors": len(errs),
+        "rest_p50_ms": float(np.percentile(a, 50)),
+        "rest_p99_ms": float(np.percentile(a, 99)),
+        "rest_max_ms": float(a.max()),
+        "ws_fps_per_client": (sum(frames) / max(len(frames), 1)) / wall,
+        "rss_before_mb": rss0,
+        "rss_after_mb": rss1,
+        "rss_growth_mb": rss1 - rss0,
+        "rss_trace": trace,
+    }
+
+
+def report(res: dict[str, Any]) -> None:
+    print(
+        f"live service under load: {res['seconds']:.1f} s, {res['ws_clients']} WebSocket clients, "
+        f"{res['rest_rps']:.1f} REST requests/s (target {res['rps_target']:g})"
+    )
+    print(f"  real-time factor  {res['rtf_run']:.4f} over the run (loop's 2 s window {res['rtf_loop']:.4f})")
+    print(f"  overruns          {res['overruns']}")
+    print(f"  tick lateness     p50 {res['lateness_p50_ms']:.3f} ms, p99 {res['lateness_p99_ms']:.3f} ms")
+    print(
+        f"  REST latency      p50 {res['rest_p50_ms']:.2f} ms, p99 {res['rest_p99_ms']:.2f} ms, "
+        f"max {res['rest_max_ms']:.1f} ms; {res['rest_errors']} errors of {res['rest_requests']}"
+    )
+    print(f"  WebSocket         {res['ws_fps_per_client']:.1f} frames/s per client")
+    print(
+        f"  server RSS        {res['rss_before_mb']:.1f} MB → {res['rss_after_mb']:.1f} MB "
+        f"({res['rss_growth_mb']:+.1f} MB)"
+    )
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--ws", type=int, default=8)
+    ap.add_argument("--rps", type=float, default=200.0)
+    ap.add_argument("--workers", type=int, default=4)
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    res = run(args.seconds, args.ws, args.rps, args.workers)
+    if args.json:
+        print(json.dumps(res))
+    else:
+        report(res)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
