@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 import pytest
 from fastapi import FastAPI, Request, WebSocket
 from fastapi.testclient import TestClient
@@ -191,3 +193,24 @@ def test_cli_refuses_public_host_without_token(capsys: pytest.CaptureFixture[str
     assert main(["serve", "--host", "0.0.0.0", "--port", "0"]) == 2
     err = capsys.readouterr().err
     assert "--token" in err and "0.0.0.0" in err and "MILLFORCE_TOKEN" in err
+
+
+def test_service_lag_injection_raises_a_lagging_loop_alarm(make_loop) -> None:  # type: ignore[no-untyped-def]
+    from app.main import create_app
+
+    loop = make_loop("demo", running=True, speed=1.0)
+    with TestClient(create_app(loop)) as c:  # the lifespan starts the health watch
+        before = loop.overruns
+        assert c.post("/api/faults", json={"fault": "lag", "lag_ms": 200}).status_code == 200
+        assert loop.overruns > before  # a 200 ms stall is a missed tick
+        deadline = time.monotonic() + 5.0
+        alarms: list[dict] = []
+        while time.monotonic() < deadline:
+            alarms = [a for a in c.get("/api/state").json()["alarms"] if a["kind"] == "lagging_loop"]
+            if alarms:
+                break
+            time.sleep(0.1)
+        assert alarms and "overrun" in alarms[0]["message"]
+        evs = c.get("/api/events").json()["events"]
+        assert any(e["kind"] == "fault_detected" and e["detail"].startswith("lagging_loop") for e in evs)
+        assert any(e["kind"] == "fault" and e["detail"].startswith("lag:") for e in evs)

@@ -56,6 +56,8 @@ class HealthWatch:
     ``fault_detected`` and raises a latched ``lagging_loop`` alarm in the machine (message only: the
     machine keeps its own safe state; what lags is the service's pacing, not the control law)."""
 
+    REPORT_EVERY_S = 10.0  # while lagging, at most one report per this much wall time
+
     def __init__(self, loop: LiveLoop, period_s: float = 0.25) -> None:
         self.loop = loop
         self.period_s = period_s
@@ -77,6 +79,7 @@ class HealthWatch:
 
     def _run(self) -> None:
         prev_overruns = self.loop.overruns
+        last_report = -float("inf")
         while not self._stop.wait(self.period_s):
             loop = self.loop
             if not loop.alive or loop.run_state != RUNNING:
@@ -85,9 +88,13 @@ class HealthWatch:
             h = loop.health()
             evs = judge_loop_health(h, speed=loop.speed, prev_overruns=prev_overruns)
             prev_overruns = int(h.get("overruns") or 0)
+            now = time.monotonic()
             with contextlib.suppress(LoopError):
-                if evs and (not self.lagging or any("overrun" in d for _, d in evs)):
+                # report the onset, then at most every REPORT_EVERY_S while it lasts: a persistently slow
+                # machine must not flood the bounded event log and push the other events out
+                if evs and (not self.lagging or now - last_report >= self.REPORT_EVERY_S):
                     self.lagging = True
+                    last_report = now
                     msg = "; ".join(d for _, d in evs)
 
                     def report(sim: object, msg: str = msg) -> None:
