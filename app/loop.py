@@ -544,8 +544,7 @@ class LiveLoop:
         if late > BACKLOG_MAX_S:
             # starved for long (the OS or another thread held us): drop the backlog instead of a burst
             self.overruns += 1
-            self.dropped_s += (late - TICK_S) * (self.speed or 1.0)
-            due = self._tick_i + 1
+            due = self._tick_i + 1  # machine time reaches the due point of the tick we woke for
         else:
             if late > TICK_S:  # missed a deadline; the due samples below catch up
                 self.overruns += 1
@@ -560,7 +559,10 @@ class LiveLoop:
         self._rtf_samples.append((now, self._machine_s))
         self._trim_rtf(now)
         if late > BACKLOG_MAX_S:
-            self._anchor(time.perf_counter())
+            t = time.perf_counter()
+            # machine time is where it should have been at self._next_tick; the wall time since is lost
+            self.dropped_s += (t - self._next_tick) * (self.speed or 1.0)
+            self._anchor(t)
         else:
             self._next_tick = self._anchor_wall + (due + 1) * TICK_S
 
