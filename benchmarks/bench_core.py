@@ -4,7 +4,8 @@
 
 Prints, per controller: the machine + controller step alone (Simulator.step), the machine step alone,
 and the whole headless ``simulate("paper-fig7")`` (with per-sample recording), as the best of N
-repeats, and the real-time factor (200 µs of machine time per sample / wall time per sample).
+repeats of CPU time per sample, and the real-time factor (200 µs of machine time per sample / time per
+sample). Also prints the wall-clock real-time factor of one ``simulate`` for comparison.
 """
 
 from __future__ import annotations
@@ -18,11 +19,13 @@ from controller import MODES, Simulator, load_scenario, simulate
 
 
 def best_of(fn, repeat: int) -> float:
+    """Best CPU time per sample (process time: robust against other load on the machine; on an idle
+    machine it equals wall time for this single-threaded loop)."""
     best = float("inf")
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         n = fn()
-        best = min(best, (time.perf_counter() - t0) / n)
+        best = min(best, (time.process_time() - t0) / n)
     return best
 
 
@@ -56,6 +59,10 @@ def main() -> None:
 
         s, m, w = best_of(steps, args.repeat), best_of(machine_only, args.repeat), best_of(whole, args.repeat)
         print(f"{mode:10s} {s * 1e6:8.2f} {m * 1e6:10.2f} {w * 1e6:11.2f} {ts / w:11.1f}×")
+    t0 = time.perf_counter()
+    r = simulate(sc, controller="robust", seed=0)
+    wall = (time.perf_counter() - t0) / len(r)
+    print(f"wall clock: simulate('paper-fig7', controller='robust') {wall * 1e6:.2f} µs/sample = {ts / wall:.1f}× real time")
 
 
 if __name__ == "__main__":
