@@ -256,7 +256,7 @@ class LiveLoop:
                 item = self._queue.get_nowait()
             except queue.Empty:
                 break
-            if item is not None:
+            if item is not None and item[1].set_running_or_notify_cancel():  # skip what callers gave up
                 item[1].set_exception(LoopUnavailableError("the loop has stopped"))
         return ended
 
