@@ -21,7 +21,8 @@ Per sample k, with F(k) just measured (sign: + force, u + towards the material):
 
 Both modes share the input hygiene that is a safety invariant rather than part of the algorithm: a
 non-finite force holds the last command and suspends estimation until the bad sample has left the
-regressor, and an estimator whose θ or P becomes non-finite is re-initialised (and the event logged).
+regressor, and an estimator whose θ or P becomes non-finite or absurd (|θ|₁ ≥ 1e6, trace P ≥ 1e12) is
+re-initialised to θ0, P0 (and the event logged), so the next design comes from θ0.
 """
 
 from __future__ import annotations
@@ -38,6 +39,10 @@ _COND_MIN = 1e-3  # guard: |b0²·A(−b1/b0)| relative to its terms, below whic
 # explain with a pole at z ≈ 1, so in closed loop the estimate sits near an integrator; rejecting
 # |z| ≥ 1 trips the guard half of the time (paper-fig7, 5 seeds: post-step RMS 0.228 N vs 0.198 N at 1.05).
 _POLE_RADIUS_MAX = 1.05
+# safety invariant (both modes): an estimate beyond these is re-initialised. Legitimate runs of all
+# built-in scenarios stay below |θ|₁ ≈ 20 and trace P ≈ 4e7 (paper mode, λ = 0.95, before its resets).
+THETA_ABSURD = 1e6
+TRACE_P_ABSURD = 1e12
 
 
 def plausible(theta: list[float]) -> str:
@@ -204,13 +209,14 @@ class AdaptiveController:
         u_hist = self.u_hist
         phi = (-self.f1, -self.f2, u_hist[d], u_hist[d + 1])
         ests = self.estimators
+        check_p = not self.k & 63  # trace P costs 0.4 µs: look at it every 64 samples (13 ms)
         for i, est in enumerate(ests):
             th = est.update(phi, force_n)
-            # a non-finite P shows in θ one update later; testing θ alone is 6× cheaper than all of P
-            total = th[0] + th[1] + th[2] + th[3]
-            if total - total != 0.0:
+            # a non-finite P shows in θ one update later; `not x < bound` is also true for NaN
+            size = abs(th[0]) + abs(th[1]) + abs(th[2]) + abs(th[3])
+            if not size < THETA_ABSURD or (check_p and not est.trace_p() < TRACE_P_ABSURD):
                 est.reset()
-                msg = f"estimator {i}: non-finite θ or P, re-initialised"
+                msg = f"estimator {i}: non-finite or absurd θ or P (|θ|₁ = {size:.3g}), re-initialised"
                 self.events.append((self.k, "estimator_fault", msg))
         est = ests[self.active]
         if self.robust:

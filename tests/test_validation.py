@@ -76,3 +76,21 @@ def test_scenario_file_round_trip(tmp_path):
     )
     sc = load_scenario(p)
     assert sc.tuning.reference_n == 9.0 and sc.schedule[0].changes == (("reference_n", 11.0),)
+
+
+def test_absurd_or_nonfinite_estimator_is_reinitialised_and_logged():
+    from controller.adaptive import THETA_ABSURD, AdaptiveController
+
+    ctrl = AdaptiveController(Tuning(), 2e-4, robust=False)
+    for _ in range(20):
+        ctrl.step(10.0, 10.5)
+    ctrl.estimators[1].theta = [0.0, 0.0, 2 * THETA_ABSURD, 0.0]  # absurd
+    ctrl.estimators[0].theta = [math.nan, 0.0, 0.0, 0.0]  # non-finite
+    u = ctrl.step(10.0, 10.5)
+    assert math.isfinite(u)
+    faults = [e for e in ctrl.events if e[1] == "estimator_fault"]
+    assert {f[2].split(":")[0] for f in faults} == {"estimator 0", "estimator 1"}
+    assert ctrl.estimators[0].theta == list(Tuning().theta0) == ctrl.estimators[1].theta
+    # the design in use comes from the re-initialised θ0, never from the bad estimate
+    assert ctrl.design_theta == Tuning().theta0
+    assert all(math.isfinite(v) for v in (*ctrl.r, ctrl.s0, ctrl.s1, ctrl.t0))
