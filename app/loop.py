@@ -216,7 +216,7 @@ class LiveLoop:
         self.dropped_s = 0.0  # machine time never simulated because the loop was starved
         self.ticks = 0
         self._lateness: deque[float] = deque(maxlen=HEALTH_WINDOW_TICKS)
-        self._rtf_samples: deque[tuple[float, float]] = deque()
+        self._rtf_samples: deque[tuple[float, float, float]] = deque()  # (wall, machine, work) s
         self._machine_s = 0.0  # machine time advanced since the loop was made (never reset)
         self._work_s = 0.0  # wall time spent stepping, for the cost per step
         self._work_steps = 0
@@ -294,12 +294,15 @@ class LiveLoop:
     def health(self) -> dict[str, Any]:
         """rtf: measured machine/wall time over the last 2 s (0 when not stepping); lateness of the
         paced ticks (ms, None when not paced); overruns: ticks that woke more than one tick late, since
-        start; dropped_s: machine time skipped after starvation; step_us: wall cost per sample."""
+        start; dropped_s: machine time skipped after starvation; step_us: wall cost per sample; busy:
+        fraction of wall time spent stepping over the last 2 s (the loop's utilisation)."""
         lat = list(self._lateness)  # one C call: atomic under the GIL
         rtf_s = list(self._rtf_samples)
-        rtf = 0.0
+        rtf = busy = 0.0
         if len(rtf_s) >= 2 and rtf_s[-1][0] > rtf_s[0][0]:
-            rtf = (rtf_s[-1][1] - rtf_s[0][1]) / (rtf_s[-1][0] - rtf_s[0][0])
+            wall = rtf_s[-1][0] - rtf_s[0][0]
+            rtf = (rtf_s[-1][1] - rtf_s[0][1]) / wall
+            busy = (rtf_s[-1][2] - rtf_s[0][2]) / wall
         p50 = p99 = None
         if lat:
             a = np.asarray(lat)
@@ -307,6 +310,7 @@ class LiveLoop:
         steps = self._work_steps
         return {
             "rtf": rtf if self._stepping() else 0.0,
+            "busy": busy if self._stepping() else 0.0,
             "speed": self.speed,
             "lateness_p50_ms": p50,
             "lateness_p99_ms": p99,
@@ -556,7 +560,7 @@ class LiveLoop:
         if n > 0:
             self._timed_advance(n)
         self.ticks += 1
-        self._rtf_samples.append((now, self._machine_s))
+        self._rtf_samples.append((now, self._machine_s, self._work_s))
         self._trim_rtf(now)
         if late > BACKLOG_MAX_S:
             t = time.perf_counter()
@@ -581,7 +585,7 @@ class LiveLoop:
             if self.run_state not in (RUNNING, FAULT):
                 break
         self.ticks += 1
-        self._rtf_samples.append((now, self._machine_s))
+        self._rtf_samples.append((now, self._machine_s, self._work_s))
         self._trim_rtf(now)
 
     def _trim_rtf(self, now: float) -> None:

@@ -99,13 +99,17 @@ def test_a_stalled_tick_is_an_overrun_and_a_long_stall_drops_the_backlog(make_lo
     assert loop.state()["run"] == RUNNING
 
 
-def test_as_fast_as_possible_outruns_real_time(make_loop: MakeLoop) -> None:
+def test_as_fast_as_possible_never_waits(make_loop: MakeLoop) -> None:
     loop = make_loop(speed=None)
     loop.run("start")
-    time.sleep(0.5)
+    time.sleep(0.6)
+    h = loop.state()["health"]
     st = loop.run("pause")
-    assert st["health"]["speed"] is None
-    assert st["t_s"] > 0.5  # more machine time than wall time (per-sample cost ≪ 200 µs)
+    assert st["health"]["speed"] is None and h["lateness_p50_ms"] is None
+    assert h["busy"] > 0.7  # stepping nearly all the time (the rest: snapshots, the GIL, commands)
+    assert st["k"] > 1000
+    # machine time per wall time is the inverse of the cost per sample (how much the load allows)
+    assert h["rtf"] == pytest.approx(h["busy"] * TS / (h["step_us"] * 1e-6), rel=0.5)
 
 
 def test_speed_validation(make_loop: MakeLoop) -> None:
