@@ -1,0 +1,270 @@
+"""The operator dashboard (static/) end to end: a real server on a free loopback port, headless Debian
+Chromium driven by Playwright. One server and one browser page for the module; the tests run in file order
+and each leaves the machine in a state the next one expects (demo running → paper-fig8 last).
+
+Skipped only when /usr/bin/chromium is missing and MILLFORCE_REQUIRE_BROWSER is unset (set, it fails).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+import urllib.error
+import urllib.request
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from typing import Any
+
+import pytest
+
+CHROMIUM = "/usr/bin/chromium"
+ARGS = ["--headless", "--no-sandbox", "--disable-background-networking", "--disable-component-update",
+        "--disable-sync", "--no-first-run", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
+
+if not os.path.exists(CHROMIUM):
+    _reason = f"{CHROMIUM} not installed (apt-get install chromium): the dashboard tests need a browser"
+    if os.environ.get("MILLFORCE_REQUIRE_BROWSER"):
+        raise RuntimeError(_reason + " and MILLFORCE_REQUIRE_BROWSER is set")
+    pytest.skip(_reason, allow_module_level=True)
+
+from playwright.sync_api import Page, sync_playwright  # noqa: E402
+
+from app.loop import LiveLoop  # noqa: E402
+from app.main import create_app  # noqa: E402
+from app.server import Server  # noqa: E402
+
+
+# --------------------------------------------------------------------------------------------------
+# helpers
+# --------------------------------------------------------------------------------------------------
+def http_json(url: str, method: str = "GET", body: Any = None) -> tuple[int, Any]:
+    data = None if body is None else json.dumps(body).encode()
+    req = urllib.request.Request(url, data=data, method=method, headers={"Content-Type": "application/json"})
+    try:
+        with urllib.request.urlopen(req, timeout=10) as r:
+            return r.status, json.loads(r.read() or b"null")
+    except urllib.error.HTTPError as e:
+        text = e.read()
+        try:
+            return e.code, json.loads(text)
+        except ValueError:
+            return e.code, text.decode(errors="replace")
+
+
+def wait_for(pred: Callable[[], Any], timeout: float, what: str, every: float = 0.05) -> Any:
+    deadline = time.monotonic() + timeout
+    last: Any = None
+    while time.monotonic() < deadline:
+        last = pred()
+        if last:
+            return last
+        time.sleep(every)
+    raise AssertionError(f"timed out after {timeout} s waiting for {what} (last: {last!r})")
+
+
+@dataclass
+class Dash:
+    url: str
+    page: Page
+    loop: LiveLoop
+    console_errors: list[str] = field(default_factory=list)
+
+    def state(self) -> dict[str, Any]:
+        status, st = http_json(self.url + "/api/state")
+        assert status == 200, st
+        return st
+
+    def js(self, expr: str) -> Any:
+        return self.page.evaluate(expr)
+
+
+@pytest.fixture(scope="module")
+def dash() -> Iterator[Dash]:
+    loop = LiveLoop("demo", speed=1.0, running=True, ring_capacity=50_000)
+    app = create_app(loop, manage_loop=True)
+    server = Server(app, "127.0.0.1", 0).start()
+    try:
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+            try:
+                page = browser.new_page(viewport={"width": 1280, "height": 800})
+                d = Dash(server.url, page, loop)
+                page.on("console", lambda m: d.console_errors.append(m.text) if m.type == "error" else None)
+                page.on("pageerror", lambda e: d.console_errors.append(f"uncaught: {e}"))
+                page.goto(server.url + "/", timeout=60_000)
+                yield d
+            finally:
+                browser.close()
+    finally:
+        server.stop(2.0)
+        loop.stop(2.0)
+
+
+def force_points(d: Dash) -> int:
+    return int(d.js("() => window.millforce.charts.force.data[0].length"))
+
+
+# --------------------------------------------------------------------------------------------------
+# tests (file order matters: they share one page)
+# --------------------------------------------------------------------------------------------------
+def test_page_loads_with_vendor_uplot_and_no_console_errors(dash: Dash) -> None:
+    page = dash.page
+    assert page.title().startswith("millforce")
+    wait_for(lambda: dash.js("() => window.millforce && window.millforce.conn") == "live", 20,
+             "the telemetry websocket")
+    # uPlot came from /vendor/uplot/ (the installed package), one chart per panel
+    assert dash.js("() => typeof uPlot") == "function"
+    names = dash.js("() => Object.keys(window.millforce.charts).sort()")
+    assert names == ["force", "slide", "theta", "tracep"]
+    assert page.locator("#ch-force canvas").count() == 1
+    # the status bar reflects the server
+    st = dash.state()
+    wait_for(lambda: page.text_content("#st-scenario") == st["scenario"], 5, "the scenario in the status bar")
+    assert page.text_content("#st-run") == "running"
+    assert "robust" in (page.text_content("#st-mode") or "")
+    assert page.locator("#paper-banner").is_hidden()
+    # the ranges shown are the server's
+    lo, hi = st["tuning_ranges"]["wn_rad_s"]
+    assert page.get_attribute("#in-wn", "min") == f"{lo:g}"
+    assert page.get_attribute("#in-wn", "max") == f"{hi:g}"
+    assert page.input_value("#in-wn") == f"{st['tuning']['wn_rad_s']:g}"
+    time.sleep(1.0)
+    assert dash.console_errors == [], dash.console_errors
+
+
+def test_charts_receive_live_data(dash: Dash) -> None:
+    n0 = wait_for(lambda: force_points(dash), 10, "first samples in the force chart")
+    t0 = dash.js("() => { const d = window.millforce.charts.force.data[0]; return d[d.length - 1]; }")
+    wait_for(lambda: force_points(dash) > n0 + 50, 10, "the force chart to grow")
+    t1 = dash.js("() => { const d = window.millforce.charts.force.data[0]; return d[d.length - 1]; }")
+    assert t1 > t0
+    # every chart is fed, and both estimators appear in the parameter and trace-P charts
+    for name in ("slide", "theta", "tracep"):
+        wait_for(lambda name=name: dash.js(f"() => window.millforce.charts.{name}.data[0].length") > 10, 5,
+                 f"data in the {name} chart")
+    # the newest non-null a1 of estimator 0 (series 1) and of estimator 1 (series 5)
+    last = dash.js("""() => { const u = window.millforce.charts.theta;
+        return [1, 5].map(i => u.data[i].filter(v => v !== null && v !== undefined).at(-1)); }""")
+    assert all(isinstance(v, float | int) for v in last), last
+    # the force chart carries the reachable band, the slide chart the travel limits
+    st = dash.state()
+    band = dash.js("() => [3, 4].map(i => window.millforce.charts.force.data[i].at(-1))")
+    assert band[0] is not None and band[0] >= band[1]
+    lim = dash.js("() => window.millforce.charts.slide.data[3].at(-1)")
+    assert lim == pytest.approx(st["tuning"]["travel_um"])
+
+
+def test_changing_wn_in_the_form_changes_the_server(dash: Dash) -> None:
+    page = dash.page
+    before = dash.state()["tuning"]["wn_rad_s"]
+    new = 55.0 if before != 55.0 else 60.0
+    page.fill("#in-wn", f"{new:g}")
+    page.press("#in-wn", "Enter")  # Enter submits the tuning form
+    wait_for(lambda: dash.state()["tuning"]["wn_rad_s"] == new, 5, "GET /api/state to show the new ωn")
+    wait_for(lambda: "applied" in (page.text_content("#err-tuning") or ""), 10, "the form's confirmation")
+    # the form follows the server when someone else changes it (a second browser, a script)
+    status, _ = http_json(dash.url + "/api/tuning", "PATCH", {"wn_rad_s": 45.0})
+    assert status == 200
+    page.focus("#btn-freeze")  # leave the input so it is not "being edited"
+    wait_for(lambda: page.input_value("#in-wn") == "45", 5, "the ωn input to follow the server")
+
+
+def test_setpoint_change_reaches_the_force_chart_within_a_second(dash: Dash) -> None:
+    page = dash.page
+    new = 11.0 if dash.state()["reference_n"] != 11.0 else 10.0
+    # timed inside the page (a round trip to Playwright can itself take a second on a busy machine): from
+    # the moment the server's answer to the form reaches the page to the first time the force chart's
+    # data ends with the new reference
+    page.evaluate("""(v) => { const mf = window.millforce; mf.seenAt = null;
+        const id = setInterval(() => {
+          const applied = mf.lastApplied && mf.lastApplied.form === 'f-setpoint';
+          if (applied && mf.charts.force.data[1].at(-1) === v) {
+            mf.seenAt = performance.now(); clearInterval(id); } }, 5); }""", new)
+    page.fill("#in-reference", f"{new:g}")
+    page.press("#in-reference", "Enter")
+    wait_for(lambda: dash.state()["reference_n"] == new, 10, "the server to take the set-point")
+    latency = "() => { const m = window.millforce; return m.seenAt && m.seenAt - m.lastApplied.at; }"
+    latency_ms = wait_for(lambda: dash.js(latency), 15, "the new reference in the force chart's data")
+    assert 0 < latency_ms <= 1000.0, latency_ms
+
+
+def test_bad_value_shows_the_server_error_and_changes_nothing(dash: Dash) -> None:
+    page = dash.page
+    before = dash.state()["tuning"]
+    # 1. the page refuses an out-of-range value itself, naming the range, and sends nothing
+    page.fill("#in-wn", "900")
+    page.press("#in-wn", "Enter")
+    wait_for(lambda: "outside" in (page.text_content("#err-tuning") or ""), 3, "the client-side range check")
+    assert "500" in (page.text_content("#err-tuning") or "")
+    # 2. with the page's own check switched off, the server refuses (422) and the page shows its words
+    dash.js("() => { window.millforce.validateClient = false; }")
+    try:
+        page.fill("#in-wn", "900")
+        page.press("#in-wn", "Enter")
+        text = wait_for(lambda: (t := page.text_content("#err-tuning") or "") and "Server refused" in t and t,
+                        5, "the server's refusal in the form")
+    finally:
+        dash.js("() => { window.millforce.validateClient = true; }")
+    status, body = http_json(dash.url + "/api/tuning", "PATCH", {"wn_rad_s": 900})
+    assert status == 422
+    server_msg = body["detail"][0]["message"]
+    assert "422" in text and "wn_rad_s" in text and server_msg in text, (text, body)
+    assert page.get_attribute("#in-wn", "aria-invalid") == "true"
+    after = dash.state()["tuning"]
+    assert after == before
+    page.press("#in-wn", "Escape")  # drop the edit: the input shows the server's value again
+    wait_for(lambda: page.input_value("#in-wn") == f"{before['wn_rad_s']:g}", 3, "the input to revert")
+
+
+def test_viser_scene_is_embedded(dash: Dash) -> None:
+    page = dash.page
+    status, spec = http_json(dash.url + "/openapi.json")
+    has_scene = status == 200 and "/api/scene" in spec.get("paths", {})
+    if has_scene:
+        status, scene = http_json(dash.url + "/api/scene")
+        assert status == 200 and scene.get("url"), scene
+        frame_el = page.wait_for_selector("#scene-frame", timeout=10_000)
+        assert frame_el is not None
+        assert page.get_attribute("#scene-frame", "src") == scene["url"]
+        assert page.locator("#scene-placeholder").is_hidden()
+        frame = frame_el.content_frame()
+        assert frame is not None
+        frame.wait_for_selector("canvas", timeout=60_000)  # viser's WebGL canvas renders inside the page
+    else:
+        # no scene on this server: a calm placeholder, not an error, and no iframe pointing nowhere
+        status, _ = http_json(dash.url + "/api/scene")
+        assert status == 404
+        wait_for(lambda: "3D scene not available" in (page.text_content("#scene-placeholder") or ""), 5,
+                 "the scene placeholder")
+        assert page.locator("#scene-frame").count() == 0
+
+
+def test_paper_fig8_shows_the_reachability_warning(dash: Dash) -> None:
+    page = dash.page
+    # first a set-point the demo can reach everywhere: no warning
+    status, _ = http_json(dash.url + "/api/setpoint", "PUT", {"force_n": 6.0})
+    assert status == 200
+    wait_for(lambda: dash.state()["reachable"]["ok"], 5, "6 N to be reachable in the demo")
+    wait_for(lambda: page.locator("#reach-banner").is_hidden(), 3, "no reachability warning at 6 N")
+    names = page.eval_on_selector_all("#in-scenario option", "els => els.map(e => e.value)")
+    assert "paper-fig8" in names and "demo" in names
+    page.select_option("#in-scenario", "paper-fig8")
+    page.click("#f-scenario button[type=submit]")
+    wait_for(lambda: dash.state()["scenario"] == "paper-fig8", 5, "the server to load paper-fig8")
+    if dash.state()["run"] != "running":
+        page.click("#btn-start")
+    # 15.5 N requested; after the +0.5 mm step at x = 84 mm only ~14.3 N are possible
+    wait_for(lambda: page.locator("#reach-banner").is_visible(), 15, "the reachability warning")
+    title = page.text_content("#reach-banner-title") or ""
+    text = page.text_content("#reach-banner-text") or ""
+    assert "15.50 N" in title and "cannot be reached" in title
+    assert "slide travel" in text and "short at full travel" in text
+    # (already before the step 15.5 N is out of reach: 11.46 N at a_p = 2.0 mm.) After the step:
+    st = wait_for(lambda: (s := dash.state())["ap_mm"] > 2.45 and s, 10, "the +0.5 mm step in a_p")
+    assert st["reachable"]["ok"] is False
+    assert 13.5 < st["reachable"]["max_n"] < 15.0
+    want = f"{st['reachable']['max_n']:.2f} N"
+    wait_for(lambda: want in (page.text_content("#reach-banner-text") or ""), 3, f"{want} in the warning")
+    assert page.locator("#reach-banner").is_visible()
+    assert "NOT reachable" in (page.text_content("#ro-reach-s") or "")
