@@ -711,14 +711,16 @@ class LiveLoop:
             return 0
         m = sim.machine
         guide = m.guide
-        rows: list[tuple[float, ...]] = []
-        append = rows.append
+        flat: list[float] = []  # row after row; one flat list converts to an array fastest
+        extend = flat.extend
         run_id = float(self.run_id)
         reach_lo, reach_hi = self._reach
         next_reach = self._next_reach
         every = self._reach_every
         error: BaseException | None = None
         done = 0
+        ctrl: Any = None
+        e0 = e1 = None
         try:
             for _ in range(n):
                 step()
@@ -727,22 +729,26 @@ class LiveLoop:
                 if k >= next_reach:
                     reach_lo, reach_hi = m.reachable_range(tun.travel_um)
                     next_reach = k + every
-                ctrl = sim.controller
-                if isinstance(ctrl, AdaptiveController):
-                    e0, e1 = ctrl.estimators
-                    est = (float(ctrl.active), e0.trace_p(), e1.trace_p(), *e0.theta, *e1.theta)
+                if sim.controller is not ctrl:  # the schedule (or an alarm) may switch the controller
+                    ctrl = sim.controller
+                    e0, e1 = ctrl.estimators if isinstance(ctrl, AdaptiveController) else (None, None)
+                extend((sim.t_s, m.x_mm, tun.reference_n, sim.force_n, m.ff_n, m.ffn_n, sim.command_um,
+                        guide.position_um, 1.0 if sim.saturated else 0.0))  # fmt: skip
+                if e0 is not None:
+                    extend((ctrl.active, e0.trace_p(), e1.trace_p()))
+                    extend(e0.theta)
+                    extend(e1.theta)
                 else:
-                    est = _NO_ESTIMATOR
-                append((sim.t_s, m.x_mm, tun.reference_n, sim.force_n, m.ff_n, m.ffn_n, sim.command_um,
-                        guide.position_um, 1.0 if sim.saturated else 0.0, *est, reach_lo, reach_hi,
-                        run_id))  # fmt: skip
+                    extend(_NO_ESTIMATOR)
+                extend((reach_lo, reach_hi, run_id))
                 done += 1
         except Exception as exc:  # the controller or the model raised: record what we have, then fault
             error = exc
+            del flat[done * len(STORED) :]  # a half-written row
         self._reach = (reach_lo, reach_hi)
         self._next_reach = next_reach
-        if rows:
-            self.ring.write(rows)
+        if flat:
+            self.ring.write(np.array(flat, dtype=float).reshape(done, len(STORED)))
         self._machine_s += done * sim.ts_s
         self._drain_sim_events()
         self._tuning = sim.tuning  # the schedule may have changed it
