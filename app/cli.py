@@ -83,10 +83,39 @@ def serve_extras(loop: Any, args: argparse.Namespace) -> tuple[list[Any], list[A
     This is the hook for the 3D scene (``app.scene``, a service with start()/stop() on
     ``args.viser_port``; read its port back after start, viser moves to a free one) and other
     extensions: append to the lists here."""
-    routers: list[Any] = []
-    services: list[Any] = []
-    urls: list[str] = []
+    from .api import routes_runs, routes_scene
+
+    runs = routes_runs.make_router(loop)
+    routers: list[Any] = [runs]
+    services: list[Any] = [_Closer(runs.service.shutdown)]  # close a live recording cleanly on exit
+    urls: list[str] = [f"runs       {runs.service.root}"]
+    if not args.no_scene:
+        from .scene import SlideScene, builtin_scenario
+
+        def scenario_fn(name: str) -> Any:
+            sc = loop.scenario  # the loop's own (possibly inline) scenario draws the right workpiece
+            return sc if sc.name == name else builtin_scenario(name)
+
+        # loopback only, whatever --host says: viser has no access control (the token cannot guard it)
+        scene = SlideScene(state_fn=loop.state, host="127.0.0.1", port=args.viser_port,
+                           scenario_fn=scenario_fn)  # fmt: skip
+        routers.append(routes_scene.make_router(scene))
+        services.append(scene)
+        urls.append(f"3D scene   {scene.url}/ (loopback only)")
     return routers, services, urls
+
+
+class _Closer:
+    """A service whose stop() calls ``fn`` (start() does nothing)."""
+
+    def __init__(self, fn: Any) -> None:
+        self._fn = fn
+
+    def start(self) -> None:
+        pass
+
+    def stop(self) -> None:
+        self._fn()
 
 
 def cmd_serve(args: argparse.Namespace) -> int:
@@ -263,7 +292,9 @@ def add_parser(subparsers: Any) -> None:
                               description="Start the live loop, the REST/WebSocket API and the dashboard.")
     p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
     p.add_argument("--port", type=parse_port, default=8000, help="HTTP port (default 8000; 0: any free one)")
-    p.add_argument("--viser-port", type=parse_port, default=8080, help="3D scene port (default 8080)")
+    p.add_argument("--viser-port", type=parse_port, default=8080,
+                   help="3D scene port (default 8080; viser moves to the next free one)")
+    p.add_argument("--no-scene", action="store_true", help="do not start the viser 3D scene")
     p.add_argument("--scenario", default="demo", help="built-in scenario or TOML path (default demo)")
     p.add_argument("--speed", type=parse_speed, default=1.0,
                    help="real-time factor in [0.1, 10], or 'max' (default 1)")  # fmt: skip

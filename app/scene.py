@@ -392,6 +392,9 @@ class SlideScene:
     def _build(self, exaggeration: float) -> None:
         sc = self.server.scene
         h = self.handles
+        # the dashboard embeds the scene in a small iframe: a collapsible, small panel leaves the view free
+        self.server.gui.configure_theme(control_layout="collapsible", control_width="small",
+                                        dark_mode=True, show_share_button=False)  # fmt: skip
         cam = self.server.initial_camera
         # from the front (+x), a little to the −y side and above: y (the gap direction) runs across the
         # screen, so the two rows of gaps sit left and right of the slide

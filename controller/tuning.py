@@ -14,7 +14,7 @@ from typing import Any
 
 MODES = ("robust", "paper", "fixed", "off")
 MODE_LABELS = {
-    "robust": "robust: the paper's adaptive loop + plausibility guard, covariance bound, measurement hold",
+    "robust": "robust: the paper's adaptive loop + plausibility guard, covariance bound, slew limit",
     "paper": "paper: the paper's adaptive algorithm exactly as published (errata corrected only)",
     "fixed": "fixed: fixed-gain integral force control (Koren & Masory baseline)",
     "off": "off: uncontrolled, slide held at its start position",

@@ -1115,6 +1115,9 @@
       fr.setAttribute('allow', 'fullscreen');
       box.appendChild(fr);
       ph.hidden = true;
+      const open = $('scene-open');
+      open.href = sc.url;
+      open.hidden = false;
     } catch (e) {
       mf.scene = { error: String(e.message || e) };
       ph.textContent = '3D scene not available on this server (' + (e.message || e) + ').';

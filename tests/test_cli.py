@@ -183,3 +183,43 @@ def test_serve_port_in_use_is_a_clear_error() -> None:
         r = _run("serve", "--port", str(port), timeout=60)
     assert r.returncode == 2
     assert "--port" in r.stderr and r.stderr.strip().count("\n") == 0, r.stderr
+
+
+def test_serve_wires_the_scene_and_the_runs_api(tmp_path):
+    """`millforce serve` as a user starts it: /api/scene names the viser port, which really serves."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    import httpx
+
+    from tests.conftest import free_port
+
+    port, vport = free_port(), free_port()
+    env = dict(os.environ, MILLFORCE_RUNS_DIR=str(tmp_path / "runs"))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "app.cli", "serve", "--port", str(port), "--viser-port", str(vport)],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
+    )
+    try:
+        base = f"http://127.0.0.1:{port}"
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                scene = httpx.get(f"{base}/api/scene", timeout=2).json()
+                break
+            except httpx.HTTPError:
+                if time.monotonic() > deadline or proc.poll() is not None:
+                    raise
+                time.sleep(0.3)
+        assert scene["port"] == vport and scene["url"] == f"http://127.0.0.1:{vport}/"
+        page = httpx.get(scene["url"], timeout=5)
+        assert page.status_code == 200 and "<html" in page.text.lower()
+        assert httpx.get(f"{base}/api/runs", timeout=5).status_code == 200
+    finally:
+        proc.send_signal(signal.SIGINT)  # Ctrl-C, as an operator stops it
+        out, _ = proc.communicate(timeout=20)
+    assert proc.returncode == 0, out
+    assert "3D scene" in out and "stopped" in out
