@@ -39,7 +39,8 @@ def main() -> None:
     ts = sc.machine.ts_s
     n = round(sc.duration_s / ts)
     print(f"python {platform.python_version()} on {platform.machine()}, one core, {n} samples per run")
-    print(f"{'controller':10s} {'step µs':>8s} {'machine µs':>10s} {'simulate µs':>11s} {'RTF simulate':>12s}")
+    head = ("controller", "step µs", "machine µs", "simulate µs", "RTF simulate")
+    print(f"{head[0]:10s} {head[1]:>8s} {head[2]:>10s} {head[3]:>11s} {head[4]:>12s}")
     for mode in MODES:
         def steps(mode: str = mode) -> int:
             sim = Simulator(sc, mode=mode, seed=0)
@@ -62,7 +63,8 @@ def main() -> None:
     t0 = time.perf_counter()
     r = simulate(sc, controller="robust", seed=0)
     wall = (time.perf_counter() - t0) / len(r)
-    print(f"wall clock: simulate('paper-fig7', controller='robust') {wall * 1e6:.2f} µs/sample = {ts / wall:.1f}× real time")
+    print(f"wall clock: simulate('paper-fig7', controller='robust') {wall * 1e6:.2f} µs/sample"
+          f" = {ts / wall:.1f}× real time")
 
 
 if __name__ == "__main__":

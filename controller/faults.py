@@ -247,8 +247,10 @@ def judge_loop_health(
     *,
     speed: float | None = 1.0,
     min_rtf_ratio: float = 0.95,
-    max_lateness_p99_ms: float = 10.0,
+    max_lateness_p99_ms: float = 25.0,
     prev_overruns: int = 0,
+    min_new_overruns: int = 5,
+    prev_dropped_s: float = 0.0,
 ) -> list[Event]:
     """The live loop's health figures → ``lagging_loop`` events (empty when healthy).
 
@@ -256,7 +258,11 @@ def judge_loop_health(
     None), ``overruns`` (count since start). Lagging means any of: the real-time factor below
     ``min_rtf_ratio`` × the requested ``speed`` (not judged when ``speed`` is None, as fast as possible,
     or when rtf is 0, not stepping); the 99th percentile of tick lateness above ``max_lateness_p99_ms``
-    (one 10 ms tick); more overruns than ``prev_overruns`` (the count at the previous judgement).
+    (2.5 ticks of 10 ms); at least ``min_new_overruns`` overruns since ``prev_overruns`` (the count at the
+    previous judgement); machine time dropped since ``prev_dropped_s`` (``dropped_s``: a stall longer than
+    the loop's catch-up allowance, the live view froze). The machine's physics runs in machine time, so
+    jitter harms only the live view's pacing: a single late tick that the loop caught up with is not an
+    operator's alarm (it used to be, and every browser start-up on a 2-core machine latched one).
     """
     out: list[Event] = []
     rtf = health.get("rtf")
@@ -270,6 +276,10 @@ def judge_loop_health(
             (FAULT_DETECTED, f"lagging_loop: tick lateness p99 {lat:.1f} ms > {max_lateness_p99_ms:g} ms")
         )
     ov = health.get("overruns")
-    if isinstance(ov, int) and ov > prev_overruns:
+    dropped = health.get("dropped_s")
+    if isinstance(dropped, int | float) and dropped > prev_dropped_s + 1e-9:
+        out.append((FAULT_DETECTED, f"lagging_loop: {1e3 * (dropped - prev_dropped_s):.0f} ms of machine "
+                                    "time dropped (the loop stalled past its catch-up allowance)"))
+    if isinstance(ov, int) and ov - prev_overruns >= min_new_overruns:
         out.append((FAULT_DETECTED, f"lagging_loop: {ov - prev_overruns} overrun(s) (ticks missed)"))
     return out

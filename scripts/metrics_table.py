@@ -22,7 +22,8 @@ def main() -> None:
     for name in builtin_names():
         dur = None if load_scenario(name).duration_s else 6.0
         for mode in MODES:
-            rows = [simulate(name, controller=mode, seed=s, duration_s=dur).metrics() for s in range(args.seeds)]
+            rows = [simulate(name, controller=mode, seed=s, duration_s=dur).metrics()
+                    for s in range(args.seeds)]
 
             def med(key: str, rows: list = rows) -> float:
                 vals = [r[key] for r in rows if r[key] is not None]
@@ -30,8 +31,9 @@ def main() -> None:
 
             post = med("post_step_rms_error_n")
             peak = med("step_peak_deviation_pct")
-            print(f"| {name} | {mode} | {med('rms_error_n'):.3f} | "
-                  f"{'–' if np.isnan(post) else f'{post:.3f}'} | {'–' if np.isnan(peak) else f'{peak:.1f}'} | "
+            post_s = "–" if np.isnan(post) else f"{post:.3f}"
+            peak_s = "–" if np.isnan(peak) else f"{peak:.1f}"
+            print(f"| {name} | {mode} | {med('rms_error_n'):.3f} | {post_s} | {peak_s} | "
                   f"{med('saturated_fraction'):.1%} | {rows[0]['reachable']} |")
 
 

@@ -15,10 +15,10 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-from controller import MODES, builtin_names, load_scenario, simulate  # noqa: E402
-from controller.metrics import reachable_band  # noqa: E402
+from controller import MODES, builtin_names, load_scenario, simulate
+from controller.metrics import reachable_band
 
 
 def plot_scenario(name: str, out: Path, seed: int) -> Path:

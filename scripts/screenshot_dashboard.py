@@ -10,7 +10,10 @@ The default scenario is the paper's Fig. 8 situation (15.5 N requested, ~14.3 N 
 from __future__ import annotations
 
 import argparse
+import os
+import socket
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -19,6 +22,7 @@ sys.path.insert(0, str(ROOT))
 
 from playwright.sync_api import sync_playwright  # noqa: E402
 
+from app.cli import serve_extras  # noqa: E402
 from app.loop import LiveLoop  # noqa: E402
 from app.main import create_app  # noqa: E402
 from app.server import Server  # noqa: E402
@@ -26,6 +30,12 @@ from app.server import Server  # noqa: E402
 CHROMIUM = "/usr/bin/chromium"
 ARGS = ["--headless", "--no-sandbox", "--disable-background-networking", "--disable-component-update",
         "--disable-sync", "--no-first-run", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -37,8 +47,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--settle", type=float, default=3.0, help="seconds of live data before the shot")
     args = ap.parse_args(argv)
 
+    os.environ.setdefault("MILLFORCE_RUNS_DIR", tempfile.mkdtemp(prefix="millforce-shot-runs-"))
     loop = LiveLoop(args.scenario, speed=1.0, running=True)
-    app = create_app(loop, manage_loop=True)
+    # composed exactly as `millforce serve` composes it: the runs API and the viser scene included
+    routers, services, _ = serve_extras(loop, argparse.Namespace(no_scene=False, viser_port=free_port()))
+    app = create_app(loop, extra_routers=routers, services=services, manage_loop=True)
     server = Server(app, "127.0.0.1", 0).start()
     errors: list[str] = []
     try:
@@ -54,6 +67,11 @@ def main(argv: list[str] | None = None) -> int:
                 page.wait_for_function("() => window.millforce.charts.force.data[0].length > 200",
                                        timeout=30_000)
                 time.sleep(args.settle)
+                # the embedded scene: its canvas exists and viser has drawn into it
+                page.wait_for_selector("#scene-frame", timeout=30_000)
+                frame = page.frame_locator("#scene-frame")
+                frame.locator("canvas").first.wait_for(timeout=60_000)
+                time.sleep(4.0)  # viser fades the scene in
                 page.wait_for_function("() => window.millforce.events.length > 0", timeout=10_000)
                 time.sleep(0.5)
                 args.out.parent.mkdir(parents=True, exist_ok=True)

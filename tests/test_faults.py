@@ -144,7 +144,11 @@ def test_judge_loop_health() -> None:
     assert judge_loop_health(ok) == []
     assert judge_loop_health({**ok, "rtf": 0.0}) == []  # not stepping
     assert judge_loop_health({**ok, "rtf": 0.5}, speed=None) == []  # as fast as possible
-    slow = judge_loop_health({"rtf": 0.8, "lateness_p99_ms": 25.0, "overruns": 3}, prev_overruns=1)
+    slow = judge_loop_health({"rtf": 0.8, "lateness_p99_ms": 30.0, "overruns": 7}, prev_overruns=1)
     assert [k for k, _ in slow] == ["fault_detected"] * 3
-    assert all(d.startswith("lagging_loop") for _, d in slow) and "2 overrun" in slow[2][1]
+    assert all(d.startswith("lagging_loop") for _, d in slow) and "6 overrun" in slow[2][1]
+    # one late tick that was caught up with is jitter, not an alarm
+    assert judge_loop_health({**ok, "lateness_p99_ms": 12.0, "overruns": 2}, prev_overruns=0) == []
+    stalled = judge_loop_health({**ok, "dropped_s": 0.15}, prev_dropped_s=0.05)
+    assert len(stalled) == 1 and "100 ms of machine time dropped" in stalled[0][1]
     assert judge_loop_health({**ok, "lateness_p99_ms": None}) == []

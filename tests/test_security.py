@@ -210,7 +210,7 @@ def test_service_lag_injection_raises_a_lagging_loop_alarm(make_loop) -> None:  
             if alarms:
                 break
             time.sleep(0.1)
-        assert alarms and "overrun" in alarms[0]["message"]
+        assert alarms and "dropped" in alarms[0]["message"]  # 200 ms > the 100 ms catch-up allowance
         evs = c.get("/api/events").json()["events"]
         assert any(e["kind"] == "fault_detected" and e["detail"].startswith("lagging_loop") for e in evs)
         assert any(e["kind"] == "fault" and e["detail"].startswith("lag:") for e in evs)

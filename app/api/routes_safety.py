@@ -79,15 +79,19 @@ class HealthWatch:
 
     def _run(self) -> None:
         prev_overruns = self.loop.overruns
+        prev_dropped = float(self.loop.health().get("dropped_s") or 0.0)
         last_report = -float("inf")
         while not self._stop.wait(self.period_s):
             loop = self.loop
             if not loop.alive or loop.run_state != RUNNING:
                 prev_overruns = loop.overruns
+                prev_dropped = float(loop.health().get("dropped_s") or 0.0)
                 continue
             h = loop.health()
-            evs = judge_loop_health(h, speed=loop.speed, prev_overruns=prev_overruns)
+            evs = judge_loop_health(h, speed=loop.speed, prev_overruns=prev_overruns,
+                                    prev_dropped_s=prev_dropped)  # fmt: skip
             prev_overruns = int(h.get("overruns") or 0)
+            prev_dropped = float(h.get("dropped_s") or 0.0)
             now = time.monotonic()
             with contextlib.suppress(LoopError):
                 # report the onset, then at most every REPORT_EVERY_S while it lasts: a persistently slow
