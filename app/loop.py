@@ -29,6 +29,7 @@ model, then stands still. ``reset`` (or a scenario switch) clears the fault.
 from __future__ import annotations
 
 import contextlib
+import json
 import math
 import queue
 import sys
@@ -209,6 +210,7 @@ class LiveLoop:
         self._next_event_id = 1
         self._alarms: list[Alarm] = []
         self._next_alarm_id = 1
+        self._state_cache: tuple[tuple[int, int], float, str] | None = None
         self._alarm_lock = threading.Lock()
         # health
         self.speed: float | None = speed
@@ -281,6 +283,20 @@ class LiveLoop:
         # the machine's alarms (overload, detected faults: controller.Simulator) and the loop's own
         st["alarms"] = list(st.get("alarms") or []) + self.alarms()
         return st
+
+    def state_json(self, max_age_s: float = 0.02) -> str:
+        """:meth:`state` encoded as compact JSON, shared by all readers of one published snapshot for
+        at most ``max_age_s`` of wall time (the health figures age by that much). Eight WebSocket
+        clients at 30 Hz plus a REST poller otherwise build and encode the same state hundreds of times
+        a second (0.3 ms each)."""
+        key = (id(self._snapshot), len(self._alarms))
+        now = time.monotonic()
+        cached = self._state_cache
+        if cached is not None and cached[0] == key and now - cached[1] <= max_age_s:
+            return cached[2]
+        text = json.dumps(self.state(), separators=(",", ":"), allow_nan=False, ensure_ascii=False)
+        self._state_cache = (key, now, text)
+        return text
 
     @property
     def tuning(self) -> Tuning:

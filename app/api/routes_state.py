@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, Query
+from fastapi import APIRouter, Query, Response
 
 from controller.scenario import describe_builtins
 
@@ -16,10 +16,10 @@ _scenarios_cache: list[dict[str, str]] | None = None
 
 
 @router.get("/state", response_class=JSONText, summary="The latest state snapshot")
-async def get_state(loop: LoopDep) -> JSONText:
+async def get_state(loop: LoopDep) -> Response:
     """Machine time, forces, slide, mode, tuning, estimators, design, reachability, health, run, alarms
     (docs/api.md). The snapshot is at most ~33 ms old while the loop runs; a write returns a fresh one."""
-    return JSONText(loop.state())
+    return Response(loop.state_json(), media_type="application/json")
 
 
 @router.get("/events", response_class=JSONText, summary="The event log")

@@ -128,8 +128,10 @@ async def ws_telemetry(
                 since = seqs[-1]
             for k in ("oldest_seq", "more"):
                 samples.pop(k)
-            frame = {"type": "frame", "state": loop.state(), "samples": samples}
-            await websocket.send_text(dumps(frame))
+            # the state's JSON is shared between clients (LiveLoop.state_json): splice, don't re-encode
+            await websocket.send_text(
+                f'{{"type":"frame","state":{loop.state_json()},"samples":{dumps(samples)}}}'
+            )
             next_t += period
             now = time.monotonic()
             if next_t < now:  # fell behind (slow client or busy server): skip, don't burst
