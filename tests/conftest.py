@@ -13,6 +13,7 @@ Reusable by any test module:
 from __future__ import annotations
 
 import socket
+import time
 import warnings
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -29,6 +30,16 @@ from app.main import create_app  # noqa: E402
 from app.server import Server  # noqa: E402
 
 TEST_RING = 50_000  # 10 s of samples: enough for any test, cheap to allocate
+
+
+def wait_for(pred: Callable[[], bool], timeout: float = 5.0, every: float = 0.01) -> bool:
+    """Poll ``pred`` until it holds or ``timeout`` s pass; returns its last value."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if pred():
+            return True
+        time.sleep(every)
+    return pred()
 
 
 def free_port() -> int:

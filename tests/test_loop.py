@@ -12,18 +12,14 @@ import pytest
 from app.loop import FAULT, FINISHED, PAUSED, RUNNING, LiveLoop, LoopConflictError, LoopUnavailableError
 from app.ring import FIELDS, STORED, Ring
 from controller import TuningError, load_scenario
+from tests.conftest import wait_for
 
 MakeLoop = Callable[..., LiveLoop]
 TS = 0.0002
 
 
 def _wait_for(pred: Callable[[], bool], timeout: float = 5.0) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(0.01)
-    return pred()
+    return wait_for(pred, timeout, every=0.01)
 
 
 # -- stepping ---------------------------------------------------------------------------------------
