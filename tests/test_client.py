@@ -13,8 +13,6 @@ from app.client import ApiError, MillforceClient
 from app.recorder import RunStore
 from app.sessions import load_session, run_session
 
-pytest.importorskip("app.main")
-
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):

@@ -114,7 +114,7 @@ def test_read_csv_columns_types():
 
 
 def test_live_recorder_records_every_ring_sample(tmp_path):
-    LiveLoop = pytest.importorskip("app.loop").LiveLoop  # noqa: N806  (the live service's loop)
+    from app.loop import LiveLoop
     from app.recorder import LIVE_COLUMNS, LiveRecorder
 
     with LiveLoop("paper-fig7", mode="fixed", running=False) as loop:
