@@ -128,7 +128,7 @@ class Machine:
         self.spindle_rpm = check_rpm(rpm)
         self._dphi = TWO_PI * rpm / 60.0 * self.ts_s
         self._update_fz()
-        self.mean.set_window(self.samples_per_rev)
+        self._frac = self._boundary_fraction()
 
     def set_feed(self, feed_mm_s: float) -> None:
         self.feed_mm_s = check_feed(feed_mm_s)
@@ -137,6 +137,13 @@ class Machine:
 
     def _update_fz(self) -> None:
         self.fz_mm = self.feed_mm_s * 60.0 / (self.params.cutting.teeth * self.spindle_rpm)
+
+    def _boundary_fraction(self) -> float:
+        """Fraction of a sample by which a revolution exceeds whole samples (0 at 6000 rpm, 0.5 at
+        8000 rpm); rounding noise of a whole number counts as whole (it would cost a tail per sample)."""
+        spr = self.samples_per_rev
+        frac = spr - math.floor(spr)
+        return 0.0 if frac < 1e-9 or frac > 1.0 - 1e-9 else frac
 
     @property
     def samples_per_rev(self) -> float:
@@ -163,11 +170,10 @@ class Machine:
         self._update_fz()
         self._enter_segment(self.x_mm)
         self._conditions = (math.nan, math.nan, math.nan)
-        self.mean.reset(self.samples_per_rev)
-        self._noise: list[float] = []
-        self._noise_i = 0
+        self.mean.reset()
+        self._frac = self._boundary_fraction()
         # pre-roll: the revolution before t = 0, cut with the slide centred
-        n_pre = self.mean.m + 1
+        n_pre = math.ceil(self.samples_per_rev) + 1
         self.phi = (-n_pre * self._dphi) % TWO_PI
         for _ in range(n_pre):
             self._cut(0.0, noise=False)
@@ -261,8 +267,7 @@ class Machine:
         dphi = self._dphi
         phi = self.phi
         sf, sn = model.integral(phi, dphi, lo, hi)
-        mean = self.mean
-        frac = mean.frac
+        frac = self._frac
         ff = sf / dphi
         ffn = sn / dphi
         if frac > 0.0:
@@ -289,7 +294,7 @@ class Machine:
         self.ff_n = ff
         self.ffn_n = ffn
         self.ae_mm = ae
-        mf, mn = mean.push(ff, ffn, tf, tn)
+        mf, mn = self.mean.push(ff, ffn, dphi, tf, tn, frac)
         self.mean_ff_n = mf
         self.mean_ffn_n = mn
         self.force_n = math.hypot(mf, mn)

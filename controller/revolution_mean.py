@@ -1,84 +1,108 @@
 """The controlled variable: moving mean of F_f and F_fn over one spindle revolution, combined by eq. 18.
 
-The window spans W = M + f samples (M whole, 0 ≤ f < 1): the last M samples and the last fraction f of
-the sample before them. At 6000 rpm W = 50 exactly; at 8000 rpm W = 37.5, and rounding W would leave the
-tooth-passing ripple in the mean (which the estimator then fits). So each sample arrives with its "tail":
-the part of its value that falls in its last fraction f (computed exactly by the force model), and the
-window sum is Σ(last M samples) + tail(sample k−M). Running sums make a sample O(1); they are recomputed
-from the buffer every ``capacity`` samples against rounding drift, and whenever a non-finite sample has
-left the window (the mean is NaN while one is inside: a dropout must not be averaged away silently).
+The window is the last 2π of *cutter rotation*, not a fixed number of samples. Each sample carries its
+interval mean and its angle span Δφ (its angle integral is mean × Δφ); the window holds the newest whole
+samples whose spans add up to less than 2π, plus the newest fraction g of the sample before them. So the
+mean stays a mean over exactly one revolution when the window is not a whole number of samples (8000 rpm:
+37.5) and while the spindle speed changes (the old samples span more angle than the new ones; a fixed
+sample count would then average over a fraction of a revolution and leave a tooth-passing spike).
+
+The fraction g of the boundary sample must be integrated exactly, or the tooth-passing ripple leaks into
+the mean: each sample arrives with its "tail", the integral over its last fraction ``tail_frac`` computed
+by the force model for the fraction expected at constant speed. When g matches, the tail is exact; else
+(for one revolution after a speed change) the sample is weighted by g.
+
+Running sums make a sample O(1); they are recomputed from the buffer every ``capacity`` samples against
+rounding drift, and whenever a non-finite sample has left the window (the mean is NaN while one is
+inside: a dropout must not be averaged away silently).
 """
 
 from __future__ import annotations
 
 import math
 
+TWO_PI = 2.0 * math.pi
+_TAIL_MATCH = 1e-6  # |g − tail_frac| below which the stored tail is the exact integral of the fraction
+
 
 class RevolutionMean:
-    """Moving mean over a (fractional) number of samples. ``capacity``: the longest window + 1."""
+    """Moving mean over the last 2π of rotation. ``capacity``: most samples one revolution can span + 2."""
 
     def __init__(self, capacity: int) -> None:
-        if capacity < 2:
-            raise ValueError("capacity must be ≥ 2")
+        if capacity < 3:
+            raise ValueError("capacity must be ≥ 3")
         self.capacity = capacity
-        self.reset(window_samples=1.0)
+        self.reset()
 
-    def reset(self, window_samples: float, ff_n: float = 0.0, ffn_n: float = 0.0) -> None:
-        """Empty the window and fill it as if (ff_n, ffn_n) had been measured for ever."""
+    def reset(self) -> None:
+        """Empty the window (the mean reads 0 until a revolution has been pushed)."""
         c = self.capacity
-        self._f = [ff_n] * c
-        self._n = [ffn_n] * c
-        self._tf = [0.0] * c
+        self._f = [0.0] * c  # interval means F_f, F_fn
+        self._n = [0.0] * c
+        self._a = [0.0] * c  # angle spans Δφ (rad)
+        self._tf = [0.0] * c  # tails: ∫ over the last tail_frac of the interval, divided by Δφ
         self._tn = [0.0] * c
-        self._pos = 0
-        self._count = 0
-        self.set_window(window_samples, fill_tails=(ff_n, ffn_n))
+        self._tq = [0.0] * c  # tail_frac the tail was computed for
+        self._head = 0  # next write position
+        self._len = 0  # samples in the window, the boundary sample included
+        self._sf = self._sn = self._sa = 0.0  # Σ f·Δφ, Σ n·Δφ, Σ Δφ over the window
+        self._pushes = 0
 
-    def set_window(self, window_samples: float, fill_tails: tuple[float, float] | None = None) -> None:
-        """Change the window length (samples per revolution); e.g. after a spindle-speed change."""
-        if not (1.0 <= window_samples <= self.capacity - 1):
-            raise ValueError(
-                f"window of {window_samples:.2f} samples outside [1, {self.capacity - 1}]"
-            )
-        m = int(window_samples)
-        self.window = window_samples
-        self.m = m
-        self.frac = window_samples - m
-        if fill_tails is not None:
-            self._tf = [fill_tails[0] * self.frac] * self.capacity
-            self._tn = [fill_tails[1] * self.frac] * self.capacity
-        self._resum()
-
-    def _resum(self) -> None:
-        c, m, pos = self.capacity, self.m, self._pos
-        idx = [(pos - 1 - i) % c for i in range(m)]
-        self._sf = sum(self._f[i] for i in idx)
-        self._sn = sum(self._n[i] for i in idx)
-
-    def push(self, ff_n: float, ffn_n: float, tail_ff: float, tail_ffn: float) -> tuple[float, float]:
-        """Add one sample (value and tail); returns the window means (F_f, F_fn)."""
+    def push(self, ff_n: float, ffn_n: float, dphi: float, tail_ff: float, tail_ffn: float,
+             tail_frac: float) -> tuple[float, float]:  # fmt: skip
+        """Add one sample: interval means (N), angle span (rad) and tail; returns the window means."""
         c = self.capacity
-        pos = self._pos
-        j = pos - self.m  # sample k−M: leaves the whole part, its tail enters
-        if j < 0:
-            j += c
-        fj, nj = self._f[j], self._n[j]
-        self._sf += ff_n - fj
-        self._sn += ffn_n - nj
-        self._f[pos] = ff_n
-        self._n[pos] = ffn_n
-        self._tf[pos] = tail_ff
-        self._tn[pos] = tail_ffn
-        pos += 1
-        self._pos = pos if pos < c else 0
-        self._count += 1
-        sf, sn = self._sf, self._sn
-        if not (math.isfinite(sf) and math.isfinite(sn)) or self._count >= c:
-            self._count = 0
-            self._resum()
-            sf, sn = self._sf, self._sn
-        w = self.window
-        return (sf + self._tf[j]) / w, (sn + self._tn[j]) / w
+        h = self._head
+        self._f[h] = ff_n
+        self._n[h] = ffn_n
+        self._a[h] = dphi
+        self._tf[h] = tail_ff
+        self._tn[h] = tail_ffn
+        self._tq[h] = tail_frac
+        self._head = h + 1 if h + 1 < c else 0
+        self._sf += ff_n * dphi
+        self._sn += ffn_n * dphi
+        self._sa += dphi
+        n = self._len + 1
+        # drop the oldest sample while the others still span a whole revolution
+        a = self._a
+        old = h - n + 1
+        if old < 0:
+            old += c
+        while n > 1 and self._sa - a[old] >= TWO_PI:
+            ao = a[old]
+            self._sf -= self._f[old] * ao
+            self._sn -= self._n[old] * ao
+            self._sa -= ao
+            n -= 1
+            old = old + 1 if old + 1 < c else 0
+        if n >= c:
+            raise ValueError("one revolution spans more samples than the buffer holds")
+        self._len = n
+        self._pushes += 1
+        sf, sn, sa = self._sf, self._sn, self._sa
+        if not (math.isfinite(sf) and math.isfinite(sn)) or self._pushes >= c:
+            self._pushes = 0
+            sf, sn, sa = self._resum(old, n)
+        if sa < TWO_PI:  # less than one revolution seen so far: the mean of what there is
+            return (sf / sa, sn / sa) if sa > 0.0 else (0.0, 0.0)
+        # the boundary sample `old`: only its newest fraction g lies inside the revolution
+        ao = a[old]
+        g = (TWO_PI - (sa - ao)) / ao
+        fo, no = self._f[old], self._n[old]
+        if abs(g - self._tq[old]) < _TAIL_MATCH:
+            in_f, in_n = self._tf[old] * ao, self._tn[old] * ao
+        else:
+            in_f, in_n = g * fo * ao, g * no * ao
+        return (sf - fo * ao + in_f) / TWO_PI, (sn - no * ao + in_n) / TWO_PI
+
+    def _resum(self, old: int, n: int) -> tuple[float, float, float]:
+        c = self.capacity
+        idx = [(old + i) % c for i in range(n)]
+        self._sf = sum(self._f[i] * self._a[i] for i in idx)
+        self._sn = sum(self._n[i] * self._a[i] for i in idx)
+        self._sa = sum(self._a[i] for i in idx)
+        return self._sf, self._sn, self._sa
 
     @staticmethod
     def combine(mean_ff: float, mean_ffn: float) -> float:

@@ -98,3 +98,21 @@ def test_noise_statistics_and_mean_window():
     assert np.mean(raw_ff) == pytest.approx(steady[0], abs=0.02)
     # the per-revolution mean of white noise: σ/√50 on each channel
     assert np.std(mean_f) == pytest.approx(0.5 / math.sqrt(50), rel=0.15)
+
+
+def test_mean_stays_a_revolution_mean_through_a_spindle_speed_change():
+    """6000 → 8000 rpm at constant feed: the window is one revolution of cutter angle throughout, so the
+    mean moves from the old steady value to the new one without a tooth-passing spike (a fixed-count
+    window of 37.5 samples would average old 7.2° samples over 266° and dip to ~3.7 N)."""
+    m = quiet_machine(6000)
+    for _ in range(300):
+        m.step(0.0)
+    old = mean_force_per_rev(m.params.cutting, ae_mm=0.2, ap_mm=2.0, fz_mm=m.fz_mm)[2]
+    m.set_spindle(8000.0)
+    new = mean_force_per_rev(m.params.cutting, ae_mm=0.2, ap_mm=2.0, fz_mm=m.fz_mm)[2]
+    forces = np.array([m.step(0.0) for _ in range(200)])
+    span = abs(old - new)
+    assert forces.min() >= min(old, new) - 0.3 * span
+    assert forces.max() <= max(old, new) + 0.3 * span
+    # after one revolution at the new speed (37.5 samples) plus the boundary sample: exact again
+    np.testing.assert_allclose(forces[40:], new, rtol=1e-9)
