@@ -42,6 +42,7 @@ _POLE_RADIUS_MAX = 1.05
 # safety invariant (both modes): an estimate beyond these is re-initialised. Legitimate runs of all
 # built-in scenarios stay below |θ|₁ ≈ 20 and trace P ≈ 4e7 (paper mode, λ = 0.95, before its resets).
 THETA_ABSURD = 1e6
+GUARD_EVENT_GAP = 2500  # samples (0.5 s) between two logged guard transitions: ≤ 2 events/s
 TRACE_P_ABSURD = 1e12
 
 
@@ -107,6 +108,11 @@ class AdaptiveController:
         self.last_reset = [0, 0]
         self.guard_ok = True
         self.guard_reason = ""
+        self.guard_transitions = 0  # every trip and clear, logged or folded
+        self._guard_logged_k = -1
+        self._guard_logged_kind = ""
+        self._guard_folded = 0
+        self._guard_pending: tuple[str, str] | None = None
         self._init_history(start_um)
         self._started = False
         self._next_reset_check = 0
@@ -119,6 +125,8 @@ class AdaptiveController:
 
     def _redesign(self, theta: list[float], *, force: bool = False) -> None:
         """Design from θ; on failure (or, robust, an implausible θ) keep the last design."""
+        if self._guard_pending is not None:
+            self._flush_guard_event()
         reason = plausible(theta) if (self.robust and not force) else ""
         if not reason:
             a1, a2, b0, b1 = theta
@@ -131,7 +139,7 @@ class AdaptiveController:
                     self.r, self.s0, self.s1, self.t0 = r, s0, s1, t0
                     self.design_theta = tuple(theta)
                     if not self.guard_ok:
-                        self.events.append((self.k, "guard_clear", "estimate plausible again"))
+                        self._guard_event("guard_clear", "estimate plausible again")
                     self.guard_ok = True
                     self.guard_reason = ""
                     return
@@ -139,9 +147,32 @@ class AdaptiveController:
         if force and not hasattr(self, "r"):
             raise DesignError(f"no design for theta0 = {list(theta)}: {reason}")
         if self.guard_ok:
-            self.events.append((self.k, "guard_trip" if self.robust else "design_failed", reason))
+            self._guard_event("guard_trip" if self.robust else "design_failed", reason)
         self.guard_ok = False
         self.guard_reason = reason
+
+    def _guard_event(self, kind: str, detail: str) -> None:
+        """Log a guard transition, at most one per GUARD_EVENT_GAP samples: in closed loop the estimate
+        can cross the plausibility border ~30 times a second, which would flood the (bounded) event logs
+        of the live service and push alarms out. Transitions in between are counted; the latest one is
+        kept pending and logged once the gap has passed, so the log always ends in the true state."""
+        self.guard_transitions += 1
+        self._guard_pending = (kind, detail)
+        self._guard_folded += 1
+        self._flush_guard_event()
+
+    def _flush_guard_event(self) -> None:
+        if self._guard_pending is None or 0 <= self._guard_logged_k > self.k - GUARD_EVENT_GAP:
+            return
+        kind, detail = self._guard_pending
+        self._guard_pending = None
+        folded = self._guard_folded - 1
+        self._guard_folded = 0
+        if kind == self._guard_logged_kind and not folded:
+            return
+        self.events.append((self.k, kind, detail + (f" (+{folded} transitions folded)" if folded else "")))
+        self._guard_logged_k = self.k
+        self._guard_logged_kind = kind
 
     # -- the step ------------------------------------------------------------------------------
     def step(self, force_n: float, reference_n: float) -> float:

@@ -134,10 +134,13 @@ def test_page_loads_with_vendor_uplot_and_no_console_errors(dash: Dash) -> None:
 
 
 def test_charts_receive_live_data(dash: Dash) -> None:
-    n0 = wait_for(lambda: force_points(dash), 10, "first samples in the force chart")
-    t0 = dash.js("() => { const d = window.millforce.charts.force.data[0]; return d[d.length - 1]; }")
-    wait_for(lambda: force_points(dash) > n0 + 50, 10, "the force chart to grow")
-    t1 = dash.js("() => { const d = window.millforce.charts.force.data[0]; return d[d.length - 1]; }")
+    wait_for(lambda: force_points(dash), 10, "first samples in the force chart")
+    newest = "() => { const d = window.millforce.charts.force.data[0]; return d[d.length - 1]; }"
+    t0 = dash.js(newest)
+    # the newest sample's time advances (the point count alone stays at the window's thinning cap once
+    # the backfill has filled the 10 s window, which a slow page load on a busy machine does at once)
+    wait_for(lambda: dash.js(newest) >= t0 + 0.2, 10, "the force chart to advance by 0.2 s of machine time")
+    t1 = dash.js(newest)
     assert t1 > t0
     # every chart is fed, and both estimators appear in the parameter and trace-P charts
     for name in ("slide", "theta", "tracep"):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import pytest
@@ -94,3 +95,19 @@ def test_absurd_or_nonfinite_estimator_is_reinitialised_and_logged():
     # the design in use comes from the re-initialised θ0, never from the bad estimate
     assert ctrl.design_theta == Tuning().theta0
     assert all(math.isfinite(v) for v in (*ctrl.r, ctrl.s0, ctrl.s1, ctrl.t0))
+
+
+def test_guard_events_are_rate_limited_and_end_in_the_true_state():
+    from controller import simulate
+    from controller.adaptive import GUARD_EVENT_GAP
+
+    r = simulate("demo", controller="robust", seed=0, duration_s=6.0)
+    guard = [e for e in r.events if e[1] in ("guard_trip", "guard_clear")]
+    times = [t for t, _, _ in guard]
+    gap_s = GUARD_EVENT_GAP * 2e-4
+    assert len(times) >= 3 and all(b - a >= gap_s - 1e-9 for a, b in itertools.pairwise(times))
+    # the last logged kind is the guard's state at the last logged time, folded counts are reported
+    last_t, last_kind, _ = guard[-1]
+    i = round(last_t / 2e-4)  # the controller's sample k is the result's row k
+    assert (last_kind == "guard_clear") == bool(r.guard_ok[i])
+    assert any("folded" in d for _, _, d in guard)
