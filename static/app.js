@@ -1101,6 +1101,13 @@
   async function loadScene() {
     const box = $('scene-box');
     const ph = $('scene-placeholder');
+    // ?scene=off: no embedded 3D view (software WebGL at 30 Hz costs a weak machine more than a core)
+    if (new URLSearchParams(location.search).get('scene') === 'off') {
+      mf.scene = { error: 'switched off' };
+      ph.textContent = '3D scene switched off (?scene=off in the address).';
+      ph.hidden = false;
+      return;
+    }
     try {
       // ask the OpenAPI schema first so that a server without the endpoint costs no 404 in the console
       const spec = await api('GET', '/openapi.json');

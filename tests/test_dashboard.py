@@ -7,13 +7,18 @@ Skipped only when /usr/bin/chromium is missing and MILLFORCE_REQUIRE_BROWSER is 
 
 from __future__ import annotations
 
+import argparse
+import io
 import json
 import os
+import subprocess
+import tempfile
 import time
 import urllib.error
 import urllib.request
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -28,11 +33,15 @@ if not os.path.exists(CHROMIUM):
         raise RuntimeError(_reason + " and MILLFORCE_REQUIRE_BROWSER is set")
     pytest.skip(_reason, allow_module_level=True)
 
+import numpy as np  # noqa: E402
+from PIL import Image  # noqa: E402
 from playwright.sync_api import Page, sync_playwright  # noqa: E402
 
+from app.cli import serve_extras  # noqa: E402
 from app.loop import LiveLoop  # noqa: E402
 from app.main import create_app  # noqa: E402
 from app.server import Server  # noqa: E402
+from tests.conftest import free_port  # noqa: E402
 
 
 # --------------------------------------------------------------------------------------------------
@@ -69,6 +78,7 @@ class Dash:
     page: Page
     loop: LiveLoop
     console_errors: list[str] = field(default_factory=list)
+    browser: Any = None
 
     def state(self) -> dict[str, Any]:
         status, st = http_json(self.url + "/api/state")
@@ -82,7 +92,10 @@ class Dash:
 @pytest.fixture(scope="module")
 def dash() -> Iterator[Dash]:
     loop = LiveLoop("demo", speed=1.0, running=True, ring_capacity=50_000)
-    app = create_app(loop, manage_loop=True)
+    # composed as `millforce serve` composes it: the runs API and the viser scene on a free port
+    os.environ.setdefault("MILLFORCE_RUNS_DIR", tempfile.mkdtemp(prefix="millforce-dash-runs-"))
+    routers, services, _ = serve_extras(loop, argparse.Namespace(no_scene=False, viser_port=free_port()))
+    app = create_app(loop, extra_routers=routers, services=services, manage_loop=True)
     server = Server(app, "127.0.0.1", 0).start()
     try:
         with sync_playwright() as p:
@@ -92,7 +105,10 @@ def dash() -> Iterator[Dash]:
                 d = Dash(server.url, page, loop)
                 page.on("console", lambda m: d.console_errors.append(m.text) if m.type == "error" else None)
                 page.on("pageerror", lambda e: d.console_errors.append(f"uncaught: {e}"))
-                page.goto(server.url + "/", timeout=60_000)
+                # the shared page leaves the 3D scene out: its software-rendered WebGL at 30 Hz starves
+                # the page on 2 cores; test_viser_scene_renders_inside_the_page opens its own page
+                page.goto(server.url + "/?scene=off", timeout=60_000)
+                d.browser = browser
                 yield d
             finally:
                 browser.close()
@@ -220,27 +236,41 @@ def test_bad_value_shows_the_server_error_and_changes_nothing(dash: Dash) -> Non
     wait_for(lambda: page.input_value("#in-wn") == f"{before['wn_rad_s']:g}", 3, "the input to revert")
 
 
-def test_viser_scene_is_embedded(dash: Dash) -> None:
+def test_viser_scene_renders_inside_the_page(dash: Dash, tmp_path: Path) -> None:
+    """The dashboard embeds the viser scene, and the scene draws inside the page.
+
+    Software WebGL keeps a renderer so busy that Playwright's calls into a page with the live scene time
+    out, so the rendering is judged from a screenshot that Chromium itself takes with a virtual-time
+    budget (as ../shared/tools/screenshot does): the scene's box must hold a drawn scene, not the
+    uniform placeholder that the same box holds with ?scene=off (the shared page)."""
     page = dash.page
-    status, spec = http_json(dash.url + "/openapi.json")
-    has_scene = status == 200 and "/api/scene" in spec.get("paths", {})
-    if has_scene:
-        status, scene = http_json(dash.url + "/api/scene")
-        assert status == 200 and scene.get("url"), scene
-        frame_el = page.wait_for_selector("#scene-frame", timeout=10_000)
-        assert frame_el is not None
-        assert page.get_attribute("#scene-frame", "src") == scene["url"]
-        assert page.locator("#scene-placeholder").is_hidden()
-        frame = frame_el.content_frame()
-        assert frame is not None
-        frame.wait_for_selector("canvas", timeout=60_000)  # viser's WebGL canvas renders inside the page
-    else:
-        # no scene on this server: a calm placeholder, not an error, and no iframe pointing nowhere
-        status, _ = http_json(dash.url + "/api/scene")
-        assert status == 404
-        wait_for(lambda: "3D scene not available" in (page.text_content("#scene-placeholder") or ""), 5,
-                 "the scene placeholder")
-        assert page.locator("#scene-frame").count() == 0
+    assert "switched off" in (page.text_content("#scene-placeholder") or "")  # ?scene=off works
+    status, scene = http_json(dash.url + "/api/scene")
+    assert status == 200 and scene.get("url"), scene
+    box = page.locator("#scene-box").bounding_box()
+    assert box and box["width"] > 200 and box["height"] > 200
+    crop = (int(box["x"]) + 4, int(box["y"]) + 4, int(box["x"] + box["width"]) - 4,
+            int(box["y"] + box["height"]) - 4)  # fmt: skip
+    off = Image.open(io.BytesIO(page.screenshot())).convert("RGB").crop(crop)
+    shot = tmp_path / "dashboard-with-scene.png"
+    subprocess.run(
+        [CHROMIUM, *ARGS, f"--user-data-dir={tmp_path / 'profile'}", "--window-size=1280,800",
+         "--virtual-time-budget=20000", f"--screenshot={shot}", dash.url + "/"],
+        check=True, timeout=180, capture_output=True,
+    )  # fmt: skip
+    on = Image.open(shot).convert("RGB").crop(crop)
+    # the magnets are drawn green (nominal gap) and orange/red (closing gap) by WebGL; the page's own
+    # HTML (placeholder, viser's panel) has no saturated colours
+    assert colour_pixels(off) == (0, 0)
+    green, warm = colour_pixels(on)
+    assert green > 100 and warm > 100, (green, warm)
+
+
+def colour_pixels(img: Image.Image) -> tuple[int, int]:
+    """(green, orange/red) pixel counts of an RGB image."""
+    a = np.asarray(img, dtype=int)
+    r, g, b = a[..., 0], a[..., 1], a[..., 2]
+    return int(((g > r + 40) & (g > b + 40)).sum()), int(((r > g + 40) & (r > b + 60)).sum())
 
 
 def test_paper_fig8_shows_the_reachability_warning(dash: Dash) -> None:

@@ -270,7 +270,7 @@ def test_ring_wraps_and_keeps_the_newest_rows() -> None:
 
 def test_event_log_is_bounded_with_contiguous_ids(make_loop: MakeLoop) -> None:
     loop = make_loop(event_log_len=50)
-    loop.run("step", 5000)
+    loop.run("step", 10_000)  # 2 s: ~40 covariance resets and estimator switches a second, > 50 events
     evs = loop.events()
     assert len(evs) == 50
     ids = [e["id"] for e in evs]
