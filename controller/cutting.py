@@ -71,15 +71,6 @@ class ForceModel:
         self._te = s * p.kte_n_mm
         self._re = s * p.kre_n_mm
 
-    def _g(self, phi: float) -> tuple[float, float]:
-        """Antiderivatives (G_f, G_fn) at φ, in N·rad."""
-        s = _sin(phi)
-        c = _cos(phi)
-        w = 0.5 * (phi - s * c)  # ∫ sin²
-        q = 0.5 * s * s  # ∫ sin·cos
-        return (-self._a * q - self._te * s - self._b * w + self._re * c,
-                self._a * w - self._te * c - self._b * q - self._re * s)  # fmt: skip
-
     def _span(self, x0: float, x1: float) -> tuple[float, float]:
         """∫ (F_f, F_fn) dφ over [x0, x1] inside the engagement."""
         a, b, te, re = self._a, self._b, self._te, self._re
@@ -125,8 +116,8 @@ def mean_force_per_rev(
     model.set_conditions(ap_mm=ap_mm, fz_mm=fz_mm, k_scale=k_scale)
     if hi <= lo:
         return 0.0, 0.0, 0.0
-    g1, g0 = model._g(hi), model._g(lo)
+    sf, sn = model._span(lo, hi)
     scale = params.teeth / TWO_PI
-    ff = (g1[0] - g0[0]) * scale
-    ffn = (g1[1] - g0[1]) * scale
+    ff = sf * scale
+    ffn = sn * scale
     return ff, ffn, math.hypot(ff, ffn)

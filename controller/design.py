@@ -24,7 +24,6 @@ the closed loop F/F_ref = t0 B / (z^(d+1) Am), of DC gain 1. There is no integra
 
 from __future__ import annotations
 
-import cmath
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -116,7 +115,3 @@ def pole_placement(theta: Sequence[float], d: int, m1: float, m2: float) -> RSTD
     return RSTDesign(tuple(r), s, t, (a1, a2, b0, b1), d)
 
 
-def desired_pole_pair(m1: float, m2: float) -> tuple[complex, complex]:
-    """Roots of z² + m1 z + m2."""
-    disc = cmath.sqrt(m1 * m1 - 4.0 * m2)
-    return (-m1 + disc) / 2.0, (-m1 - disc) / 2.0

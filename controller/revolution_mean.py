@@ -104,7 +104,3 @@ class RevolutionMean:
         self._sa = sum(self._a[i] for i in idx)
         return self._sf, self._sn, self._sa
 
-    @staticmethod
-    def combine(mean_ff: float, mean_ffn: float) -> float:
-        """Eq. 18: F = √(F_f,mean² + F_fn,mean²)."""
-        return math.hypot(mean_ff, mean_ffn)

@@ -146,7 +146,3 @@ class RLS:
         u = np.array(self._matrix_u())
         return (u * np.array(self._d)) @ u.T
 
-    def is_finite(self) -> bool:
-        """θ, U and D all finite (NaN and ±inf propagate through a sum: one test instead of 14)."""
-        v = sum(self.theta) + sum(self._d) + sum(self._uu)
-        return v - v == 0.0 and min(self._d) > 0.0

@@ -8,7 +8,6 @@ and ``slide_um`` the slide position at t_s.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from typing import Any
 
@@ -330,5 +329,3 @@ class Simulator:
         return snap
 
 
-def replace_scenario(scenario: Scenario, **changes: Any) -> Scenario:
-    return dataclasses.replace(scenario, **changes)

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -110,10 +109,6 @@ def field_names() -> list[str]:
 def ranges() -> dict[str, list[float]]:
     """[min, max] of every scalar tunable (for UIs and schemas)."""
     return {k: [lo, hi] for k, (lo, hi) in RANGES.items()}
-
-
-def tuning_from(mapping: Mapping[str, Any], base: Tuning | None = None) -> Tuning:
-    return (base or Tuning()).replace(**dict(mapping))
 
 
 def check_mode(mode: str) -> str:

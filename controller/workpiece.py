@@ -122,6 +122,3 @@ class Workpiece:
         off0, off1 = self.ae_offset_mm.line(x_mm)
         return Segment(lo, hi, ap0, ap1, off0, off1, self.k_scale(x_mm))
 
-    def zone_name(self, x_mm: float) -> str:
-        names = [z.name for z in self.zones if z.x_from_mm <= x_mm < z.x_to_mm]
-        return "+".join(names) if names else ""
