@@ -23,7 +23,7 @@ import sys
 from pathlib import Path
 from typing import Any, NoReturn
 
-from controller import MODES
+from controller import MODES, native_core
 
 EXIT_OK, EXIT_USAGE = 0, 2
 
@@ -148,7 +148,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
         print(f"millforce serve: warning: listening on {args.host}, reachable from other machines",
               file=sys.stderr)
     speed = "as fast as possible" if args.speed is None else f"{args.speed:g}x real time"
-    print(f"millforce: scenario {loop.scenario.name}, controller {loop.sim.mode}, {speed}")
+    core = "compiled core" if native_core() else "plain-Python core"
+    print(f"millforce: scenario {loop.scenario.name}, controller {loop.sim.mode}, {speed}, {core}")
     print(f"  dashboard  {server.url}/")
     print(f"  API docs   {server.url}/docs")
     for line in urls:

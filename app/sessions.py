@@ -400,8 +400,8 @@ def load_session(path: str | Path) -> Session:
 
 
 def shipped_sessions_dir() -> Path | None:
-    """The example sessions: ``sessions/`` of a checkout (they are not installed as package data)."""
-    p = Path(__file__).resolve().parent.parent / "sessions"
+    """The example sessions, installed with the package (``app/example_sessions/``)."""
+    p = Path(__file__).resolve().parent / "example_sessions"
     return p if p.is_dir() else None
 
 

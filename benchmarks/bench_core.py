@@ -15,7 +15,7 @@ import os
 import platform
 import time
 
-from controller import MODES, Simulator, load_scenario, simulate
+from controller import MODES, Simulator, load_scenario, native_core, simulate
 
 
 def best_of(fn, repeat: int) -> float:
@@ -38,7 +38,9 @@ def main() -> None:
     sc = load_scenario("paper-fig7")
     ts = sc.machine.ts_s
     n = round(sc.duration_s / ts)
-    print(f"python {platform.python_version()} on {platform.machine()}, one core, {n} samples per run")
+    core = "compiled (mypyc)" if native_core() else "plain Python"
+    print(f"python {platform.python_version()} on {platform.machine()}, one core, {n} samples per run,"
+          f" core {core}")
     head = ("controller", "step µs", "machine µs", "simulate µs", "RTF simulate")
     print(f"{head[0]:10s} {head[1]:>8s} {head[2]:>10s} {head[3]:>11s} {head[4]:>12s}")
     for mode in MODES:

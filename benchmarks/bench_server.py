@@ -38,7 +38,8 @@ def start_server(speed: str) -> tuple[subprocess.Popen[str], str]:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    cmd = [sys.executable, "-m", "app.cli", "serve", "--port", str(port), "--speed", speed]
+    # -P: the installed millforce (with its compiled core), not the checkout's plain-Python sources
+    cmd = [sys.executable, "-P", "-m", "app.cli", "serve", "--port", str(port), "--speed", speed]
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert proc.stdout is not None

@@ -3,6 +3,7 @@
 Pure numerics (numpy, scipy, the standard library): no clocks, threads, web or viser.
 """
 
+from . import simulator as _simulator
 from .design import DesignError, RSTDesign, pole_placement
 from .poles import am_at_one, desired_poles
 from .rls import RLS
@@ -11,8 +12,15 @@ from .simulate import FIELDS, SimulationResult, simulate
 from .simulator import Simulator
 from .tuning import MODES, Tuning, TuningError
 
+
+def native_core() -> bool:
+    """True when the per-sample modules run compiled by mypyc (setup.py), False when they run as the
+    plain Python they are written in. Both give bit-identical results (tests/test_native.py)."""
+    return not (_simulator.__file__ or "").endswith(".py")
+
+
 __all__ = [
     "FIELDS", "MODES", "RLS", "DesignError", "RSTDesign", "Scenario", "ScenarioError",
     "SimulationResult", "Simulator", "Tuning", "TuningError", "am_at_one", "builtin_names",
-    "desired_poles", "load_scenario", "pole_placement", "scenario_from_dict", "simulate",
+    "desired_poles", "load_scenario", "native_core", "pole_placement", "scenario_from_dict", "simulate",
 ]  # fmt: skip

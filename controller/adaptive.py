@@ -137,7 +137,7 @@ class AdaptiveController:
             else:
                 if math.isfinite(s0) and math.isfinite(s1) and math.isfinite(t0):
                     self.r, self.s0, self.s1, self.t0 = r, s0, s1, t0
-                    self.design_theta = tuple(theta)
+                    self.design_theta = (a1, a2, b0, b1)
                     if not self.guard_ok:
                         self._guard_event("guard_clear", "estimate plausible again")
                     self.guard_ok = True

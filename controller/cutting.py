@@ -14,34 +14,12 @@ G_f, G_fn of F_f, F_fn in φ (exact, not a quadrature).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+
+from .params import CuttingParams
 
 TWO_PI = 2.0 * math.pi
 _sin = math.sin
 _cos = math.cos
-
-
-@dataclass(frozen=True)
-class CuttingParams:
-    """Cutter and material. Lengths in mm; K_tc, K_rc in N/mm²; K_te, K_re in N/mm (Al7075-T6)."""
-
-    diameter_mm: float = 10.0
-    teeth: int = 2
-    up_milling: bool = True
-    ktc_n_mm2: float = 767.0
-    krc_n_mm2: float = 168.8
-    kte_n_mm: float = 27.7
-    kre_n_mm: float = 26.6
-
-    def __post_init__(self) -> None:
-        if not (self.diameter_mm > 0):
-            raise ValueError(f"diameter_mm must be > 0, got {self.diameter_mm}")
-        if not (isinstance(self.teeth, int) and 1 <= self.teeth <= 16):
-            raise ValueError(f"teeth must be a whole number in [1, 16], got {self.teeth}")
-        for name in ("ktc_n_mm2", "krc_n_mm2", "kte_n_mm", "kre_n_mm"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"{name} must be finite and ≥ 0, got {v}")
 
 
 def engagement(params: CuttingParams, ae_mm: float) -> tuple[float, float]:

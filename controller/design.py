@@ -106,7 +106,7 @@ def pole_placement(theta: Sequence[float], d: int, m1: float, m2: float) -> RSTD
     a1, a2, b0, b1 = (float(v) for v in theta)
     if not all(math.isfinite(v) for v in (a1, a2, b0, b1, m1, m2)):
         raise DesignError("theta, m1 and m2 must be finite")
-    if int(d) != d or d < 0:
+    if isinstance(d, bool) or not float(d).is_integer() or d < 0:
         raise DesignError(f"d must be a whole number ≥ 0, got {d!r}")
     d = int(d)
     r, s0, s1, t0 = solve_rst(a1, a2, b0, b1, d, m1, m2, 1.0 + m1 + m2)

@@ -7,25 +7,12 @@ than the whole force model) but consumed in the same order, so a seed fixes the 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
+from .params import DynamometerParams
+
 _BLOCK = 4096
-
-
-@dataclass(frozen=True)
-class DynamometerParams:
-    """noise_n: standard deviation per channel and sample (N); bandwidth_hz: 0 means ideal."""
-
-    noise_n: float = 0.5
-    bandwidth_hz: float = 0.0
-
-    def __post_init__(self) -> None:
-        if not (math.isfinite(self.noise_n) and self.noise_n >= 0):
-            raise ValueError(f"noise_n must be finite and ≥ 0, got {self.noise_n}")
-        if not (math.isfinite(self.bandwidth_hz) and self.bandwidth_hz >= 0):
-            raise ValueError(f"bandwidth_hz must be finite and ≥ 0, got {self.bandwidth_hz}")
 
 
 class Dynamometer:

@@ -37,7 +37,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from .overload import SafetyParams
+from .params import SafetyParams
 
 FAULT_DETECTED = "fault_detected"
 FAULT_CLEARED = "fault_cleared"

@@ -8,30 +8,9 @@ enforced here, in the machine, whatever any controller asks for.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
+from .params import GuideParams
 from .safety import safe_command
-
-
-@dataclass(frozen=True)
-class GuideParams:
-    """tau_mag_s: time constant of the position loop; dead_time_s: transport delay (rounded to samples);
-    travel_um: safety limit of the command, ±; air_gap_um: nominal gap at each magnet (slide centred)."""
-
-    tau_mag_s: float = 0.005
-    dead_time_s: float = 0.001
-    travel_um: float = 200.0
-    air_gap_um: float = 700.0
-
-    def __post_init__(self) -> None:
-        if not (self.tau_mag_s > 0 and math.isfinite(self.tau_mag_s)):
-            raise ValueError(f"tau_mag_s must be > 0, got {self.tau_mag_s}")
-        if not (0 <= self.dead_time_s <= 0.05):
-            raise ValueError(f"dead_time_s must lie in [0, 0.05], got {self.dead_time_s}")
-        if not (0 < self.travel_um <= 200.0):
-            raise ValueError(f"travel_um must lie in (0, 200], got {self.travel_um}")
-        if not (2 * self.travel_um < self.air_gap_um):
-            raise ValueError("the travel must fit inside the air gap")
 
 
 class MagneticGuide:

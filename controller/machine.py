@@ -9,57 +9,15 @@ mean (eq. 18) is updated. Positions in µm (+ towards the material), path positi
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 
-from .cutting import TWO_PI, CuttingParams, ForceModel, mean_force_per_rev
-from .dynamometer import Dynamometer, DynamometerParams
-from .guide import GuideParams, MagneticGuide
+from .cutting import TWO_PI, ForceModel, mean_force_per_rev
+from .dynamometer import Dynamometer
+from .guide import MagneticGuide
+from .params import MIN_RPM, MachineParams, OperatingPoint, check_feed, check_rpm
 from .revolution_mean import RevolutionMean
 from .workpiece import Workpiece
-
-MIN_RPM = 600.0  # sets the revolution-mean buffer: 500 samples at 5 kHz
-MAX_RPM = 30000.0
-
-
-@dataclass(frozen=True)
-class OperatingPoint:
-    """Spindle speed (rpm), feed velocity along the path (mm/s), nominal width of cut with the slide
-    centred (mm) and the path position where the run starts (mm)."""
-
-    spindle_rpm: float = 6000.0
-    feed_mm_s: float = 10.0
-    ae0_mm: float = 0.2
-    x_start_mm: float = 80.0
-
-    def __post_init__(self) -> None:
-        check_rpm(self.spindle_rpm)
-        check_feed(self.feed_mm_s)
-        if not (0.0 < self.ae0_mm <= 10.0):
-            raise ValueError(f"ae0_mm must lie in (0, 10], got {self.ae0_mm}")
-        if not math.isfinite(self.x_start_mm):
-            raise ValueError("x_start_mm must be finite")
-
-
-def check_rpm(rpm: float) -> float:
-    if not (MIN_RPM <= rpm <= MAX_RPM):
-        raise ValueError(f"spindle_rpm must lie in [{MIN_RPM:g}, {MAX_RPM:g}], got {rpm}")
-    return float(rpm)
-
-
-def check_feed(feed: float) -> float:
-    if not (0.0 <= feed <= 200.0):
-        raise ValueError(f"feed_mm_s must lie in [0, 200], got {feed}")
-    return float(feed)
-
-
-@dataclass(frozen=True)
-class MachineParams:
-    ts_s: float = 0.0002
-    guide: GuideParams = field(default_factory=GuideParams)
-    cutting: CuttingParams = field(default_factory=CuttingParams)
-    dynamometer: DynamometerParams = field(default_factory=DynamometerParams)
 
 
 class Faults:

@@ -25,14 +25,9 @@ Per sample :meth:`OverloadMonitor.update` costs two comparisons while the force 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
-from typing import Any
+from dataclasses import dataclass
 
-REACTIONS = ("message", "feed_hold", "retract")
-
-
-class SafetyError(ValueError):
-    """A safety parameter outside its range; the message names the field."""
+from .params import REACTIONS, SafetyError, SafetyParams
 
 
 @dataclass(frozen=True)
@@ -44,85 +39,6 @@ class Alarm:
     message: str
     t_s: float
     reaction: str = "message"
-
-
-# field -> (min, max); every SafetyParams float field is range-checked
-SAFETY_RANGES: dict[str, tuple[float, float]] = {
-    "overload_limit_n": (0.1, 1000.0),
-    "overload_hold_s": (0.0, 60.0),
-    "overload_hard_n": (0.1, 2000.0),
-    "stale_samples": (2, 100_000),
-    "spike_n": (0.1, 1000.0),
-    "stuck_um": (0.1, 400.0),
-    "stuck_s": (0.001, 10.0),
-    "breakage_frac": (0.0, 1.0),
-    "breakage_min_n": (0.01, 1000.0),
-    "breakage_s": (0.0, 10.0),
-    "inclusion_rise": (0.01, 10.0),
-    "inclusion_min_n": (0.01, 1000.0),
-    "level_tau_s": (0.001, 10.0),
-}
-
-
-@dataclass(frozen=True)
-class SafetyParams:
-    """Overload protection and fault detection thresholds (scenario table ``[safety]``).
-
-    overload_limit_n, overload_hold_s, overload_hard_n, overload_reaction: see :class:`OverloadMonitor`
-    (defaults: 20 N for > 50 ms, 30 N at once, feed hold; the default cut peaks near 14.3 N with the
-    slide at +200 µm on a 2.5 mm step, so only a fault or a bad set-point reaches them).
-    stale_samples: a non-zero raw force pair repeated bit-identically for more than this many samples
-    is a frozen signal (noise makes two real samples differ). spike_n: a raw sample that deviates by
-    more than this (N, |ΔF_f, ΔF_fn|) from the same tooth position one revolution before *and* one
-    revolution after is a spike. stuck_um, stuck_s: commanded and actual slide differ by more than
-    stuck_um while the slide does not move, for longer than stuck_s. breakage_frac, breakage_min_n,
-    breakage_s: the mean force falls below breakage_frac × its recent level (which was ≥ breakage_min_n)
-    with the tool in the cut, for longer than breakage_s. inclusion_rise, inclusion_min_n: the mean force
-    rises above (1 + inclusion_rise) × its recent level (≥ inclusion_min_n). level_tau_s: time constant
-    of that "recent level" (an exponential mean of F).
-    """
-
-    overload_limit_n: float = 20.0
-    overload_hold_s: float = 0.05
-    overload_hard_n: float = 30.0
-    overload_reaction: str = "feed_hold"
-    stale_samples: int = 20
-    spike_n: float = 15.0
-    stuck_um: float = 20.0
-    stuck_s: float = 0.02
-    breakage_frac: float = 0.25
-    breakage_min_n: float = 2.0
-    breakage_s: float = 0.004
-    inclusion_rise: float = 0.4
-    inclusion_min_n: float = 2.0
-    level_tau_s: float = 0.05
-
-    def __post_init__(self) -> None:
-        for name, (lo, hi) in SAFETY_RANGES.items():
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float):
-                raise SafetyError(f"{name} = {v!r}: a number in [{lo:g}, {hi:g}]")
-            if not (math.isfinite(v) and lo <= v <= hi):
-                raise SafetyError(f"{name} = {v!r} is not allowed: [{lo:g}, {hi:g}]")
-        if int(self.stale_samples) != self.stale_samples:
-            raise SafetyError(f"stale_samples = {self.stale_samples!r}: a whole number")
-        object.__setattr__(self, "stale_samples", int(self.stale_samples))
-        if self.overload_reaction not in REACTIONS:
-            raise SafetyError(
-                f"overload_reaction = {self.overload_reaction!r}: one of {', '.join(REACTIONS)}"
-            )
-        if not self.overload_hard_n >= self.overload_limit_n:
-            raise SafetyError("overload_hard_n must be ≥ overload_limit_n")
-
-    def replace(self, **changes: Any) -> SafetyParams:
-        unknown = set(changes) - {f.name for f in fields(self)}
-        if unknown:
-            name = sorted(unknown)[0]
-            raise SafetyError(f"{name}: unknown key; known: {', '.join(f.name for f in fields(self))}")
-        return SafetyParams(**{**asdict(self), **changes})
-
-    def as_dict(self) -> dict[str, Any]:
-        return asdict(self)
 
 
 class OverloadMonitor:

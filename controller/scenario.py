@@ -15,11 +15,16 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from .cutting import CuttingParams
-from .dynamometer import DynamometerParams
-from .guide import GuideParams
-from .machine import MachineParams, OperatingPoint, check_feed, check_rpm
-from .overload import SafetyParams
+from .params import (
+    CuttingParams,
+    DynamometerParams,
+    GuideParams,
+    MachineParams,
+    OperatingPoint,
+    SafetyParams,
+    check_feed,
+    check_rpm,
+)
 from .tuning import MODES, Tuning, TuningError, check_mode, field_names
 from .workpiece import MaterialZone, Profile, Workpiece
 

@@ -2,22 +2,18 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from .adaptive import AdaptiveController
 from .metrics import compute_metrics
+from .recording import FIELDS, record
 from .scenario import Scenario, load_scenario
 from .simulator import Simulator
 from .tuning import field_names
 
-# per-sample arrays of a result, in this order (units in the names; theta is [a1, a2, b0, b1])
-FIELDS = ("t_s", "x_mm", "reference_n", "force_n", "ff_n", "ffn_n", "command_um", "slide_um",
-          "saturated", "active", "theta_a1", "theta_a2", "theta_b0", "theta_b1", "trace_p", "guard_ok",
-          "ap_mm", "nominal_ae_mm", "k_scale", "fz_mm")  # fmt: skip
+__all__ = ["FIELDS", "SimulationResult", "simulate"]
 
 
 @dataclass
@@ -64,44 +60,7 @@ def simulate(
     if not (isinstance(dur, int | float) and 0 < dur <= 3600):
         raise ValueError(f"duration_s must lie in (0, 3600] s, got {dur!r}")
     sim = Simulator(sc, mode=controller or sc.mode, seed=seed, tuning=tuning)
-    n = round(dur / sim.ts_s)
-    cols: dict[str, list[float]] = {f: [0.0] * n for f in FIELDS}
-    c_t, c_x, c_ref, c_f = cols["t_s"], cols["x_mm"], cols["reference_n"], cols["force_n"]
-    c_ff, c_ffn, c_u, c_y = cols["ff_n"], cols["ffn_n"], cols["command_um"], cols["slide_um"]
-    c_sat, c_act = cols["saturated"], cols["active"]
-    c_a1, c_a2, c_b0, c_b1 = cols["theta_a1"], cols["theta_a2"], cols["theta_b0"], cols["theta_b1"]
-    c_tr, c_g = cols["trace_p"], cols["guard_ok"]
-    c_ap, c_ae, c_k, c_fz = cols["ap_mm"], cols["nominal_ae_mm"], cols["k_scale"], cols["fz_mm"]
-    m = sim.machine
-    guide = m.guide
-    for i in range(n):
-        sim.step()
-        ctrl = sim.controller
-        c_t[i] = sim.t_s
-        c_x[i] = m.x_mm
-        c_ref[i] = sim.tuning.reference_n
-        c_f[i] = sim.force_n
-        c_ff[i] = m.ff_n
-        c_ffn[i] = m.ffn_n
-        c_u[i] = sim.command_um
-        c_y[i] = guide.position_um
-        c_sat[i] = sim.saturated
-        seg = m._seg
-        x = m.x_mm
-        c_ap[i] = seg.ap0 + seg.ap1 * x
-        c_ae[i] = m.ae0_mm + seg.off0 + seg.off1 * x
-        c_k[i] = seg.k_scale
-        c_fz[i] = m.fz_mm
-        if isinstance(ctrl, AdaptiveController):
-            c_act[i] = ctrl.active
-            th = ctrl.estimators[ctrl.active].theta
-            c_a1[i], c_a2[i], c_b0[i], c_b1[i] = th
-            c_tr[i] = ctrl.estimators[ctrl.active].trace_p()
-            c_g[i] = ctrl.guard_ok
-        else:
-            c_a1[i] = c_a2[i] = c_b0[i] = c_b1[i] = c_tr[i] = math.nan
-            c_act[i] = -1
-            c_g[i] = True
+    cols = record(sim, round(dur / sim.ts_s))
     data = {f: np.asarray(cols[f], dtype=float) for f in FIELDS}
     data["saturated"] = data["saturated"].astype(bool)
     data["guard_ok"] = data["guard_ok"].astype(bool)

@@ -796,8 +796,9 @@
     const btns = form.querySelectorAll('button');
     btns.forEach((b) => { b.dataset.busy = '1'; });
     try {
+      const sent = performance.now();
       const st = await send(body);
-      mf.lastApplied = { at: performance.now(), form: form.id, body };
+      mf.lastApplied = { sent, at: performance.now(), form: form.id, body };
       clearDirty(form);
       form.querySelectorAll('input').forEach((el) => flagInvalid(el, false));
       if (st && typeof st === 'object' && 'seq' in st) ingest(st, null);

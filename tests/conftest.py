@@ -42,6 +42,22 @@ def wait_for(pred: Callable[[], bool], timeout: float = 5.0, every: float = 0.01
     return pred()
 
 
+class StepOverride:
+    """Stands in for a Simulator whose ``step`` is replaced, e.g. by one that raises or stalls: an
+    installed millforce has a compiled Simulator (setup.py), whose methods cannot be monkeypatched.
+    Every other attribute, read or written, is the real simulator's."""
+
+    def __init__(self, sim: Any, step: Callable[[], None]) -> None:
+        object.__setattr__(self, "_sim", sim)
+        object.__setattr__(self, "step", step)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(object.__getattribute__(self, "_sim"), name)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        setattr(object.__getattribute__(self, "_sim"), name, value)
+
+
 def free_port() -> int:
     """A port on 127.0.0.1 that was free when asked (prefer binding port 0 where you can)."""
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:

@@ -195,7 +195,7 @@ def test_serve_wires_the_scene_and_the_runs_api(tmp_path):
 
     import httpx
 
-    from tests.conftest import free_port
+    from conftest import free_port
 
     port, vport = free_port(), free_port()
     env = dict(os.environ, MILLFORCE_RUNS_DIR=str(tmp_path / "runs"))

@@ -41,7 +41,7 @@ from app.cli import serve_extras  # noqa: E402
 from app.loop import LiveLoop  # noqa: E402
 from app.main import create_app  # noqa: E402
 from app.server import Server  # noqa: E402
-from tests.conftest import free_port  # noqa: E402
+from conftest import free_port  # noqa: E402
 
 
 # --------------------------------------------------------------------------------------------------
@@ -191,9 +191,9 @@ def test_changing_wn_in_the_form_changes_the_server(dash: Dash) -> None:
 
 def test_setpoint_change_reaches_the_force_chart_within_a_second(dash: Dash) -> None:
     """Timed inside the page (a round trip to Playwright can itself take a second on a busy machine):
-    from the server's answer to the form to the first time the force chart's data ends with the new
-    reference. Up to three changes; the best must be within 1 s (a shared 2-core machine can starve one
-    attempt; a broken or consistently slow pipeline fails all three)."""
+    from sending the form to the first time (after the server's answer) the force chart's data ends with
+    the new reference. Up to three changes; the best must be within 1 s (a shared 2-core machine can
+    starve one attempt; a broken or consistently slow pipeline fails all three)."""
     latencies = []
     for attempt in range(3):
         latencies.append(_setpoint_latency_ms(dash, 11.0 + attempt))
@@ -212,7 +212,7 @@ def _setpoint_latency_ms(dash: Dash, new: float) -> float:
     page.fill("#in-reference", f"{new:g}")
     page.press("#in-reference", "Enter")
     wait_for(lambda: dash.state()["reference_n"] == new, 10, "the server to take the set-point")
-    latency = "() => { const m = window.millforce; return m.seenAt && m.seenAt - m.lastApplied.at; }"
+    latency = "() => { const m = window.millforce; return m.seenAt && m.seenAt - m.lastApplied.sent; }"
     latency_ms = wait_for(lambda: dash.js(latency), 15, "the new reference in the force chart's data")
     assert latency_ms > 0, latency_ms
     return float(latency_ms)

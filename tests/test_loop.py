@@ -11,8 +11,8 @@ import pytest
 
 from app.loop import FAULT, FINISHED, PAUSED, RUNNING, LiveLoop, LoopConflictError, LoopUnavailableError
 from app.ring import FIELDS, STORED, Ring
+from conftest import StepOverride, wait_for
 from controller import TuningError, load_scenario
-from tests.conftest import wait_for
 
 MakeLoop = Callable[..., LiveLoop]
 TS = 0.0002
@@ -85,7 +85,7 @@ def test_a_stalled_tick_is_an_overrun_and_a_long_stall_drops_the_backlog(make_lo
             time.sleep(stalls.pop(0))
         real()
 
-    sim.step = stalling_step  # type: ignore[method-assign]
+    loop.sim = StepOverride(sim, stalling_step)  # type: ignore[assignment]
     loop.run("start")
     assert _wait_for(lambda: not stalls and loop.state()["k"] > 1300, timeout=10)
     h = loop.state()["health"]
@@ -293,7 +293,7 @@ def test_exception_in_a_step_enters_fault_and_reset_clears_it(make_loop: MakeLoo
             raise ZeroDivisionError("injected")
         real_step()
 
-    sim.step = broken_step  # type: ignore[method-assign]
+    loop.call(lambda s: setattr(loop, "sim", StepOverride(s, broken_step)))
     st = loop.run("resume")
     assert _wait_for(lambda: loop.state()["run"] == FAULT)
     st = loop.state()

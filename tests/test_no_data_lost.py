@@ -22,6 +22,7 @@ import pytest
 from app.api.routes_runs import make_router
 from app.main import create_app
 from app.recorder import RunStore
+from conftest import StepOverride
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -102,11 +103,11 @@ def test_recording_survives_a_crash_of_the_loop(make_loop, tmp_path: Path) -> No
         run_id = c.post("/api/recording", json={"action": "start"}).json()["run_id"]
         time.sleep(1.0)
 
-        def crash(sim) -> None:  # type: ignore[no-untyped-def]
-            def boom(force_n: float, reference_n: float) -> float:
-                raise RuntimeError("simulated controller crash")
+        def boom() -> None:
+            raise RuntimeError("simulated controller crash")
 
-            sim.controller.step = boom
+        def crash(sim) -> None:  # type: ignore[no-untyped-def]
+            loop.sim = StepOverride(sim, boom)
 
         c.post("/api/faults", json={"fault": "clear"})
         loop.call(crash)

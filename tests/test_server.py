@@ -13,7 +13,7 @@ import pytest
 from websockets.exceptions import ConnectionClosed, InvalidStatus
 from websockets.sync.client import connect
 
-from tests.conftest import LiveServer, wait_for
+from conftest import LiveServer, StepOverride, wait_for
 
 TS = 0.0002
 
@@ -123,7 +123,7 @@ def test_fault_in_a_step_while_the_api_keeps_answering(live_server: LiveServer) 
         real()
 
     with httpx.Client(base_url=live_server.url, timeout=5) as http:
-        sim.step = step_once_broken  # type: ignore[method-assign]
+        live_server.loop.call(lambda s: setattr(live_server.loop, "sim", StepOverride(s, step_once_broken)))
         assert _wait_for(lambda: http.get("/api/state").json()["run"] == "fault")
         st = http.get("/api/state").json()
         assert any("RuntimeError: injected fault" in a["message"] for a in st["alarms"])

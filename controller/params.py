@@ -1,0 +1,202 @@
+"""Parameters of the machine and of its supervision: frozen dataclasses, validated on entry.
+
+Kept apart from the per-sample modules that use them because those are compiled (setup.py) and a
+compiled class checks the annotated type of each field before ``__post_init__`` runs: here a wrong
+value is reported the way the docstrings promise, naming the field and the allowed range. Units are
+in the names (µm, mm, s, N); positions + towards the material.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any
+
+
+@dataclass(frozen=True)
+class CuttingParams:
+    """Cutter and material. Lengths in mm; K_tc, K_rc in N/mm²; K_te, K_re in N/mm (Al7075-T6)."""
+
+    diameter_mm: float = 10.0
+    teeth: int = 2
+    up_milling: bool = True
+    ktc_n_mm2: float = 767.0
+    krc_n_mm2: float = 168.8
+    kte_n_mm: float = 27.7
+    kre_n_mm: float = 26.6
+
+    def __post_init__(self) -> None:
+        if not (self.diameter_mm > 0):
+            raise ValueError(f"diameter_mm must be > 0, got {self.diameter_mm}")
+        if not (isinstance(self.teeth, int) and 1 <= self.teeth <= 16):
+            raise ValueError(f"teeth must be a whole number in [1, 16], got {self.teeth}")
+        for name in ("ktc_n_mm2", "krc_n_mm2", "kte_n_mm", "kre_n_mm"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be finite and ≥ 0, got {v}")
+
+
+@dataclass(frozen=True)
+class GuideParams:
+    """tau_mag_s: time constant of the position loop; dead_time_s: transport delay (rounded to samples);
+    travel_um: safety limit of the command, ±; air_gap_um: nominal gap at each magnet (slide centred)."""
+
+    tau_mag_s: float = 0.005
+    dead_time_s: float = 0.001
+    travel_um: float = 200.0
+    air_gap_um: float = 700.0
+
+    def __post_init__(self) -> None:
+        if not (self.tau_mag_s > 0 and math.isfinite(self.tau_mag_s)):
+            raise ValueError(f"tau_mag_s must be > 0, got {self.tau_mag_s}")
+        if not (0 <= self.dead_time_s <= 0.05):
+            raise ValueError(f"dead_time_s must lie in [0, 0.05], got {self.dead_time_s}")
+        if not (0 < self.travel_um <= 200.0):
+            raise ValueError(f"travel_um must lie in (0, 200], got {self.travel_um}")
+        if not (2 * self.travel_um < self.air_gap_um):
+            raise ValueError("the travel must fit inside the air gap")
+
+
+@dataclass(frozen=True)
+class DynamometerParams:
+    """noise_n: standard deviation per channel and sample (N); bandwidth_hz: 0 means ideal."""
+
+    noise_n: float = 0.5
+    bandwidth_hz: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.noise_n) and self.noise_n >= 0):
+            raise ValueError(f"noise_n must be finite and ≥ 0, got {self.noise_n}")
+        if not (math.isfinite(self.bandwidth_hz) and self.bandwidth_hz >= 0):
+            raise ValueError(f"bandwidth_hz must be finite and ≥ 0, got {self.bandwidth_hz}")
+
+
+MIN_RPM = 600.0  # sets the revolution-mean buffer: 500 samples at 5 kHz
+MAX_RPM = 30000.0
+
+
+@dataclass(frozen=True)
+class OperatingPoint:
+    """Spindle speed (rpm), feed velocity along the path (mm/s), nominal width of cut with the slide
+    centred (mm) and the path position where the run starts (mm)."""
+
+    spindle_rpm: float = 6000.0
+    feed_mm_s: float = 10.0
+    ae0_mm: float = 0.2
+    x_start_mm: float = 80.0
+
+    def __post_init__(self) -> None:
+        check_rpm(self.spindle_rpm)
+        check_feed(self.feed_mm_s)
+        if not (0.0 < self.ae0_mm <= 10.0):
+            raise ValueError(f"ae0_mm must lie in (0, 10], got {self.ae0_mm}")
+        if not math.isfinite(self.x_start_mm):
+            raise ValueError("x_start_mm must be finite")
+
+
+def check_rpm(rpm: float) -> float:
+    if not (MIN_RPM <= rpm <= MAX_RPM):
+        raise ValueError(f"spindle_rpm must lie in [{MIN_RPM:g}, {MAX_RPM:g}], got {rpm}")
+    return float(rpm)
+
+
+def check_feed(feed: float) -> float:
+    if not (0.0 <= feed <= 200.0):
+        raise ValueError(f"feed_mm_s must lie in [0, 200], got {feed}")
+    return float(feed)
+
+
+@dataclass(frozen=True)
+class MachineParams:
+    ts_s: float = 0.0002
+    guide: GuideParams = field(default_factory=GuideParams)
+    cutting: CuttingParams = field(default_factory=CuttingParams)
+    dynamometer: DynamometerParams = field(default_factory=DynamometerParams)
+
+
+REACTIONS = ("message", "feed_hold", "retract")
+
+
+class SafetyError(ValueError):
+    """A safety parameter outside its range; the message names the field."""
+
+
+# field -> (min, max); every SafetyParams float field is range-checked
+SAFETY_RANGES: dict[str, tuple[float, float]] = {
+    "overload_limit_n": (0.1, 1000.0),
+    "overload_hold_s": (0.0, 60.0),
+    "overload_hard_n": (0.1, 2000.0),
+    "stale_samples": (2, 100_000),
+    "spike_n": (0.1, 1000.0),
+    "stuck_um": (0.1, 400.0),
+    "stuck_s": (0.001, 10.0),
+    "breakage_frac": (0.0, 1.0),
+    "breakage_min_n": (0.01, 1000.0),
+    "breakage_s": (0.0, 10.0),
+    "inclusion_rise": (0.01, 10.0),
+    "inclusion_min_n": (0.01, 1000.0),
+    "level_tau_s": (0.001, 10.0),
+}
+
+
+@dataclass(frozen=True)
+class SafetyParams:
+    """Overload protection and fault detection thresholds (scenario table ``[safety]``).
+
+    overload_limit_n, overload_hold_s, overload_hard_n, overload_reaction: see :class:`OverloadMonitor`
+    (defaults: 20 N for > 50 ms, 30 N at once, feed hold; the default cut peaks near 14.3 N with the
+    slide at +200 µm on a 2.5 mm step, so only a fault or a bad set-point reaches them).
+    stale_samples: a non-zero raw force pair repeated bit-identically for more than this many samples
+    is a frozen signal (noise makes two real samples differ). spike_n: a raw sample that deviates by
+    more than this (N, |ΔF_f, ΔF_fn|) from the same tooth position one revolution before *and* one
+    revolution after is a spike. stuck_um, stuck_s: commanded and actual slide differ by more than
+    stuck_um while the slide does not move, for longer than stuck_s. breakage_frac, breakage_min_n,
+    breakage_s: the mean force falls below breakage_frac × its recent level (which was ≥ breakage_min_n)
+    with the tool in the cut, for longer than breakage_s. inclusion_rise, inclusion_min_n: the mean force
+    rises above (1 + inclusion_rise) × its recent level (≥ inclusion_min_n). level_tau_s: time constant
+    of that "recent level" (an exponential mean of F).
+    """
+
+    overload_limit_n: float = 20.0
+    overload_hold_s: float = 0.05
+    overload_hard_n: float = 30.0
+    overload_reaction: str = "feed_hold"
+    stale_samples: int = 20
+    spike_n: float = 15.0
+    stuck_um: float = 20.0
+    stuck_s: float = 0.02
+    breakage_frac: float = 0.25
+    breakage_min_n: float = 2.0
+    breakage_s: float = 0.004
+    inclusion_rise: float = 0.4
+    inclusion_min_n: float = 2.0
+    level_tau_s: float = 0.05
+
+    def __post_init__(self) -> None:
+        for name, (lo, hi) in SAFETY_RANGES.items():
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float):
+                raise SafetyError(f"{name} = {v!r}: a number in [{lo:g}, {hi:g}]")
+            if not (math.isfinite(v) and lo <= v <= hi):
+                raise SafetyError(f"{name} = {v!r} is not allowed: [{lo:g}, {hi:g}]")
+        if int(self.stale_samples) != self.stale_samples:
+            raise SafetyError(f"stale_samples = {self.stale_samples!r}: a whole number")
+        object.__setattr__(self, "stale_samples", int(self.stale_samples))
+        if self.overload_reaction not in REACTIONS:
+            raise SafetyError(
+                f"overload_reaction = {self.overload_reaction!r}: one of {', '.join(REACTIONS)}"
+            )
+        if not self.overload_hard_n >= self.overload_limit_n:
+            raise SafetyError("overload_hard_n must be ≥ overload_limit_n")
+
+    def replace(self, **changes: Any) -> SafetyParams:
+        unknown = set(changes) - {f.name for f in fields(self)}
+        if unknown:
+            name = sorted(unknown)[0]
+            raise SafetyError(f"{name}: unknown key; known: {', '.join(f.name for f in fields(self))}")
+        return SafetyParams(**{**asdict(self), **changes})
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+

@@ -1,0 +1,48 @@
+"""Build script: compiles the per-sample modules of the numerical core with mypyc.
+
+The modules stay plain, type-annotated Python (they are what you read, test and debug); mypyc turns
+them into C extensions at install time, which makes a machine + controller step about 3.5× faster
+(README, "Speed"). Where no C compiler is available the extensions are optional: the build goes on and
+the very same modules run as plain Python (``controller.native_core()`` tells which). Set
+``MILLFORCE_PURE_PYTHON=1`` to skip the compilation, e.g. for an editable install you want to edit.
+"""
+
+from __future__ import annotations
+
+import os
+
+from setuptools import setup
+
+# The per-sample path (Simulator.step and the recording loop of simulate) and what it calls. Left as
+# plain Python: scenario/workpiece/tuning parsing, metrics and simulate() itself (run once per run).
+NATIVE_MODULES = [
+    "controller/adaptive.py",
+    "controller/baseline.py",
+    "controller/cutting.py",
+    "controller/design.py",
+    "controller/dynamometer.py",
+    "controller/faults.py",
+    "controller/guide.py",
+    "controller/machine.py",
+    "controller/overload.py",
+    "controller/poles.py",
+    "controller/recording.py",
+    "controller/revolution_mean.py",
+    "controller/rls.py",
+    "controller/safety.py",
+    "controller/simulator.py",
+]
+
+
+def native_extensions() -> list:
+    if os.environ.get("MILLFORCE_PURE_PYTHON"):
+        return []
+    from mypyc.build import mypycify
+
+    extensions = mypycify(NATIVE_MODULES, opt_level="3", group_name="controller_native")
+    for ext in extensions:
+        ext.optional = True  # no compiler: warn and install the plain-Python modules
+    return extensions
+
+
+setup(ext_modules=native_extensions())
