@@ -28,22 +28,23 @@ re-initialised to θ0, P0 (and the event logged), so the next design comes from 
 from __future__ import annotations
 
 import math
+from typing import Final
 
 from .design import DesignError, solve_rst
 from .poles import am_at_one, desired_poles
 from .rls import RLS
 from .tuning import Tuning
 
-_COND_MIN = 1e-3  # guard: |b0²·A(−b1/b0)| relative to its terms, below which A and B nearly cancel
+_COND_MIN: Final = 1e-3  # guard: |b0²·A(−b1/b0)| relative to its terms, below which A and B nearly cancel
 # guard: largest accepted pole radius of A. The mean force has an offset that the ARX model can only
 # explain with a pole at z ≈ 1, so in closed loop the estimate sits near an integrator; rejecting
 # |z| ≥ 1 trips the guard half of the time (paper-fig7, 5 seeds: post-step RMS 0.228 N vs 0.198 N at 1.05).
-_POLE_RADIUS_MAX = 1.05
+_POLE_RADIUS_MAX: Final = 1.05
 # safety invariant (both modes): an estimate beyond these is re-initialised. Legitimate runs of all
 # built-in scenarios stay below |θ|₁ ≈ 20 and trace P ≈ 4e7 (paper mode, λ = 0.95, before its resets).
-THETA_ABSURD = 1e6
-GUARD_EVENT_GAP = 2500  # samples (0.5 s) between two logged guard transitions: ≤ 2 events/s
-TRACE_P_ABSURD = 1e12
+THETA_ABSURD: Final = 1e6
+GUARD_EVENT_GAP: Final = 2500  # samples (0.5 s) between two logged guard transitions: ≤ 2 events/s
+TRACE_P_ABSURD: Final = 1e12
 
 
 def plausible(theta: list[float]) -> str:
@@ -82,6 +83,12 @@ class AdaptiveController:
 
     # -- configuration -------------------------------------------------------------------------
     def _apply_tuning(self, t: Tuning) -> None:
+        # the per-sample path reads these copies (attribute reads of the plain-Python Tuning are slower)
+        self._d = t.d
+        self._reset_steps = t.reset_steps
+        self._slew_um = t.slew_um
+        self._travel_um = t.travel_um
+        self._trace_p_max = t.trace_p_max
         self.m1, self.m2 = desired_poles(t.wn_rad_s, t.xi, self.ts_s)
         self.am1 = am_at_one(t.wn_rad_s, t.xi, self.ts_s)
         for est in self.estimators:
@@ -131,7 +138,7 @@ class AdaptiveController:
         if not reason:
             a1, a2, b0, b1 = theta
             try:
-                r, s0, s1, t0 = solve_rst(a1, a2, b0, b1, self.tuning.d, self.m1, self.m2, self.am1)
+                r, s0, s1, t0 = solve_rst(a1, a2, b0, b1, self._d, self.m1, self.m2, self.am1)
             except DesignError as exc:
                 reason = str(exc)
             else:
@@ -177,7 +184,6 @@ class AdaptiveController:
     # -- the step ------------------------------------------------------------------------------
     def step(self, force_n: float, reference_n: float) -> float:
         """Measured F(k) and reference F_ref(k) in, clamped slide command u(k) out (µm)."""
-        t = self.tuning
         u_hist = self.u_hist
         if not self._started:  # the first sample: no past, take the present as the past
             self._started = True
@@ -186,7 +192,7 @@ class AdaptiveController:
             self._hold = 0 if math.isfinite(force_n) else 2
         if self.k >= self._next_reset_check:
             self._schedule_resets()
-            n = t.reset_steps
+            n = self._reset_steps
             base = self.k - self.k % n
             self._next_reset_check = base + n // 2 if self.k < base + n // 2 else base + n
         if force_n - force_n != 0.0:  # NaN or inf: hold, and keep it out of the regressor
@@ -205,9 +211,9 @@ class AdaptiveController:
             u = acc
             if self.robust:
                 prev = u_hist[0]
-                slew = t.slew_um
+                slew = self._slew_um
                 u = prev + slew if u > prev + slew else prev - slew if u < prev - slew else u
-        lim = t.travel_um
+        lim = self._travel_um
         if u - u != 0.0:
             u = u_hist[0]
         u = lim if u > lim else -lim if u < -lim else u
@@ -222,7 +228,7 @@ class AdaptiveController:
     def _schedule_resets(self) -> None:
         """Staggered covariance resets; the estimator reset less recently becomes active."""
         k = self.k
-        n = self.tuning.reset_steps
+        n = self._reset_steps
         phase = k % n
         if k and (phase == 0 or phase == n // 2):
             i = 0 if phase == 0 else 1
@@ -235,8 +241,7 @@ class AdaptiveController:
                 self.events.append((k, "estimator_switch", f"estimator {active} active"))
 
     def _estimate(self, force_n: float) -> None:
-        t = self.tuning
-        d = t.d
+        d = self._d
         u_hist = self.u_hist
         phi = (-self.f1, -self.f2, u_hist[d], u_hist[d + 1])
         ests = self.estimators
@@ -252,8 +257,8 @@ class AdaptiveController:
         est = ests[self.active]
         if self.robust:
             tr = est.trace_p()
-            if tr > t.trace_p_max:
-                est.scale_p(t.trace_p_max / tr)
+            if tr > self._trace_p_max:
+                est.scale_p(self._trace_p_max / tr)
         self._redesign(est.theta)
 
     # -- introspection (not on the hot path) ---------------------------------------------------

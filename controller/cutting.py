@@ -14,12 +14,11 @@ G_f, G_fn of F_f, F_fn in φ (exact, not a quadrature).
 from __future__ import annotations
 
 import math
+from typing import Final
 
 from .params import CuttingParams
 
-TWO_PI = 2.0 * math.pi
-_sin = math.sin
-_cos = math.cos
+TWO_PI: Final = 2.0 * math.pi  # Final: inlined by the compiler (setup.py)
 
 
 def engagement(params: CuttingParams, ae_mm: float) -> tuple[float, float]:
@@ -52,7 +51,7 @@ class ForceModel:
     def _span(self, x0: float, x1: float) -> tuple[float, float]:
         """∫ (F_f, F_fn) dφ over [x0, x1] inside the engagement."""
         a, b, te, re = self._a, self._b, self._te, self._re
-        s1, c1, s0, c0 = _sin(x1), _cos(x1), _sin(x0), _cos(x0)
+        s1, c1, s0, c0 = math.sin(x1), math.cos(x1), math.sin(x0), math.cos(x0)
         dw = 0.5 * ((x1 - s1 * c1) - (x0 - s0 * c0))
         dq = 0.5 * (s1 * s1 - s0 * s0)
         ds = s1 - s0

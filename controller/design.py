@@ -27,11 +27,12 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Final
 
 import numpy as np
 
 # Relative size of det = b0²·A(−b1/b0) below which A and B count as having a common root.
-_COPRIME_RTOL = 1e-12
+_COPRIME_RTOL: Final = 1e-12
 
 
 class DesignError(ValueError):

@@ -7,12 +7,13 @@ than the whole force model) but consumed in the same order, so a seed fixes the 
 from __future__ import annotations
 
 import math
+from typing import Final
 
 import numpy as np
 
 from .params import DynamometerParams
 
-_BLOCK = 4096
+_BLOCK: Final = 4096
 
 
 class Dynamometer:

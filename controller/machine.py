@@ -74,9 +74,10 @@ class Machine:
         capacity = int(60.0 / MIN_RPM / params.ts_s) + 2
         self.mean = RevolutionMean(capacity)
         self.faults = Faults()
-        self._conditions: tuple[float, float, float] = (math.nan, math.nan, math.nan)
         self._two_over_d = 2.0 / params.cutting.diameter_mm
         self._up = params.cutting.up_milling
+        self._repeat_mm = workpiece.repeat_mm  # endless passes: back by repeat_mm at x_start + repeat_mm
+        self._wrap_at_mm = operating.x_start_mm + workpiece.repeat_mm
         self.ff_n = self.ffn_n = self.mean_ff_n = self.mean_ffn_n = self.force_n = 0.0
         self.ae_mm = 0.0
         self.reset()
@@ -127,7 +128,7 @@ class Machine:
         self._dx = op.feed_mm_s * self.ts_s
         self._update_fz()
         self._enter_segment(self.x_mm)
-        self._conditions = (math.nan, math.nan, math.nan)
+        self._cond_ap = self._cond_fz = self._cond_k = math.nan  # conditions set in the force model
         self.mean.reset()
         self._frac = self._boundary_fraction()
         # pre-roll: the revolution before t = 0, cut with the slide centred
@@ -144,20 +145,26 @@ class Machine:
         self._seg = seg
         self._seg_lo = seg.x_lo_mm
         self._seg_hi = seg.x_hi_mm
+        # per-sample copies: the Segment is a plain-Python object
+        self._ap0, self._ap1, self._off0, self._off1 = seg.ap0, seg.ap1, seg.off0, seg.off1
+        self._k_seg = seg.k_scale
 
     @property
     def ap_mm(self) -> float:
-        seg = self._seg
-        return seg.ap0 + seg.ap1 * self.x_mm
+        return self._ap0 + self._ap1 * self.x_mm
 
     @property
     def ae_offset_mm(self) -> float:
-        seg = self._seg
-        return seg.off0 + seg.off1 * self.x_mm
+        return self._off0 + self._off1 * self.x_mm
+
+    @property
+    def nominal_ae_mm(self) -> float:
+        """Width of cut with the slide centred, a_e0 + offset(x) (mm), summed as the cut sums it."""
+        return self.ae0_mm + self._off0 + self._off1 * self.x_mm
 
     @property
     def k_scale(self) -> float:
-        return self._seg.k_scale
+        return self._k_seg
 
     @property
     def slide_um(self) -> float:
@@ -190,8 +197,8 @@ class Machine:
         phi = self.phi + self._dphi
         self.phi = phi - TWO_PI if phi >= TWO_PI else phi
         x = self.x_mm + self._dx
-        rep = self.workpiece.repeat_mm
-        if rep > 0.0 and x >= self.operating.x_start_mm + rep:
+        rep = self._repeat_mm
+        if rep > 0.0 and x >= self._wrap_at_mm:
             x -= rep
         self.x_mm = x
         self.step_index += 1
@@ -203,18 +210,17 @@ class Machine:
         x = self.x_mm
         if not (self._seg_lo <= x < self._seg_hi):
             self._enter_segment(x)
-        seg = self._seg
         faults = self.faults
-        k = seg.k_scale
+        k = self._k_seg
         if faults.active:
             k *= faults.k_scale * faults.force_scale
-        ae = self.ae0_mm + seg.off0 + seg.off1 * x + y_mean_um * 1e-3
+        ae = self.ae0_mm + self._off0 + self._off1 * x + y_mean_um * 1e-3
         model = self.force_model
-        ap = seg.ap0 + seg.ap1 * x
-        key = (ap, self.fz_mm, k)
-        if key != self._conditions:  # constant along most of the path: skip the 4 products
-            self._conditions = key
-            model.set_conditions(ap_mm=ap, fz_mm=self.fz_mm, k_scale=k)
+        ap = self._ap0 + self._ap1 * x
+        fz = self.fz_mm
+        if ap != self._cond_ap or fz != self._cond_fz or k != self._cond_k:  # constant along most of the path
+            self._cond_ap, self._cond_fz, self._cond_k = ap, fz, k
+            model.set_conditions(ap_mm=ap, fz_mm=fz, k_scale=k)
         # engagement(), inlined: this runs 5000 times a second
         if ae <= 0.0:
             lo = hi = 0.0

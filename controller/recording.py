@@ -31,18 +31,16 @@ def record(sim: Simulator, n: int) -> dict[str, list[float]]:
         ctrl = sim.controller
         c_t[i] = sim.t_s
         c_x[i] = m.x_mm
-        c_ref[i] = sim.tuning.reference_n
+        c_ref[i] = sim.reference_n
         c_f[i] = sim.force_n
         c_ff[i] = m.ff_n
         c_ffn[i] = m.ffn_n
         c_u[i] = sim.command_um
         c_y[i] = guide.position_um
         c_sat[i] = 1.0 if sim.saturated else 0.0
-        seg = m._seg
-        x = m.x_mm
-        c_ap[i] = seg.ap0 + seg.ap1 * x
-        c_ae[i] = m.ae0_mm + seg.off0 + seg.off1 * x
-        c_k[i] = seg.k_scale
+        c_ap[i] = m.ap_mm
+        c_ae[i] = m.nominal_ae_mm
+        c_k[i] = m.k_scale
         c_fz[i] = m.fz_mm
         if isinstance(ctrl, AdaptiveController):
             est = ctrl.estimators[ctrl.active]

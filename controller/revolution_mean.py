@@ -20,9 +20,10 @@ inside: a dropout must not be averaged away silently).
 from __future__ import annotations
 
 import math
+from typing import Final
 
-TWO_PI = 2.0 * math.pi
-_TAIL_MATCH = 1e-6  # |g − tail_frac| below which the stored tail is the exact integral of the fraction
+TWO_PI: Final = 2.0 * math.pi
+_TAIL_MATCH: Final = 1e-6  # |g − tail_frac| below which the stored tail is the exact integral of the fraction
 
 
 class RevolutionMean:

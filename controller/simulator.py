@@ -9,7 +9,7 @@ and ``slide_um`` the slide position at t_s.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Final
 
 import numpy as np
 
@@ -26,9 +26,9 @@ from .tuning import MODE_LABELS, Tuning, check_mode, ranges
 
 Controller = AdaptiveController | FixedGainController | OffController
 
-SPIKE_N = 25.0  # size of an injected dynamometer spike
-INCLUSION_K = 1.8  # coefficient scale of an injected hard inclusion
-ALARM_KEEP = 100  # alarms kept in Simulator.alarms (the oldest acknowledged ones go first)
+SPIKE_N: Final = 25.0  # size of an injected dynamometer spike
+INCLUSION_K: Final = 1.8  # coefficient scale of an injected hard inclusion
+ALARM_KEEP: Final = 100  # alarms kept in Simulator.alarms (the oldest acknowledged ones go first)
 # issue 7: what a detected fault raises — condition -> (alarm kind, reaction); spike: event only.
 # stale and stuck also hold the controller's input (see Simulator.step); dropout is held by the controller.
 FAULT_ALARMS = {
@@ -60,6 +60,8 @@ class Simulator:
         self.seed = seed
         self.mode = check_mode(mode or scenario.mode)
         self.tuning = tuning or scenario.tuning
+        self._travel_um = self.tuning.travel_um  # per-sample copies (see set_tuning)
+        self._reference_n = self.tuning.reference_n
         self.ts_s = scenario.machine.ts_s
         self.rng = np.random.default_rng(seed)
         self.machine = Machine(scenario.machine, scenario.workpiece, scenario.operating, self.rng)
@@ -100,12 +102,14 @@ class Simulator:
 
     @property
     def reference_n(self) -> float:
-        return self.tuning.reference_n
+        return self._reference_n
 
     def set_tuning(self, **changes: Any) -> Tuning:
         """Validated change of tunables (TuningError names the field); applied from the next sample."""
         new = self.tuning.replace(**changes)
         self.tuning = new
+        self._travel_um = new.travel_um
+        self._reference_n = new.reference_n
         self.controller.set_tuning(new)
         return new
 
@@ -128,9 +132,9 @@ class Simulator:
         if self.t_s >= self._next_at - 1e-12:
             self._apply_schedule()
         ctrl = self.controller
-        travel = self.tuning.travel_um
+        travel = self._travel_um
         f_in = math.nan if self._hold_input else self.force_n  # NaN: the controller holds its command
-        u = safe_command(ctrl.step(f_in, self.tuning.reference_n), self.command_um, travel)
+        u = safe_command(ctrl.step(f_in, self._reference_n), self.command_um, travel)
         sat = u >= travel or u <= -travel
         if sat != self.saturated:
             self.saturated = sat
