@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import gc
 import importlib
 import json
 import math
@@ -155,6 +156,10 @@ def cmd_serve(args: argparse.Namespace) -> int:
     for line in urls:
         print(f"  {line}")
     print("  Ctrl-C to stop", flush=True)
+    # Everything built so far lives as long as the server: move it out of the cyclic collector's
+    # reach, so that a full collection walks only what requests create (shorter pauses of the loop).
+    gc.collect()
+    gc.freeze()
     try:
         server.run()  # lifespan starts the loop and the services, and stops them on the way out
     except KeyboardInterrupt:
