@@ -25,9 +25,10 @@ the closed loop F/F_ref = t0 B / (z^(d+1) Am), of DC gain 1. There is no integra
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Final
+from typing import Final, SupportsIndex
 
 import numpy as np
 
@@ -102,17 +103,21 @@ class RSTDesign:
         return b * sum(self.t) / float(np.polyval(self.closed_loop(), 1.0))
 
 
-def pole_placement(theta: Sequence[float], d: int, m1: float, m2: float) -> RSTDesign:
-    """Design R, S, T for θ = [a1, a2, b0, b1], dead time d samples and Am = z² + m1 z + m2."""
+def pole_placement(theta: Sequence[float], d: SupportsIndex, m1: float, m2: float) -> RSTDesign:
+    """Design R, S, T for θ = [a1, a2, b0, b1], dead time d samples (a whole number ≥ 0, numpy's
+    integers included) and Am = z² + m1 z + m2."""
     a1, a2, b0, b1 = (float(v) for v in theta)
     if not all(math.isfinite(v) for v in (a1, a2, b0, b1, m1, m2)):
         raise DesignError("theta, m1 and m2 must be finite")
-    if isinstance(d, bool) or not float(d).is_integer() or d < 0:
+    try:
+        nd = -1 if isinstance(d, bool) else operator.index(d)
+    except TypeError:
+        nd = -1
+    if nd < 0:
         raise DesignError(f"d must be a whole number ≥ 0, got {d!r}")
-    d = int(d)
-    r, s0, s1, t0 = solve_rst(a1, a2, b0, b1, d, m1, m2, 1.0 + m1 + m2)
-    s = (s0, s1) + (0.0,) * d
-    t = (t0,) + (0.0,) * d
-    return RSTDesign(tuple(r), s, t, (a1, a2, b0, b1), d)
+    r, s0, s1, t0 = solve_rst(a1, a2, b0, b1, nd, m1, m2, 1.0 + m1 + m2)
+    s = (s0, s1) + (0.0,) * nd
+    t = (t0,) + (0.0,) * nd
+    return RSTDesign(tuple(r), s, t, (a1, a2, b0, b1), nd)
 
 

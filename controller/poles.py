@@ -8,6 +8,19 @@ argument becomes a hyperbolic cosine (two real poles), for ξ = 1 a double real 
 from __future__ import annotations
 
 import math
+from typing import SupportsFloat
+
+
+def _reals(wn_rad_s: SupportsFloat, xi: SupportsFloat, ts_s: SupportsFloat) -> tuple[float, float, float]:
+    """The three arguments as floats. Any real number is taken, numpy's integers too (the public
+    functions take SupportsFloat because a compiled ``float`` parameter would refuse those)."""
+    out = []
+    for name, v in (("wn_rad_s", wn_rad_s), ("xi", xi), ("ts_s", ts_s)):
+        try:
+            out.append(float(v))
+        except (TypeError, ValueError):
+            raise ValueError(f"{name} must be a finite number > 0, got {v!r}") from None
+    return out[0], out[1], out[2]
 
 
 def _radius_angle(wn_rad_s: float, xi: float, ts_s: float) -> tuple[float, float, bool]:
@@ -24,22 +37,23 @@ def _radius_angle(wn_rad_s: float, xi: float, ts_s: float) -> tuple[float, float
     return r, wn_rad_s * math.sqrt(xi * xi - 1.0) * ts_s, False
 
 
-def desired_poles(wn_rad_s: float, xi: float, ts_s: float) -> tuple[float, float]:
+def desired_poles(wn_rad_s: SupportsFloat, xi: SupportsFloat, ts_s: SupportsFloat) -> tuple[float, float]:
     """Coefficients (m1, m2) of Am(z) = z² + m1 z + m2 for natural frequency ωn, damping ξ, interval Ts."""
-    r, ang, osc = _radius_angle(wn_rad_s, xi, ts_s)
+    r, ang, osc = _radius_angle(*_reals(wn_rad_s, xi, ts_s))
     m1 = -2.0 * r * (math.cos(ang) if osc else math.cosh(ang))
     return m1, r * r
 
 
-def am_at_one(wn_rad_s: float, xi: float, ts_s: float) -> float:
+def am_at_one(wn_rad_s: SupportsFloat, xi: SupportsFloat, ts_s: SupportsFloat) -> float:
     """Am(1) = 1 + m1 + m2 without cancellation.
 
     At 5 kHz the naive sum of 1, m1 ≈ −1.98 and m2 ≈ 0.98 keeps only about 4 significant digits, and this
     number sets the feedforward gain t0. The identity 1 + m1 + m2 = (1 − r)² + 4r·sin²(θ/2) (with
     −sinh² for ξ > 1) is exact and keeps full precision.
     """
-    r, ang, osc = _radius_angle(wn_rad_s, xi, ts_s)
-    one_minus_r = -math.expm1(-xi * wn_rad_s * ts_s)
+    wn, x, ts = _reals(wn_rad_s, xi, ts_s)
+    r, ang, osc = _radius_angle(wn, x, ts)
+    one_minus_r = -math.expm1(-x * wn * ts)
     half = math.sin(ang / 2.0) if osc else math.sinh(ang / 2.0)
     sign = 1.0 if osc else -1.0
     return one_minus_r * one_minus_r + sign * 4.0 * r * half * half

@@ -9,7 +9,8 @@ and ``slide_um`` the slide position at t_s.
 from __future__ import annotations
 
 import math
-from typing import Any, Final
+import operator
+from typing import Any, Final, SupportsIndex
 
 import numpy as np
 
@@ -52,18 +53,19 @@ def make_controller(mode: str, tuning: Tuning, ts_s: float) -> Controller:
 
 
 class Simulator:
-    """One scenario under one controller. ``seed`` seeds the dynamometer noise."""
+    """One scenario under one controller. ``seed`` (a whole number, numpy's included) seeds the
+    dynamometer noise."""
 
-    def __init__(self, scenario: Scenario, *, mode: str | None = None, seed: int = 0,
+    def __init__(self, scenario: Scenario, *, mode: str | None = None, seed: SupportsIndex = 0,
                  tuning: Tuning | None = None) -> None:  # fmt: skip
         self.scenario = scenario
-        self.seed = seed
+        self.seed = operator.index(seed)  # np.int64 too: the compiled class stores a Python int
         self.mode = check_mode(mode or scenario.mode)
         self.tuning = tuning or scenario.tuning
         self._travel_um = self.tuning.travel_um  # per-sample copies (see set_tuning)
         self._reference_n = self.tuning.reference_n
         self.ts_s = scenario.machine.ts_s
-        self.rng = np.random.default_rng(seed)
+        self.rng = np.random.default_rng(self.seed)
         self.machine = Machine(scenario.machine, scenario.workpiece, scenario.operating, self.rng)
         self.controller = make_controller(self.mode, self.tuning, self.ts_s)
         self.events: list[tuple[float, str, str]] = []

@@ -74,6 +74,22 @@ def test_b1_zero_and_common_root_raise():
         pole_placement([-1.3, 0.4, 0.02, -0.01], 5, m1, m2)
 
 
+def test_numpy_numbers_are_taken_and_bad_dead_times_refused():
+    """A script that sweeps with numpy (np.arange, np.int64) gets the same design as with Python
+    numbers, compiled core or not; a dead time that is not a whole number ≥ 0 is a DesignError."""
+    theta = [-1.6, 0.64, 0.002, 0.0015]
+    m1, m2 = desired_poles(40.0, 0.95, TS)
+    assert desired_poles(np.int64(40), np.float64(0.95), TS) == (m1, m2)
+    assert am_at_one(np.int64(40), 0.95, TS) == am_at_one(40.0, 0.95, TS)
+    ref = pole_placement(theta, 5, m1, m2)
+    assert pole_placement(np.array(theta), np.int64(5), m1, m2) == ref
+    for bad in (-1, 2.5, 5.0, True, "5"):
+        with pytest.raises(DesignError, match="d must be a whole number"):
+            pole_placement(theta, bad, m1, m2)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="wn_rad_s"):
+        desired_poles("fast", 0.95, TS)  # type: ignore[arg-type]
+
+
 @given(wn=st.floats(1, 500), xi=st.floats(0.1, 2.0))
 def test_am_at_one_is_precise(wn, xi):
     m1, m2 = desired_poles(wn, xi, TS)

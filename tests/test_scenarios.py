@@ -64,3 +64,7 @@ def test_same_seed_same_run_different_seed_different_noise():
     assert not np.array_equal(a.ff_n, c.ff_n)
     # the noise is the only difference: the first command (before any noise) agrees
     assert a.command_um[0] == c.command_um[0]
+    # a numpy integer seed (a sweep over np.arange) is the same seed
+    n = simulate("paper-fig7", seed=np.int64(7), duration_s=0.3)
+    for name, arr in a.data.items():
+        np.testing.assert_array_equal(arr, n.data[name], err_msg=name)
