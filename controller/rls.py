@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import SupportsFloat
 
 import numpy as np
 
@@ -28,18 +29,19 @@ import numpy as np
 class RLS:
     """One RLS estimator. ``theta0``: initial parameters; ``p0``: P(0) = p0·I; ``lam``: forgetting λ."""
 
-    def __init__(self, theta0: Sequence[float], p0: float, lam: float) -> None:
+    def __init__(self, theta0: Sequence[float], p0: SupportsFloat, lam: SupportsFloat) -> None:
         theta0 = [float(v) for v in theta0]
         if not theta0 or not all(math.isfinite(v) for v in theta0):
             raise ValueError("theta0 must be a non-empty sequence of finite numbers")
-        if not (math.isfinite(p0) and p0 > 0):
+        p0_f, lam_f = float(p0), float(lam)  # numpy numbers too (SupportsFloat: see poles.py)
+        if not (math.isfinite(p0_f) and p0_f > 0):
             raise ValueError(f"p0 must be finite and > 0, got {p0!r}")
-        if not (0.0 < lam <= 1.0):
+        if not (0.0 < lam_f <= 1.0):
             raise ValueError(f"lam must lie in (0, 1], got {lam!r}")
         self.n = len(theta0)
         self.theta0 = tuple(theta0)
-        self.p0 = float(p0)
-        self.lam = float(lam)
+        self.p0 = p0_f
+        self.lam = lam_f
         self.theta: list[float] = list(theta0)
         self._uu: list[float] = []  # strictly upper U, row-major: (0,1) (0,2) ... (1,2) ...
         self._d: list[float] = []

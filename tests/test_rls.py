@@ -75,3 +75,13 @@ def test_bad_arguments_are_refused(bad):
     kw = {"theta0": [0.0, 0.0], "p0": 1.0, "lam": 0.9} | bad
     with pytest.raises(ValueError):
         RLS(**kw)
+
+
+def test_numpy_numbers_are_taken():
+    """numpy arguments (a sweep over np.arange) give the estimator Python numbers give."""
+    rng = np.random.default_rng(5)
+    a = RLS([0.1, 0.1, 10, 10], 100000, 0.98)
+    b = RLS(np.array([0.1, 0.1, 10.0, 10.0]), np.int64(100000), np.float64(0.98))
+    for _ in range(50):
+        phi, y = rng.standard_normal(4), float(rng.standard_normal())
+        assert a.update(list(phi), y) == b.update(phi, np.float64(y))
