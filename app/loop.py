@@ -31,6 +31,7 @@ from __future__ import annotations
 import contextlib
 import json
 import math
+import os
 import queue
 import sys
 import threading
@@ -71,6 +72,9 @@ EVENT_LOG_LEN = 10_000
 COMMAND_TIMEOUT_S = 10.0  # a caller waits at most this long for the loop to apply its command
 HEALTH_WINDOW_TICKS = 1000  # lateness percentiles over the last 10 s of ticks
 RTF_WINDOW_S = 2.0  # real-time factor measured over the last 2 s of wall time
+
+LOOP_RT_PRIORITY = 1  # SCHED_FIFO priority of the paced loop thread where allowed (see _set_thread_priority)
+LOOP_NICE = -10  # its nice value where FIFO is refused but a negative nice is not
 
 RUNNING, PAUSED, FINISHED, FAULT = "running", "paused", "finished", "fault"
 RUN_STATES = (RUNNING, PAUSED, FINISHED, FAULT)
@@ -172,6 +176,31 @@ def merge_tuning(user: Tuning, scenario: Tuning, explicit: Collection[str] | Non
     return user.replace(**{k: sd[k] for k in explicit if k in sd})
 
 
+def _set_thread_priority(paced: bool) -> str:
+    """Scheduling of the calling (loop) thread, where the OS allows it (Linux, root or CAP_SYS_NICE);
+    returns what was set. Paced: real-time FIFO priority LOOP_RT_PRIORITY, else nice LOOP_NICE, else
+    unchanged. On 2 cores a woken loop thread at normal priority queued behind the web server's and the
+    clients' threads for up to ~13 ms, with every server thread idle: a missed tick (load benchmark,
+    8 runs: 4 overruns; with FIFO, 4 runs: none). A paced loop needs a few percent of a core, so
+    preferring it costs the others little. As fast as possible it would take a whole core: then it runs
+    at normal priority."""
+    tid = threading.get_native_id()
+    try:
+        if paced:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(LOOP_RT_PRIORITY))
+            return "fifo"
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+        os.setpriority(os.PRIO_PROCESS, tid, 0)
+        return "normal"
+    except (AttributeError, OSError):
+        pass
+    if paced:
+        with contextlib.suppress(AttributeError, OSError):
+            os.setpriority(os.PRIO_PROCESS, tid, LOOP_NICE)
+            return "nice"
+    return "unchanged"
+
+
 class LiveLoop:
     """The live machine. Construct, :meth:`start`, call commands from any thread, :meth:`stop`.
 
@@ -215,6 +244,7 @@ class LiveLoop:
         # health
         self.speed: float | None = speed
         self.overruns = 0
+        self.thread_priority = "unchanged"  # the loop thread's scheduling: fifo, nice, normal, unchanged
         self.dropped_s = 0.0  # machine time never simulated because the loop was starved
         self.ticks = 0
         self._lateness: deque[float] = deque(maxlen=HEALTH_WINDOW_TICKS)
@@ -331,6 +361,7 @@ class LiveLoop:
             "lateness_p50_ms": p50,
             "lateness_p99_ms": p99,
             "overruns": self.overruns,
+            "thread_priority": self.thread_priority,
             "dropped_s": self.dropped_s,
             "ticks": self.ticks,
             "step_us": self._work_s / steps * 1e6 if steps else None,
@@ -536,7 +567,11 @@ class LiveLoop:
             raise LoopUnavailableError(msg) from None
 
     def _main(self) -> None:
+        paced: bool | None = None
         while not self._stop:
+            if (self.speed is not None) != paced:
+                paced = self.speed is not None
+                self.thread_priority = _set_thread_priority(paced)
             try:
                 self._once()
             except Exception as exc:  # a bug in the loop itself: fault, keep serving the API

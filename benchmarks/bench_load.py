@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -31,6 +32,17 @@ from websockets.sync.client import connect
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_server import start_server  # same directory: one way to start the server
+
+
+def steal_ms() -> float:
+    """CPU time the hypervisor has taken from this virtual machine since boot (ms; /proc/stat, Linux;
+    NaN elsewhere). A loop tick that wakes more than 10 ms late while the host steals is no fault of ours,
+    so the report gives the steal time of the run beside the overruns."""
+    try:
+        fields = Path("/proc/stat").read_text().split("\n", 1)[0].split()
+        return int(fields[8]) * 1000.0 / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return float("nan")
 
 
 def rss_mb(pid: int) -> float:
@@ -110,16 +122,26 @@ def run(
                 for _ in range(workers)
             ]
             t_start = time.perf_counter()
+            steal0 = steal_ms()
             for t in pool:
                 t.start()
             trace: list[tuple[float, float]] = []
+            # which overruns fell where the host stole CPU: overruns and steal time polled every 0.25 s
+            seen_o, seen_s, stolen_before = st0["health"]["overruns"], steal0, False
+            with_steal = 0
             while any(t.is_alive() for t in pool):
-                time.sleep(min(1.0, rss_every_s) if rss_every_s else 0.5)
+                time.sleep(0.25)
                 el = time.perf_counter() - t_start
                 if rss_every_s and (not trace or el - trace[-1][0] >= rss_every_s):
                     trace.append((el, rss_mb(proc.pid)))
+                o, s = http.get("/api/state").json()["health"]["overruns"], steal_ms()
+                stolen_now = s > seen_s
+                if o > seen_o and (stolen_now or stolen_before):  # this poll or the one before
+                    with_steal += o - seen_o
+                seen_o, seen_s, stolen_before = o, s, stolen_now
             wall = time.perf_counter() - t_start
             st1 = http.get("/api/state").json()
+            stolen = steal_ms() - steal0
             stop.set()
             for t in readers:
                 t.join(5)
@@ -140,6 +162,8 @@ def run(
         "rtf_run": (st1["t_s"] - st0["t_s"]) / wall if same_run else float("nan"),
         "rtf_loop": h["rtf"],
         "overruns": h["overruns"] - st0["health"]["overruns"],
+        "vm_steal_ms": stolen,
+        "overruns_with_steal": with_steal,
         "lateness_p50_ms": h["lateness_p50_ms"],
         "lateness_p99_ms": h["lateness_p99_ms"],
         "rest_requests": len(lat),
@@ -162,7 +186,8 @@ def report(res: dict[str, Any]) -> None:
         f"{res['rest_rps']:.1f} REST requests/s (target {res['rps_target']:g})"
     )
     print(f"  real-time factor  {res['rtf_run']:.4f} over the run (loop's 2 s window {res['rtf_loop']:.4f})")
-    print(f"  overruns          {res['overruns']}")
+    print(f"  overruns          {res['overruns']}, {res['overruns_with_steal']} of them within 0.5 s of"
+          f" VM steal (the host took {res['vm_steal_ms']:.0f} ms of CPU from this VM during the run)")
     print(f"  tick lateness     p50 {res['lateness_p50_ms']:.3f} ms, p99 {res['lateness_p99_ms']:.3f} ms")
     print(
         f"  REST latency      p50 {res['rest_p50_ms']:.2f} ms, p99 {res['rest_p99_ms']:.2f} ms, "

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 from collections.abc import Callable
@@ -327,3 +328,25 @@ def test_stop_joins_quickly_and_later_commands_fail(make_loop: MakeLoop) -> None
     with pytest.raises(LoopUnavailableError):
         loop.set_reference(11.0)
     assert loop.state()["seq"] >= 0  # reads still answer
+
+
+@pytest.mark.skipif(not hasattr(os, "sched_getscheduler"), reason="Linux scheduling API")
+def test_the_paced_loop_thread_gets_the_priority_it_reports(make_loop: MakeLoop) -> None:
+    """What health says of the loop thread's scheduling is what the OS has for that thread: real-time
+    FIFO (or nice −10) while paced where permitted, normal scheduling as fast as possible."""
+    loop = make_loop(speed=1.0)
+    loop.run("start")
+    assert _wait_for(lambda: loop.state()["health"]["thread_priority"] != "unchanged" or os.geteuid() != 0)
+    tid = loop._thread.native_id
+    assert tid is not None
+    prio = loop.state()["health"]["thread_priority"]
+    assert prio in ("fifo", "nice", "unchanged")
+    assert (os.sched_getscheduler(tid) == os.SCHED_FIFO) == (prio == "fifo")
+    if prio == "nice":
+        assert os.getpriority(os.PRIO_PROCESS, tid) == -10
+    loop.set_speed(None)
+    assert _wait_for(lambda: loop.state()["health"]["thread_priority"] in ("normal", "unchanged"))
+    if loop.state()["health"]["thread_priority"] == "normal":
+        assert os.sched_getscheduler(tid) == os.SCHED_OTHER and os.getpriority(os.PRIO_PROCESS, tid) == 0
+    loop.set_speed(1.0)
+    assert _wait_for(lambda: loop.state()["health"]["thread_priority"] == prio)
