@@ -15,7 +15,8 @@ import os
 from setuptools import setup
 
 # The per-sample path (Simulator.step and the recording loop of simulate) and what it calls. Left as
-# plain Python: scenario/workpiece/tuning parsing, metrics and simulate() itself (run once per run).
+# plain Python: scenario/workpiece/tuning parsing, the validated parameters (params.py: a compiled class
+# would check field types before __post_init__ could name the field and range), metrics and simulate().
 NATIVE_MODULES = [
     "controller/adaptive.py",
     "controller/baseline.py",

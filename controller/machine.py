@@ -141,11 +141,11 @@ class Machine:
         return self.force_n
 
     def _enter_segment(self, x_mm: float) -> None:
+        # the segment's numbers, copied: the Segment is a plain-Python object, slow to read from the
+        # compiled per-sample path
         seg = self.workpiece.segment(x_mm)
-        self._seg = seg
         self._seg_lo = seg.x_lo_mm
         self._seg_hi = seg.x_hi_mm
-        # per-sample copies: the Segment is a plain-Python object
         self._ap0, self._ap1, self._off0, self._off1 = seg.ap0, seg.ap1, seg.off0, seg.off1
         self._k_seg = seg.k_scale
 
