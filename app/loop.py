@@ -71,6 +71,7 @@ MAX_STEP = 50_000  # longest single-step command (10 s of machine time at 5 kHz)
 EVENT_LOG_LEN = 10_000
 COMMAND_TIMEOUT_S = 10.0  # a caller waits at most this long for the loop to apply its command
 HEALTH_WINDOW_TICKS = 1000  # lateness percentiles over the last 10 s of ticks
+OVERRUN_LOG_LEN = 10  # the most recent overruns kept with their time and lateness (health.last_overruns)
 RTF_WINDOW_S = 2.0  # real-time factor measured over the last 2 s of wall time
 
 LOOP_RT_PRIORITY = 1  # SCHED_FIFO priority of the paced loop thread where allowed (see _set_thread_priority)
@@ -183,7 +184,9 @@ def _set_thread_priority(paced: bool) -> str:
     clients' threads for up to ~13 ms, with every server thread idle: a missed tick (load benchmark,
     8 runs: 4 overruns; with FIFO, 4 runs: none). A paced loop needs a few percent of a core, so
     preferring it costs the others little. As fast as possible it would take a whole core: then it runs
-    at normal priority."""
+    at normal priority. What FIFO cannot remove (the thread's /proc schedstat under the same load: no
+    run-queue wait left): the wait for the interpreter lock when the web server's thread holds it at the
+    wake-up, and the host taking the virtual CPU (steal)."""
     tid = threading.get_native_id()
     try:
         if paced:
@@ -244,6 +247,9 @@ class LiveLoop:
         # health
         self.speed: float | None = speed
         self.overruns = 0
+        # (epoch s, machine s, lateness s): the wall clock time lets one line an overrun up with what the
+        # rest of the computer did then (the load benchmark compares it with the host's steal time)
+        self._overrun_log: deque[tuple[float, float, float]] = deque(maxlen=OVERRUN_LOG_LEN)
         self.thread_priority = "unchanged"  # the loop thread's scheduling: fifo, nice, normal, unchanged
         self.dropped_s = 0.0  # machine time never simulated because the loop was starved
         self.ticks = 0
@@ -340,8 +346,10 @@ class LiveLoop:
     def health(self) -> dict[str, Any]:
         """rtf: measured machine/wall time over the last 2 s (0 when not stepping); lateness of the
         paced ticks (ms, None when not paced); overruns: ticks that woke more than one tick late, since
-        start; dropped_s: machine time skipped after starvation; step_us: wall cost per sample; busy:
-        fraction of wall time spent stepping over the last 2 s (the loop's utilisation)."""
+        start; last_overruns: the latest OVERRUN_LOG_LEN of them, oldest first (``at``: Unix time s,
+        ``t_s``: machine time, ``late_ms``); dropped_s: machine time skipped after starvation; step_us:
+        wall cost per sample; busy: fraction of wall time spent stepping over the last 2 s (the loop's
+        utilisation)."""
         lat = list(self._lateness)  # one C call: atomic under the GIL
         rtf_s = list(self._rtf_samples)
         rtf = busy = 0.0
@@ -361,6 +369,9 @@ class LiveLoop:
             "lateness_p50_ms": p50,
             "lateness_p99_ms": p99,
             "overruns": self.overruns,
+            "last_overruns": [
+                {"at": at, "t_s": t_s, "late_ms": late * 1e3} for at, t_s, late in list(self._overrun_log)
+            ],
             "thread_priority": self.thread_priority,
             "dropped_s": self.dropped_s,
             "ticks": self.ticks,
@@ -598,11 +609,11 @@ class LiveLoop:
         self._lateness.append(late)
         if late > BACKLOG_MAX_S:
             # starved for long (the OS or another thread held us): drop the backlog instead of a burst
-            self.overruns += 1
+            self._overrun(late)
             due = self._tick_i + 1  # machine time reaches the due point of the tick we woke for
         else:
             if late > TICK_S:  # missed a deadline; the due samples below catch up
-                self.overruns += 1
+                self._overrun(late)
             due = int((now - self._anchor_wall) / TICK_S + 1e-9)
         target = int(due * self._steps_per_tick + 1e-9)
         n = target - self._anchor_steps
@@ -620,6 +631,10 @@ class LiveLoop:
             self._anchor(t)
         else:
             self._next_tick = self._anchor_wall + (due + 1) * TICK_S
+
+    def _overrun(self, late_s: float) -> None:
+        self.overruns += 1
+        self._overrun_log.append((time.time(), self.sim.t_s, late_s))
 
     def _stepping(self) -> bool:
         return self.run_state == RUNNING or (self.run_state == FAULT and self._fault_left > 0)

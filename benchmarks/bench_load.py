@@ -6,9 +6,14 @@ sends ``--rps`` (default 200) REST requests per second from ``--workers`` (defau
 its own schedule (4 in 5 ``GET /api/state``, 1 in 5 ``GET /api/telemetry`` since the worker's last
 sample, decimated by 10). Reports the loop's real-time factor (machine time over wall time across the
 run), overruns during the run, tick lateness, REST latency p50/p99/max and errors, WebSocket frames/s and
-the server's resident memory (VmRSS of the server process) before and after.
+the server's resident memory (VmRSS of the server process) before and after. Every overrun is listed
+with the CPU time the host took from this virtual machine while the loop was late (steal, sampled every
+5 ms from /proc/stat; the server's ``health.last_overruns`` gives each overrun's time and lateness).
 
-    python benchmarks/bench_load.py [--seconds 60] [--ws 8] [--rps 200] [--json]
+    python benchmarks/bench_load.py [--seconds 60] [--ws 8] [--rps 200] [--runs 1] [--json]
+
+``--runs N`` repeats the run N times, each on a fresh server, and ends with a summary over all of them
+(overruns are rare events: one run says little about them).
 
 Targets (issue 7): real-time factor ≥ 0.99, zero overruns, REST p99 ≤ 20 ms, memory growth ≤ 10 MB.
 """
@@ -43,6 +48,28 @@ def steal_ms() -> float:
         return int(fields[8]) * 1000.0 / os.sysconf("SC_CLK_TCK")
     except (OSError, IndexError, ValueError):
         return float("nan")
+
+
+def sample_steal(stop: threading.Event, out: list[tuple[float, float]], every_s: float = 0.005) -> None:
+    """Append (Unix time s, steal ms) every ``every_s`` until ``stop``."""
+    while not stop.is_set():
+        out.append((time.time(), steal_ms()))
+        time.sleep(every_s)
+
+
+def steal_during(trace: list[tuple[float, float]], overrun: dict[str, float]) -> float:
+    """CPU time the host took from this VM (ms, both virtual CPUs: the thread holding the interpreter
+    lock matters as much as the loop's own) while the loop was late for ``overrun``: from one tick before
+    its due time (``at`` − lateness − 10 ms) to 20 ms after the wake-up (``at``; the guest books steal
+    at its next scheduler tick). /proc/stat counts steal in 10 ms steps and 10 ms of steal always cross
+    one, so a wake-up delayed by 10 ms or more of steal shows here; 0 says the host took less."""
+    t1 = overrun["at"] + 0.020
+    t0 = overrun["at"] - overrun["late_ms"] / 1e3 - 0.010 - 0.005
+    before = [v for t, v in trace if t <= t0]
+    after = [v for t, v in trace if t >= t1]
+    if not before or not after:
+        return float("nan")
+    return after[0] - before[-1]
 
 
 def rss_mb(pid: int) -> float:
@@ -106,6 +133,7 @@ def run(
             time.sleep(1.0)  # the loop settles; the ring buffer is preallocated (np.full) at start
             rss0 = rss_mb(proc.pid)
             st0 = http.get("/api/state").json()
+            st0_at = time.time()
             stop = threading.Event()
             frames: list[int] = []
             readers = [
@@ -123,27 +151,27 @@ def run(
             ]
             t_start = time.perf_counter()
             steal0 = steal_ms()
+            steal_trace: list[tuple[float, float]] = []  # (Unix time s, steal ms), every 5 ms
+            sampler = threading.Thread(target=sample_steal, args=(stop, steal_trace), daemon=True)
+            sampler.start()
             for t in pool:
                 t.start()
             trace: list[tuple[float, float]] = []
-            # which overruns fell where the host stole CPU: overruns and steal time polled every 0.25 s
-            seen_o, seen_s, stolen_before = st0["health"]["overruns"], steal0, False
-            with_steal = 0
+            overrun_log: dict[float, dict[str, float]] = {}  # the server keeps the latest 10: poll often
             while any(t.is_alive() for t in pool):
                 time.sleep(0.25)
                 el = time.perf_counter() - t_start
                 if rss_every_s and (not trace or el - trace[-1][0] >= rss_every_s):
                     trace.append((el, rss_mb(proc.pid)))
-                o, s = http.get("/api/state").json()["health"]["overruns"], steal_ms()
-                stolen_now = s > seen_s
-                if o > seen_o and (stolen_now or stolen_before):  # this poll or the one before
-                    with_steal += o - seen_o
-                seen_o, seen_s, stolen_before = o, s, stolen_now
+                for e in http.get("/api/state").json()["health"]["last_overruns"]:
+                    overrun_log[e["at"]] = e
             wall = time.perf_counter() - t_start
             st1 = http.get("/api/state").json()
+            for e in st1["health"]["last_overruns"]:
+                overrun_log[e["at"]] = e
             stolen = steal_ms() - steal0
             stop.set()
-            for t in readers:
+            for t in (*readers, sampler):
                 t.join(5)
             rss1 = rss_mb(proc.pid)
     finally:
@@ -163,7 +191,11 @@ def run(
         "rtf_loop": h["rtf"],
         "overruns": h["overruns"] - st0["health"]["overruns"],
         "vm_steal_ms": stolen,
-        "overruns_with_steal": with_steal,
+        "overrun_list": [
+            {**e, "steal_ms": steal_during(steal_trace, e)}
+            for e in sorted(overrun_log.values(), key=lambda e: e["at"])
+            if e["at"] >= st0_at
+        ],
         "lateness_p50_ms": h["lateness_p50_ms"],
         "lateness_p99_ms": h["lateness_p99_ms"],
         "rest_requests": len(lat),
@@ -186,9 +218,21 @@ def report(res: dict[str, Any]) -> None:
         f"{res['rest_rps']:.1f} REST requests/s (target {res['rps_target']:g})"
     )
     print(f"  real-time factor  {res['rtf_run']:.4f} over the run (loop's 2 s window {res['rtf_loop']:.4f})")
-    print(f"  overruns          {res['overruns']}, {res['overruns_with_steal']} of them within 0.5 s of"
-          f" VM steal (the host took {res['vm_steal_ms']:.0f} ms of CPU from this VM during the run)")
-    print(f"  tick lateness     p50 {res['lateness_p50_ms']:.3f} ms, p99 {res['lateness_p99_ms']:.3f} ms")
+    ov = res["overrun_list"]
+    stolen = [o for o in ov if o["steal_ms"] >= 10.0]
+    print(
+        f"  overruns          {res['overruns']}, {len(stolen)} of them while the host took ≥ 10 ms of CPU"
+        f" from this VM (in all it took {res['vm_steal_ms']:.0f} ms during the run)"
+    )
+    for o in ov:
+        print(
+            f"    t = {o['t_s']:7.3f} s: {o['late_ms']:6.1f} ms late, host steal meanwhile"
+            f" {o['steal_ms']:.0f} ms"
+        )
+    print(
+        f"  tick lateness     p50 {res['lateness_p50_ms']:.3f} ms, p99 {res['lateness_p99_ms']:.3f} ms"
+        " (the loop's last 10 s)"
+    )
     print(
         f"  REST latency      p50 {res['rest_p50_ms']:.2f} ms, p99 {res['rest_p99_ms']:.2f} ms, "
         f"max {res['rest_max_ms']:.1f} ms; {res['rest_errors']} errors of {res['rest_requests']}"
@@ -206,14 +250,42 @@ def main() -> int:
     ap.add_argument("--ws", type=int, default=8)
     ap.add_argument("--rps", type=float, default=200.0)
     ap.add_argument("--workers", type=int, default=4)
+    ap.add_argument("--runs", type=int, default=1, help="repeat the run this many times (default 1)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
-    res = run(args.seconds, args.ws, args.rps, args.workers)
-    if args.json:
-        print(json.dumps(res))
-    else:
+    if args.runs < 1:
+        ap.error(f"--runs must be a whole number ≥ 1, got {args.runs}")
+    results = []
+    for i in range(args.runs):
+        res = run(args.seconds, args.ws, args.rps, args.workers)
+        results.append(res)
+        if args.json:
+            print(json.dumps(res), flush=True)
+            continue
+        if args.runs > 1:
+            print(f"run {i + 1} of {args.runs}")
         report(res)
+        sys.stdout.flush()
+    if args.runs > 1 and not args.json:
+        summary(results)
     return 0
+
+
+def summary(results: list[dict[str, Any]]) -> None:
+    """One block over several runs: every run's overruns, the worst of each other figure."""
+    per_run = ", ".join(str(r["overruns"]) for r in results)
+    near = sum(1 for r in results for o in r["overrun_list"] if o["steal_ms"] >= 10.0)
+    print(f"over {len(results)} runs")
+    print(
+        f"  overruns          {sum(r['overruns'] for r in results)} in all ({per_run}), {near} of them while"
+        f" the host took ≥ 10 ms of CPU; it took {sum(r['vm_steal_ms'] for r in results):.0f} ms in all"
+    )
+    print(f"  real-time factor  min {min(r['rtf_run'] for r in results):.4f}")
+    print(
+        f"  REST latency      p99 worst {max(r['rest_p99_ms'] for r in results):.2f} ms; "
+        f"{sum(r['rest_errors'] for r in results)} errors of {sum(r['rest_requests'] for r in results)}"
+    )
+    print(f"  server RSS        growth worst {max(r['rss_growth_mb'] for r in results):+.1f} MB")
 
 
 if __name__ == "__main__":

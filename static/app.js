@@ -44,6 +44,13 @@
 
   /* ───────────────────────────── formatting ───────────────────────────── */
 
+  // The latest overrun for the health tooltip: how late, at which machine time, how long ago.
+  function lastOverrun(log) {
+    if (!Array.isArray(log) || !log.length) return '';
+    const e = log[log.length - 1];
+    const ago = Math.max(0, Date.now() / 1000 - e.at);
+    return ` (last ${fmt(e.late_ms, 1)} ms late at t = ${fmt(e.t_s, 2)} s, ${fmt(ago, 0)} s ago)`;
+  }
   function fmt(v, digits) {
     if (v === null || v === undefined || !Number.isFinite(v)) return '—';
     return v.toFixed(digits);
@@ -535,7 +542,8 @@
     hEl.textContent = `${fmt(h.rtf, 2)}× / ${speed} · p99 ${fmt(h.lateness_p99_ms, 1)} ms · ${h.overruns ?? '—'} ovr`;
     hEl.style.color = lagging ? C('--warn') : '';
     hEl.title = `real-time factor ${fmt(h.rtf, 3)} (requested ${speed}); tick lateness p50 ${fmt(h.lateness_p50_ms, 2)} ms, ` +
-      `p99 ${fmt(h.lateness_p99_ms, 2)} ms; overruns ${h.overruns ?? '—'}` + (lagging ? ' — the loop is not keeping up' : '');
+      `p99 ${fmt(h.lateness_p99_ms, 2)} ms; overruns ${h.overruns ?? '—'}` + lastOverrun(h.last_overruns) +
+      (lagging ? ' — the loop is not keeping up' : '');
 
     // alarms
     const alarms = st.alarms || [];

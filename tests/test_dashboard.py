@@ -326,3 +326,20 @@ def test_paper_fig8_shows_the_reachability_warning(dash: Dash) -> None:
     wait_for(lambda: want in (page.text_content("#reach-banner-text") or ""), 3, f"{want} in the warning")
     assert page.locator("#reach-banner").is_visible()
     assert "NOT reachable" in (page.text_content("#ro-reach-s") or "")
+
+
+def test_an_overrun_shows_in_the_health_tooltip(dash: Dash) -> None:
+    page = dash.page
+    if dash.state()["run"] != "running":
+        page.click("#btn-start")
+    before = dash.state()["health"]["overruns"]
+    # the lag fault holds the loop thread for 200 ms once: the next tick wakes about 200 ms late
+    status, body = http_json(dash.url + "/api/faults", "POST", {"fault": "lag", "lag_ms": 200})
+    assert status == 200, body
+    h = wait_for(lambda: (h := dash.state()["health"])["overruns"] > before and h, 5, "the overrun")
+    last = h["last_overruns"][-1]
+    assert last["late_ms"] > 150.0
+    want = f"last {last['late_ms']:.1f} ms late at t = {last['t_s']:.2f} s"
+    title = wait_for(lambda: (t := page.get_attribute("#st-health", "title") or "") and want in t and t,
+                     3, f"{want!r} in the health tooltip")  # fmt: skip
+    assert f"overruns {h['overruns']}" in title or f"overruns {h['overruns'] + 1}" in title

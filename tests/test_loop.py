@@ -10,7 +10,17 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from app.loop import FAULT, FINISHED, PAUSED, RUNNING, LiveLoop, LoopConflictError, LoopUnavailableError
+from app.loop import (
+    FAULT,
+    FINISHED,
+    OVERRUN_LOG_LEN,
+    PAUSED,
+    RUNNING,
+    TICK_S,
+    LiveLoop,
+    LoopConflictError,
+    LoopUnavailableError,
+)
 from app.ring import FIELDS, STORED, Ring
 from conftest import StepOverride, wait_for
 from controller import TuningError, load_scenario
@@ -87,6 +97,7 @@ def test_a_stalled_tick_is_an_overrun_and_a_long_stall_drops_the_backlog(make_lo
         real()
 
     loop.sim = StepOverride(sim, stalling_step)  # type: ignore[assignment]
+    started_at = time.time()
     loop.run("start")
     assert _wait_for(lambda: not stalls and loop.state()["k"] > 1300, timeout=10)
     h = loop.state()["health"]
@@ -94,6 +105,14 @@ def test_a_stalled_tick_is_an_overrun_and_a_long_stall_drops_the_backlog(make_lo
     # the 0.3 s stall, less the 100 ms it may catch up (more when the shared machine starves us too)
     assert h["dropped_s"] > 0.15
     assert loop.state()["run"] == RUNNING
+    # each overrun is logged with its wall time, machine time and lateness, oldest first
+    log = h["last_overruns"]
+    assert len(log) == min(h["overruns"], OVERRUN_LOG_LEN)
+    assert all(started_at <= e["at"] <= time.time() and e["late_ms"] > 1e3 * TICK_S for e in log)
+    assert [e["at"] for e in log] == sorted(e["at"] for e in log)
+    # the long stall at k = 799 (t = 0.16 s) made the tick after it about 0.3 s late
+    long = [e for e in log if e["late_ms"] > 200.0]
+    assert long and all(0.15 <= e["t_s"] <= 0.2 for e in long)
 
 
 def test_as_fast_as_possible_never_waits(make_loop: MakeLoop) -> None:
