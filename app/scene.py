@@ -392,9 +392,15 @@ class SlideScene:
     def _build(self, exaggeration: float) -> None:
         sc = self.server.scene
         h = self.handles
-        # the dashboard embeds the scene in a small iframe: a collapsible, small panel leaves the view free
-        self.server.gui.configure_theme(control_layout="collapsible", control_width="small",
-                                        dark_mode=True, show_share_button=False)  # fmt: skip
+        # the dashboard embeds the scene in a small iframe: a small panel docked at the right edge (the
+        # user can collapse it) leaves the view free. viser ≥ 1.1 docks through main_panel; before, the
+        # same came from control_layout="collapsible", which 1.1 deprecates.
+        gui = self.server.gui
+        docks = hasattr(type(gui), "main_panel")
+        gui.configure_theme(control_layout="floating" if docks else "collapsible", control_width="small",
+                            dark_mode=True, show_share_button=False)  # fmt: skip
+        if docks:
+            gui.main_panel.dock_right()
         cam = self.server.initial_camera
         # from the front (+x), a little to the −y side and above: y (the gap direction) runs across the
         # screen, so the two rows of gaps sit left and right of the slide
