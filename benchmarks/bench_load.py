@@ -21,6 +21,7 @@ Targets (issue 7): real-time factor ≥ 0.99, zero overruns, REST p99 ≤ 20 ms,
 from __future__ import annotations
 
 import argparse
+import bisect
 import json
 import os
 import signal
@@ -57,19 +58,54 @@ def sample_steal(stop: threading.Event, out: list[tuple[float, float]], every_s:
         time.sleep(every_s)
 
 
+def steal_between(trace: list[tuple[float, float]], t0: float, t1: float) -> float:
+    """Steal (ms) from the last sample at or before ``t0`` to the first at or after ``t1`` (NaN when the
+    trace does not cover both)."""
+    times = [t for t, _ in trace]
+    i = bisect.bisect_right(times, t0) - 1
+    j = bisect.bisect_left(times, t1)
+    if i < 0 or j >= len(trace):
+        return float("nan")
+    return trace[j][1] - trace[i][1]
+
+
+def overrun_window(overrun: dict[str, float]) -> tuple[float, float]:
+    """Where the host's steal could have made ``overrun`` late (Unix time s): from one tick before its
+    due time (``at`` − lateness − 10 ms) to 20 ms after the wake-up (``at``; the guest books steal at its
+    next scheduler tick)."""
+    return overrun["at"] - overrun["late_ms"] / 1e3 - 0.010, overrun["at"] + 0.020
+
+
 def steal_during(trace: list[tuple[float, float]], overrun: dict[str, float]) -> float:
     """CPU time the host took from this VM (ms, both virtual CPUs: the thread holding the interpreter
-    lock matters as much as the loop's own) while the loop was late for ``overrun``: from one tick before
-    its due time (``at`` − lateness − 10 ms) to 20 ms after the wake-up (``at``; the guest books steal
-    at its next scheduler tick). /proc/stat counts steal in 10 ms steps and 10 ms of steal always cross
-    one, so a wake-up delayed by 10 ms or more of steal shows here; 0 says the host took less."""
-    t1 = overrun["at"] + 0.020
-    t0 = overrun["at"] - overrun["late_ms"] / 1e3 - 0.010 - 0.005
-    before = [v for t, v in trace if t <= t0]
-    after = [v for t, v in trace if t >= t1]
-    if not before or not after:
+    lock matters as much as the loop's own) in the window of ``overrun``. /proc/stat counts steal in
+    10 ms steps and 10 ms of steal always cross one, so a wake-up delayed by 10 ms or more of steal shows
+    here; 0 says the host took less."""
+    return steal_between(trace, *overrun_window(overrun))
+
+
+def steal_by_chance(trace: list[tuple[float, float]], length_s: float, n: int = 2000) -> float:
+    """The control for :func:`steal_during`: the fraction of ``n`` windows of ``length_s`` at evenly
+    spread places in the run that saw ≥ 10 ms of steal. Where the host steals often, a late tick will
+    see steal by coincidence; this says how often."""
+    if len(trace) < 2:
         return float("nan")
-    return after[0] - before[-1]
+    a, b = trace[0][0], trace[-1][0] - length_s
+    if b <= a:
+        return float("nan")
+    hits = [steal_between(trace, t, t + length_s) >= 10.0 for t in np.linspace(a, b, n)]
+    return sum(hits) / n
+
+
+def classify(trace: list[tuple[float, float]], overrun: dict[str, float]) -> dict[str, float]:
+    """``overrun`` with the steal in its window (``steal_ms``) and how often a window that long saw
+    ≥ 10 ms of steal anywhere in the run (``steal_by_chance``)."""
+    t0, t1 = overrun_window(overrun)
+    return {
+        **overrun,
+        "steal_ms": steal_during(trace, overrun),
+        "steal_by_chance": steal_by_chance(trace, t1 - t0),
+    }
 
 
 def rss_mb(pid: int) -> float:
@@ -192,7 +228,7 @@ def run(
         "overruns": h["overruns"] - st0["health"]["overruns"],
         "vm_steal_ms": stolen,
         "overrun_list": [
-            {**e, "steal_ms": steal_during(steal_trace, e)}
+            classify(steal_trace, e)
             for e in sorted(overrun_log.values(), key=lambda e: e["at"])
             if e["at"] >= st0_at
         ],
@@ -227,7 +263,8 @@ def report(res: dict[str, Any]) -> None:
     for o in ov:
         print(
             f"    t = {o['t_s']:7.3f} s: {o['late_ms']:6.1f} ms late, host steal meanwhile"
-            f" {o['steal_ms']:.0f} ms"
+            f" {o['steal_ms']:.0f} ms (a window that long saw ≥ 10 ms of steal"
+            f" {100 * o['steal_by_chance']:.1f} % of the run)"
         )
     print(
         f"  tick lateness     p50 {res['lateness_p50_ms']:.3f} ms, p99 {res['lateness_p99_ms']:.3f} ms"
@@ -274,12 +311,19 @@ def main() -> int:
 def summary(results: list[dict[str, Any]]) -> None:
     """One block over several runs: every run's overruns, the worst of each other figure."""
     per_run = ", ".join(str(r["overruns"]) for r in results)
-    near = sum(1 for r in results for o in r["overrun_list"] if o["steal_ms"] >= 10.0)
+    ov = [o for r in results for o in r["overrun_list"]]
+    near = sum(1 for o in ov if o["steal_ms"] >= 10.0)
+    chance = float(np.mean([o["steal_by_chance"] for o in ov])) if ov else float("nan")
     print(f"over {len(results)} runs")
     print(
         f"  overruns          {sum(r['overruns'] for r in results)} in all ({per_run}), {near} of them while"
         f" the host took ≥ 10 ms of CPU; it took {sum(r['vm_steal_ms'] for r in results):.0f} ms in all"
     )
+    if ov:
+        print(
+            f"                    by chance alone {100 * chance:.1f} % of such windows see that much steal:"
+            f" {len(ov) * chance:.1f} of the {len(ov)} expected"
+        )
     print(f"  real-time factor  min {min(r['rtf_run'] for r in results):.4f}")
     print(
         f"  REST latency      p99 worst {max(r['rest_p99_ms'] for r in results):.2f} ms; "
