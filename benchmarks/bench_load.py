@@ -257,9 +257,11 @@ def report(res: dict[str, Any]) -> None:
     ov = res["overrun_list"]
     stolen = [o for o in ov if o["steal_ms"] >= 10.0]
     print(
-        f"  overruns          {res['overruns']}, {len(stolen)} of them while the host took ≥ 10 ms of CPU"
-        f" from this VM (in all it took {res['vm_steal_ms']:.0f} ms during the run)"
+        f"  overruns          {res['overruns']}; of the {len(ov)} listed, {len(stolen)} while the host took"
+        f" ≥ 10 ms of CPU from this VM (in all it took {res['vm_steal_ms']:.0f} ms during the run)"
     )
+    if len(ov) < res["overruns"]:
+        print("    (the server keeps the latest 10, polled every 0.25 s: more came in between)")
     for o in ov:
         print(
             f"    t = {o['t_s']:7.3f} s: {o['late_ms']:6.1f} ms late, host steal meanwhile"
@@ -315,9 +317,10 @@ def summary(results: list[dict[str, Any]]) -> None:
     near = sum(1 for o in ov if o["steal_ms"] >= 10.0)
     chance = float(np.mean([o["steal_by_chance"] for o in ov])) if ov else float("nan")
     print(f"over {len(results)} runs")
+    stolen_ms = sum(r["vm_steal_ms"] for r in results)
     print(
-        f"  overruns          {sum(r['overruns'] for r in results)} in all ({per_run}), {near} of them while"
-        f" the host took ≥ 10 ms of CPU; it took {sum(r['vm_steal_ms'] for r in results):.0f} ms in all"
+        f"  overruns          {sum(r['overruns'] for r in results)} in all ({per_run});"
+        f" of the {len(ov)} listed, {near} while the host took ≥ 10 ms of CPU; it took {stolen_ms:.0f} ms"
     )
     if ov:
         print(
