@@ -197,6 +197,16 @@ def test_bad_flag_exit_2_names_flag(capsys):
     assert "--seed" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("name", ["paper-fig7", "paper-fig8", "compare-controllers"])
+def test_shipped_sessions_pass_at_their_own_seed(name):
+    # what `millforce session NAME` runs for a new user: every expectation of the examples must hold
+    from app.sessions import resolve_session_path
+
+    rep = run_session(load_session(resolve_session_path(name)), record=False)
+    failed = [o.message for o in rep.outcomes if not o.passed]
+    assert rep.passed and not failed, failed
+
+
 def test_shipped_sessions_parse():
     from app.sessions import resolve_session_path
 
