@@ -173,9 +173,14 @@
     const lim = st ? ((st.tuning && st.tuning.travel_um) || st.travel_um || 200) : 200;
     const perEst = Array.isArray(samples.theta0_a1) && Array.isArray(samples.theta1_a1);
     if (t.length) mf.estFromSamples = perEst;
+    // the ring holds the samples of earlier runs too (seq goes on across resets and scenario loads):
+    // the charts show the state's run only
+    const runId = st && Number.isInteger(st.run_id) ? st.run_id : null;
     for (let i = 0; i < t.length; i++) {
       const key = seq ? seq[i] : Math.round(t[i] / TS);
       if (key <= b.lastSeq) continue;
+      const r = col('run_id', i);
+      if (runId !== null && Number.isInteger(r) && r !== runId) continue;
       b.lastSeq = key;
       b.t.push(t[i]);
       b.ref.push(num(col('reference_n', i) ?? (st && st.reference_n)));
@@ -881,7 +886,7 @@
     $('f-run').addEventListener('submit', (ev) => {
       ev.preventDefault();
       let steps;
-      try { steps = readNumber($('in-steps'), 'steps', [1, 100000]); } catch (e) { showResult($('err-run'), e); return; }
+      try { steps = readNumber($('in-steps'), 'steps', [1, 50000]); } catch (e) { showResult($('err-run'), e); return; }
       if (mf.validateClient && !Number.isInteger(steps)) { showResult($('err-run'), new Error('steps: must be a whole number')); return; }
       run('step', { steps });
     });

@@ -330,8 +330,11 @@ def test_paper_fig8_shows_the_reachability_warning(dash: Dash) -> None:
 
 def test_an_overrun_shows_in_the_health_tooltip(dash: Dash) -> None:
     page = dash.page
+    # an endless scenario, running: only a stepping loop has ticks that can be late
+    assert http_json(dash.url + "/api/scenario", "PUT", {"name": "demo"})[0] == 200
     if dash.state()["run"] != "running":
-        page.click("#btn-start")
+        assert http_json(dash.url + "/api/run", "POST", {"action": "start"})[0] == 200
+    wait_for(lambda: dash.state()["run"] == "running", 5, "the demo to run")
     before = dash.state()["health"]["overruns"]
     # the lag fault holds the loop thread for 200 ms once: the next tick wakes about 200 ms late
     status, body = http_json(dash.url + "/api/faults", "POST", {"fault": "lag", "lag_ms": 200})
@@ -343,3 +346,37 @@ def test_an_overrun_shows_in_the_health_tooltip(dash: Dash) -> None:
     title = wait_for(lambda: (t := page.get_attribute("#st-health", "title") or "") and want in t and t,
                      3, f"{want!r} in the health tooltip")  # fmt: skip
     assert f"overruns {h['overruns']}" in title or f"overruns {h['overruns'] + 1}" in title
+
+
+def test_a_page_opened_after_a_scenario_switch_shows_only_the_new_run(dash: Dash) -> None:
+    # the ring still holds the demo's samples (seq continues across runs); a fresh page must not chart them
+    st = dash.state()
+    if st["scenario"] != "paper-fig8":
+        status, _ = http_json(dash.url + "/api/scenario", "PUT", {"name": "paper-fig8"})
+        assert status == 200
+    st = wait_for(lambda: (s := dash.state())["t_s"] > 0.3 and s, 15, "the new run to record 0.3 s")
+    assert st["seq"] > st["k"] + 5000  # earlier runs' samples lie within the page's 10 s backfill
+    page = dash.browser.new_page(viewport={"width": 1280, "height": 800})
+    try:
+        page.goto(dash.url + "/?scene=off", timeout=60_000)
+        wait_for(lambda: page.evaluate("() => window.millforce.charts.force.data[0].length") > 100, 10,
+                 "the backfill in the new page")  # fmt: skip
+        t = page.evaluate("() => Array.from(window.millforce.charts.force.data[0])")
+        now = dash.state()
+        assert now["run_id"] == st["run_id"]
+        assert min(t) >= 0.0 and max(t) <= now["t_s"] + 0.05, (min(t), max(t), now["t_s"])
+    finally:
+        page.close()
+
+
+def test_the_step_form_allows_what_the_server_allows(dash: Dash) -> None:
+    from app.loop import MAX_STEP
+
+    page = dash.page
+    assert page.get_attribute("#in-steps", "max") == str(MAX_STEP)
+    assert f"1 … {MAX_STEP} steps" in (page.text_content("#rg-steps") or "")
+    # one more than the server takes: the page refuses it itself, naming the range
+    page.fill("#in-steps", str(MAX_STEP + 1))
+    page.evaluate("() => document.querySelector('#in-steps').form.requestSubmit()")
+    wait_for(lambda: str(MAX_STEP) in (page.text_content("#err-run") or ""), 3, "the page's range message")
+    page.fill("#in-steps", "50")
