@@ -269,6 +269,13 @@ def test_error_messages_name_the_range(client: TestClient) -> None:
     assert "robust" in d["message"] and "paper" in d["message"]
     d = client.get("/api/telemetry", params={"fields": "t_s,nope"}).json()["detail"][0]
     assert d["field"] == "fields" and "force_n" in d["message"]
+    # both bounds, whichever one was crossed, and whole numbers digit by digit
+    for lag in (0, 900):
+        d = client.post("/api/faults", json={"fault": "lag", "lag_ms": lag}).json()["detail"][0]
+        assert d == d | {"field": "lag_ms", "message": "must lie in [1, 500]"}, d
+    for seed in (-1, 2**32):
+        d = client.put("/api/scenario", json={"name": "demo", "seed": seed}).json()["detail"][0]
+        assert d == d | {"field": "seed", "allowed": "[0, 4294967295]"}, d
 
 
 def test_bad_queries_are_refused(client: TestClient) -> None:

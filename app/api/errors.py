@@ -34,8 +34,9 @@ _NUMBER_TYPES = {"float_type", "float_parsing", "int_type", "int_parsing", "int_
 
 
 def _num(v: float) -> str:
-    """1000000 rather than 1e+06 for whole numbers a person would type out."""
-    if float(v).is_integer() and abs(v) < 1e7:
+    """1000000 rather than 1e+06 for whole numbers (up to 2**32 − 1, the largest seed, digit by digit:
+    rounded, a bound would not be the bound)."""
+    if float(v).is_integer() and abs(v) < 2**32:
         return str(int(v))
     return f"{v:g}"
 

@@ -21,6 +21,7 @@ from controller.faults import FAULT_CLEARED, FAULT_DETECTED, judge_loop_health
 
 from ..loop import RUNNING, LiveLoop, LoopError
 from .deps import JSONText, LoopDep
+from .schemas import LAG_MS_RANGE
 
 router = APIRouter(prefix="/api", tags=["safety"])
 
@@ -32,7 +33,8 @@ class FaultIn(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
     fault: FaultName = Field(description="machine fault, 'clear' (ends all), or 'lag' (stall the loop once)")
-    lag_ms: float = Field(100.0, ge=1.0, le=500.0, description="stall of the loop thread for 'lag' (ms)")
+    lag_ms: float = Field(100.0, ge=LAG_MS_RANGE[0], le=LAG_MS_RANGE[1],
+                          description="stall of the loop thread for 'lag' (ms)")  # fmt: skip
 
 
 @router.post("/faults", response_class=JSONText, summary="Inject a fault (or clear all)")

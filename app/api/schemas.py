@@ -22,6 +22,9 @@ def _args(annotation: Any) -> tuple[Any, ...]:
     return getattr(annotation, "__args__", (annotation,))
 
 
+SEED_RANGE = (0, 2**32 - 1)  # numpy's seeds
+LAG_MS_RANGE = (1.0, 500.0)  # the injected loop stall (POST /api/faults, fault "lag")
+
 # name -> (min, max) of every bounded number a client can send: the tunables, plus the API's own
 FIELD_RANGES: dict[str, tuple[float, float]] = {
     **RANGES,
@@ -29,6 +32,8 @@ FIELD_RANGES: dict[str, tuple[float, float]] = {
     "steps": (1, MAX_STEP),
     "factor": SPEED_RANGE,
     "theta0": (-THETA_BOUND, THETA_BOUND),  # each element
+    "seed": SEED_RANGE,
+    "lag_ms": LAG_MS_RANGE,
 }
 INTEGER_FIELDS = frozenset({"steps", "since", "every", "limit", "seed"})
 
@@ -108,7 +113,7 @@ class ScenarioIn(Strict):
 
     name: str | None = Field(default=None, min_length=1, max_length=100, description="built-in scenario")
     scenario: dict[str, Any] | None = Field(default=None, description="inline scenario table")
-    seed: Annotated[int, Field(ge=0, le=2**32 - 1, strict=True)] | None = Field(
+    seed: Annotated[int, Field(ge=SEED_RANGE[0], le=SEED_RANGE[1], strict=True)] | None = Field(
         default=None, description="noise seed (default: keep the present one)"
     )
 
