@@ -44,6 +44,12 @@
 
   /* ───────────────────────────── formatting ───────────────────────────── */
 
+  // An alarm's message without its kind in front of each part ("lagging_loop: a; lagging_loop: b"):
+  // the banner already names the kind.
+  function alarmText(a) {
+    const pre = (a.kind || '') + ': ';
+    return String(a.message || '').split('; ').map((p) => (p.startsWith(pre) ? p.slice(pre.length) : p)).join('; ');
+  }
   // The latest overrun for the health tooltip: how late, at which machine time, how long ago.
   function lastOverrun(log) {
     if (!Array.isArray(log) || !log.length) return '';
@@ -563,7 +569,7 @@
     if (open.length) {
       ab.hidden = false;
       ab.innerHTML = open.slice(-3).map((a) =>
-        `<span><strong>${esc(a.kind || 'alarm')}</strong> at ${fmt(a.t_s, 3)} s: ${esc(a.message || '')}</span>`).join('');
+        `<span><strong>${esc(a.kind || 'alarm')}</strong> at ${fmt(a.t_s, 3)} s: ${esc(alarmText(a))}</span>`).join('');
     } else ab.hidden = true;
 
     // reachability

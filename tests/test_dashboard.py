@@ -346,6 +346,14 @@ def test_an_overrun_shows_in_the_health_tooltip(dash: Dash) -> None:
     title = wait_for(lambda: (t := page.get_attribute("#st-health", "title") or "") and want in t and t,
                      3, f"{want!r} in the health tooltip")  # fmt: skip
     assert f"overruns {h['overruns']}" in title or f"overruns {h['overruns'] + 1}" in title
+    # the lagging-loop alarm in the banner names its kind once, not before every part of its message
+    def banner_text() -> str:
+        t = page.text_content("#alarm-banner") or ""
+        return t if "lagging_loop at" in t else ""
+
+    banner = wait_for(banner_text, 5, "the lagging_loop alarm in the banner")
+    part = banner[banner.index("lagging_loop at") :]
+    assert part.count("lagging_loop") == 1 and "reaction: message" in part, banner
 
 
 def test_a_page_opened_after_a_scenario_switch_shows_only_the_new_run(dash: Dash) -> None:
