@@ -335,17 +335,26 @@ def test_an_overrun_shows_in_the_health_tooltip(dash: Dash) -> None:
     if dash.state()["run"] != "running":
         assert http_json(dash.url + "/api/run", "POST", {"action": "start"})[0] == 200
     wait_for(lambda: dash.state()["run"] == "running", 5, "the demo to run")
-    before = dash.state()["health"]["overruns"]
+    started_at = time.time()
     # the lag fault holds the loop thread for 200 ms once: the next tick wakes about 200 ms late
     status, body = http_json(dash.url + "/api/faults", "POST", {"fault": "lag", "lag_ms": 200})
     assert status == 200, body
-    h = wait_for(lambda: (h := dash.state()["health"])["overruns"] > before and h, 5, "the overrun")
-    last = h["last_overruns"][-1]
-    assert last["late_ms"] > 150.0
-    want = f"last {last['late_ms']:.1f} ms late at t = {last['t_s']:.2f} s"
-    title = wait_for(lambda: (t := page.get_attribute("#st-health", "title") or "") and want in t and t,
-                     3, f"{want!r} in the health tooltip")  # fmt: skip
-    assert f"overruns {h['overruns']}" in title or f"overruns {h['overruns'] + 1}" in title
+
+    def lag_logged() -> list[dict[str, float]]:
+        log = dash.state()["health"]["last_overruns"]
+        return log if any(e["late_ms"] > 150.0 and e["at"] >= started_at for e in log) else []
+
+    wait_for(lag_logged, 5, "the 200 ms stall among the overruns")
+
+    def tooltip_shows_the_latest() -> str:
+        # the tooltip shows the newest overrun (on a busy machine more may follow the stall)
+        h = dash.state()["health"]
+        e = h["last_overruns"][-1]
+        t = page.get_attribute("#st-health", "title") or ""
+        want = f"last {e['late_ms']:.1f} ms late at t = {e['t_s']:.2f} s"
+        return t if want in t and f"overruns {h['overruns']}" in t else ""
+
+    wait_for(tooltip_shows_the_latest, 5, "the latest overrun in the health tooltip")
     # the lagging-loop alarm in the banner names its kind once, not before every part of its message
     def banner_text() -> str:
         t = page.text_content("#alarm-banner") or ""
