@@ -107,7 +107,8 @@ def test_a_stalled_tick_is_an_overrun_and_a_long_stall_drops_the_backlog(make_lo
     assert loop.state()["run"] == RUNNING
     # each overrun is logged with its wall time, machine time and lateness, oldest first
     log = h["last_overruns"]
-    assert len(log) == min(h["overruns"], OVERRUN_LOG_LEN)
+    n = h["overruns"]  # read just before the log: one more overrun may have come in between
+    assert len(log) in (min(n, OVERRUN_LOG_LEN), min(n + 1, OVERRUN_LOG_LEN))
     assert all(started_at <= e["at"] <= time.time() and e["late_ms"] > 1e3 * TICK_S for e in log)
     assert [e["at"] for e in log] == sorted(e["at"] for e in log)
     # the long stall at k = 799 (t = 0.16 s) made the tick after it about 0.3 s late
