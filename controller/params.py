@@ -117,6 +117,18 @@ class MachineParams:
 REACTIONS = ("message", "feed_hold", "retract")
 
 
+def range_problem(v: Any, lo: float, hi: float, *, integer: bool = False) -> str | None:
+    """None when ``v`` is a finite number (not a bool) in [lo, hi], a whole one if ``integer``; else
+    what is allowed, for the message ("a number in [lo, hi]", "[lo, hi]", "a whole number in …")."""
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        return f"a number in [{lo:g}, {hi:g}]"
+    if not (math.isfinite(v) and lo <= v <= hi):
+        return f"[{lo:g}, {hi:g}]"
+    if integer and int(v) != v:
+        return f"a whole number in [{lo:g}, {hi:g}]"
+    return None
+
+
 class SafetyError(ValueError):
     """A safety parameter outside its range; the message names the field."""
 
@@ -175,12 +187,9 @@ class SafetyParams:
     def __post_init__(self) -> None:
         for name, (lo, hi) in SAFETY_RANGES.items():
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float):
-                raise SafetyError(f"{name} = {v!r}: a number in [{lo:g}, {hi:g}]")
-            if not (math.isfinite(v) and lo <= v <= hi):
-                raise SafetyError(f"{name} = {v!r} is not allowed: [{lo:g}, {hi:g}]")
-        if int(self.stale_samples) != self.stale_samples:
-            raise SafetyError(f"stale_samples = {self.stale_samples!r}: a whole number")
+            problem = range_problem(v, lo, hi, integer=name == "stale_samples")
+            if problem is not None:
+                raise SafetyError(f"{name} = {v!r} is not allowed: {problem}")
         object.__setattr__(self, "stale_samples", int(self.stale_samples))
         if self.overload_reaction not in REACTIONS:
             raise SafetyError(

@@ -11,6 +11,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from .params import range_problem
+
 MODES = ("robust", "paper", "fixed", "off")
 MODE_LABELS = {
     "robust": "robust: the paper's adaptive loop + plausibility guard, covariance bound, slew limit",
@@ -73,12 +75,9 @@ class Tuning:
     def __post_init__(self) -> None:
         for name, (lo, hi) in RANGES.items():
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float):
-                raise TuningError(name, v, f"a number in [{lo:g}, {hi:g}]")
-            if not (math.isfinite(v) and lo <= v <= hi):
-                raise TuningError(name, v, f"[{lo:g}, {hi:g}]")
-            if name in _INTEGER and int(v) != v:
-                raise TuningError(name, v, f"a whole number in [{lo:g}, {hi:g}]")
+            problem = range_problem(v, lo, hi, integer=name in _INTEGER)
+            if problem is not None:
+                raise TuningError(name, v, problem)
             if name in _INTEGER:
                 object.__setattr__(self, name, int(v))
         th = self.theta0
