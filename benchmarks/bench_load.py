@@ -86,15 +86,19 @@ def steal_during(trace: list[tuple[float, float]], overrun: dict[str, float]) ->
 
 def steal_by_chance(trace: list[tuple[float, float]], length_s: float, n: int = 2000) -> float:
     """The control for :func:`steal_during`: the fraction of ``n`` windows of ``length_s`` at evenly
-    spread places in the run that saw ≥ 10 ms of steal. Where the host steals often, a late tick will
-    see steal by coincidence; this says how often."""
+    spread places in the run that saw ≥ 10 ms of steal (measured as :func:`steal_between` does). Where
+    the host steals often, a late tick will see steal by coincidence; this says how often."""
     if len(trace) < 2:
         return float("nan")
-    a, b = trace[0][0], trace[-1][0] - length_s
+    times, values = np.asarray(trace).T
+    a, b = times[0], times[-1] - length_s
     if b <= a:
         return float("nan")
-    hits = [steal_between(trace, t, t + length_s) >= 10.0 for t in np.linspace(a, b, n)]
-    return sum(hits) / n
+    starts = np.linspace(a, b, n)
+    i = np.searchsorted(times, starts, side="right") - 1  # last sample at or before the start
+    j = np.searchsorted(times, starts + length_s, side="left")  # first at or after the end
+    ok = (i >= 0) & (j < len(times))
+    return float(np.mean(values[j[ok]] - values[i[ok]] >= 10.0))
 
 
 def classify(trace: list[tuple[float, float]], overrun: dict[str, float]) -> dict[str, float]:
