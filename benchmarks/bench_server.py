@@ -34,12 +34,13 @@ from websockets.sync.client import connect
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def start_server(speed: str) -> tuple[subprocess.Popen[str], str]:
+def start_server(speed: str, extra: list[str] | None = None) -> tuple[subprocess.Popen[str], str]:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     # -P: the installed millforce (with its compiled core), not the checkout's plain-Python sources
     cmd = [sys.executable, "-P", "-m", "app.cli", "serve", "--port", str(port), "--speed", speed]
+    cmd += extra or []
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert proc.stdout is not None
