@@ -88,6 +88,13 @@ class FaultDetectors:
         self._buf_n[:] = [math.nan] * len(self._buf_n)
         self._pos = 0
         self.level_n = force_n if math.isfinite(force_n) else math.nan
+        self._level_hold = 0
+
+    def hold_level(self, samples: int) -> None:
+        """For the next ``samples`` samples the recent level follows the force and the level detectors
+        (tool breakage, inclusion) stay quiet: the force is being brought back on purpose, e.g. into the
+        cut after a recovery from a retract."""
+        self._level_hold = samples
 
     def rebase(self, force_n: float) -> None:
         """The operating point was changed on purpose: restart the recent level from ``force_n`` (N)."""
@@ -163,6 +170,10 @@ class FaultDetectors:
             self._stuck = 0
         # force level: tool breakage and inclusion, judged on a valid signal only
         if bad:
+            return out
+        if self._level_hold:
+            self._level_hold -= 1
+            self.level_n = force_n
             return out
         level = self.level_n
         if active or self._low or not (self._lo_frac * level <= force_n <= self._hi_frac * level):

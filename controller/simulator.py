@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import operator
+from collections.abc import Collection
 from typing import Any, Final, SupportsIndex
 
 import numpy as np
@@ -19,7 +20,7 @@ from .baseline import FixedGainController, OffController
 from .design import RSTDesign
 from .faults import FaultDetectors
 from .machine import Machine
-from .overload import Alarm, OverloadMonitor
+from .overload import Alarm, OverloadMonitor, severity_of
 from .poles import desired_poles
 from .safety import safe_command
 from .scenario import Scenario
@@ -29,6 +30,7 @@ Controller = AdaptiveController | FixedGainController | OffController
 
 SPIKE_N: Final = 25.0  # size of an injected dynamometer spike
 INCLUSION_K: Final = 1.8  # coefficient scale of an injected hard inclusion
+RECOVER_SETTLE_S: Final = 0.5  # after a recovery: the force returns to the cut, no level alarms meanwhile
 ALARM_KEEP: Final = 100  # alarms kept in Simulator.alarms (the oldest acknowledged ones go first)
 # issue 7: what a detected fault raises — condition -> (alarm kind, reaction); spike: event only.
 # stale and stuck also hold the controller's input (see Simulator.step); dropout is held by the controller.
@@ -50,6 +52,11 @@ def make_controller(mode: str, tuning: Tuning, ts_s: float) -> Controller:
     if mode == "fixed":
         return FixedGainController(tuning, ts_s)
     return OffController(tuning, ts_s)
+
+
+class AlarmError(ValueError):
+    """An alarm operation that cannot be done: an unknown alarm id, or a recovery while alarms are
+    unacknowledged. The message says which and why; nothing was changed."""
 
 
 class Simulator:
@@ -97,6 +104,7 @@ class Simulator:
         self.detectors.set_revolution(self.machine.samples_per_rev)
         self.detectors.reset(self.force_n)
         self.alarms.clear()
+        self._next_alarm_id = 1
         self._prev_slide_um = self.machine.slide_um
         self._hold_input = False  # stale signal or stuck slide: the controller gets NaN, i.e. holds
         self._feed_held: float | None = None  # feed (mm/s) to restore on acknowledgement
@@ -218,7 +226,7 @@ class Simulator:
             cond = detail.split(":", 1)[0]
             if kind == "fault_detected" and cond in FAULT_ALARMS:
                 akind, reaction = FAULT_ALARMS[cond]
-                self._raise_alarm(Alarm(akind, f"{detail}; reaction: {reaction}", self.t_s, reaction))
+                self._raise_alarm(Alarm(akind, f"{detail}; reaction: {reaction}", self.t_s, reaction), cond)
         self._hold_input = "stale" in active or "stuck" in active
 
     def raise_alarm(self, kind: str, message: str, reaction: str = "message") -> None:
@@ -226,12 +234,16 @@ class Simulator:
         latched and reacted to like the machine's own."""
         self._raise_alarm(Alarm(kind, message, self.t_s, reaction))
 
-    def _raise_alarm(self, alarm: Alarm) -> None:
-        """Latch ``alarm`` (one unacknowledged alarm per kind), log it and perform its reaction."""
+    def _raise_alarm(self, alarm: Alarm, condition: str = "") -> None:
+        """Latch ``alarm`` (one unacknowledged alarm per kind), log it and perform its reaction.
+        ``condition``: the detector condition behind it ('' for overload and external alarms)."""
         if any(a["kind"] == alarm.kind and not a["acknowledged"] for a in self.alarms):
             return
-        self.alarms.append({"kind": alarm.kind, "message": alarm.message, "t_s": alarm.t_s,
-                            "reaction": alarm.reaction, "acknowledged": False})  # fmt: skip
+        self.alarms.append({"id": self._next_alarm_id, "kind": alarm.kind,
+                            "severity": severity_of(alarm.kind, alarm.reaction), "message": alarm.message,
+                            "t_s": alarm.t_s, "reaction": alarm.reaction, "condition": condition,
+                            "acknowledged": False})  # fmt: skip
+        self._next_alarm_id += 1
         if len(self.alarms) > ALARM_KEEP:
             old = next((i for i, a in enumerate(self.alarms) if a["acknowledged"]), 0)
             del self.alarms[old]
@@ -258,33 +270,81 @@ class Simulator:
         self.retracted = True
         self.log("command", f"retract to {-travel:+.1f} µm, adaptation stopped (alarm)")
 
-    def acknowledge_alarms(self) -> int:
-        """Acknowledge every alarm; returns how many were unacknowledged. Releases the overload latch and
-        a feed hold (the feed comes back unless the slide is still detected stuck, which raises anew).
-        A retract stays: the slide holds −travel in mode "off" until a mode is chosen."""
+    def acknowledge_alarms(self, ids: Collection[int] | None = None) -> int:
+        """Acknowledge the alarms ``ids`` (every alarm when None); returns how many were unacknowledged.
+        An unknown id raises :class:`AlarmError` and acknowledges nothing. Acknowledging an overload
+        alarm releases the overload latch. A feed hold is released once no feed-hold alarm is left
+        unacknowledged and the slide is no longer detected stuck. An acknowledged condition that persists
+        unchanged is not alarmed again (only a new onset is). A retract stays: the slide holds −travel in
+        mode "off" until :meth:`recover` (or a mode is chosen)."""
+        if ids is None:
+            chosen = list(self.alarms)
+        else:
+            known = {a["id"]: a for a in self.alarms}
+            unknown = sorted(set(ids) - set(known))
+            if unknown:
+                listed = ", ".join(str(i) for i in sorted(known)) or "none"
+                raise AlarmError(f"no alarm with id {unknown[0]} (alarms now: {listed})")
+            chosen = [known[i] for i in dict.fromkeys(ids)]
         n = 0
-        for a in self.alarms:
+        for a in chosen:
             if not a["acknowledged"]:
                 a["acknowledged"] = True
                 n += 1
-        self.overload.acknowledge()
-        if n:
-            self.log("alarm", f"{n} alarm(s) acknowledged")
-        active = self.detectors.active
-        for cond in sorted(active):  # conditions that persist alarm again
-            if cond in FAULT_ALARMS:
-                akind, reaction = FAULT_ALARMS[cond]
-                self._raise_alarm(Alarm(akind, f"{cond}: still detected; reaction: {reaction}", self.t_s,
-                                        reaction))  # fmt: skip
+                self.log("alarm", f"alarm {a['id']} ({a['kind']}) acknowledged")
+                if a["kind"] in ("overload", "overload_hard"):
+                    self.overload.acknowledge()
         held = self._feed_held
-        if held is not None and "stuck" not in active:
-            self._feed_held = None
-            self.machine.set_feed(held)
-            self.detectors.rebase(self.force_n)
-            self.log("command", f"feed {held:g} mm/s restored")
+        if held is not None:
+            waiting = any(a["reaction"] == "feed_hold" and not a["acknowledged"] for a in self.alarms)
+            if "stuck" in self.detectors.active:
+                if n:
+                    self.log("command", "feed stays held: the slide is still detected stuck")
+            elif not waiting:
+                self._release_feed(held)
         return n
 
+    def _release_feed(self, held: float) -> None:
+        self._feed_held = None
+        self.machine.set_feed(held)
+        self.detectors.rebase(self.force_n)
+        self.log("command", f"feed {held:g} mm/s restored")
+
+    def recover(self, mode: str) -> None:
+        """Resume the cut after an alarm stopped it (retract or feed hold) with controller ``mode``, once
+        the operator has removed the cause: every alarm must be acknowledged (else :class:`AlarmError`,
+        nothing changes). Clears the injected machine faults (the stand-in for a new tool or a repaired
+        sensor), restarts the fault detectors at the present force, releases a feed hold and starts
+        ``mode`` from the present command (bumpless: from −travel after a retract)."""
+        check_mode(mode)
+        pending = [a for a in self.alarms if not a["acknowledged"]]
+        if pending:
+            ids = ", ".join(str(a["id"]) for a in pending)
+            raise AlarmError(f"acknowledge every alarm before resuming (unacknowledged: {ids})")
+        self.inject_fault("clear")
+        self.detectors.reset(self.force_n)
+        self.detectors.hold_level(round(RECOVER_SETTLE_S / self.ts_s))
+        self._hold_input = False
+        if self._feed_held is not None:
+            self._release_feed(self._feed_held)
+        was = "retract" if self.retracted else "stop"
+        self.set_mode(mode)
+        self.log("command", f"resumed after {was} with controller {mode} from {self.command_um:+.1f} µm")
+
     # -- introspection -------------------------------------------------------------------------
+    def _mode_label(self) -> str:
+        if self.retracted:
+            return (f"off: retracted to {-self.tuning.travel_um:+.0f} µm after an alarm; acknowledge it, "
+                    "then resume with a controller")  # fmt: skip
+        return MODE_LABELS[self.mode]
+
+    def _alarm_view(self, alarm: dict[str, Any]) -> dict[str, Any]:
+        """An alarm as the snapshot shows it: ``active`` says whether its cause is still present (the
+        detector condition still detected; an overload alarm until it is acknowledged)."""
+        cond = alarm["condition"]
+        active = cond in self.detectors.active if cond else not alarm["acknowledged"]
+        return {**alarm, "active": active}
+
     def design(self) -> RSTDesign | None:
         ctrl = self.controller
         if not isinstance(ctrl, AdaptiveController):
@@ -304,7 +364,7 @@ class Simulator:
             "command_um": self.command_um, "slide_um": m.slide_um, "saturated": self.saturated,
             "travel_um": self.tuning.travel_um, "air_gap_um": m.params.guide.air_gap_um,
             "ap_mm": m.ap_mm, "ae_mm": m.ae_mm, "spindle_rpm": m.spindle_rpm, "feed_mm_s": m.feed_mm_s,
-            "mode": self.mode, "mode_label": MODE_LABELS[self.mode],
+            "mode": self.mode, "mode_label": self._mode_label(),
             "tuning": self.tuning.as_dict(), "tuning_ranges": ranges(),
             "reachable": {"min_n": lo, "max_n": hi, "ok": lo <= ref <= hi},
             "scenario": self.scenario.name, "seed": self.seed,
@@ -312,7 +372,7 @@ class Simulator:
             "estimators": None, "active": None, "design": None,
             # issue 7: what the detectors see (not the injected truth in "faults") and the alarms
             "faults_detected": sorted(self.detectors.active),
-            "alarms": [dict(a) for a in self.alarms],
+            "alarms": [self._alarm_view(a) for a in self.alarms],
             "feed_hold": self._feed_held is not None, "retracted": self.retracted,
         }  # fmt: skip
         if isinstance(ctrl, AdaptiveController):

@@ -95,8 +95,10 @@ def test_stuck_slide_detected_feed_held_and_restored_after_clear_and_ack() -> No
     snap = sim.snapshot()
     assert "stuck" in snap["faults_detected"] and snap["feed_hold"]
     assert sim.alarms[0]["kind"] == "slide_stuck" and sim.machine.feed_mm_s == 0.0
-    sim.acknowledge_alarms()  # still stuck: the feed stays held and the alarm comes back
-    assert sim.machine.feed_mm_s == 0.0 and any(not a["acknowledged"] for a in sim.alarms)
+    sim.acknowledge_alarms()  # still stuck: the feed stays held; the unchanged condition does not re-alarm
+    run(sim, 50)
+    assert sim.machine.feed_mm_s == 0.0 and all(a["acknowledged"] for a in sim.alarms)
+    assert sim.snapshot()["alarms"][0]["active"] is True
     sim.inject_fault("clear")
     run(sim, 50)
     assert "stuck" not in sim.snapshot()["faults_detected"]
