@@ -210,15 +210,14 @@ def _clean(obj: Any) -> Any:
 
 def write_outputs(result: Any, out: Path) -> list[Path]:
     """data.csv (one row per sample), metrics.json, events.csv in ``out``."""
-    import numpy as np
+    from .recorder import csv_lines
 
     out.mkdir(parents=True, exist_ok=True)
     names = list(result.data)
-    table = np.column_stack([np.asarray(result.data[n], dtype=float) for n in names])
     data = out / "data.csv"
     with data.open("w", encoding="utf-8") as fh:
         fh.write(",".join(names) + "\n")
-        np.savetxt(fh, table, delimiter=",", fmt="%.10g")
+        fh.writelines(csv_lines(names, result.data))
     metrics = out / "metrics.json"
     metrics.write_text(json.dumps(_clean(result.metrics()), indent=2) + "\n", encoding="utf-8")
     events = out / "events.csv"
@@ -226,7 +225,7 @@ def write_outputs(result: Any, out: Path) -> list[Path]:
         w = csv.writer(fh)
         w.writerow(["t_s", "kind", "detail"])
         for t_s, kind, detail in result.events:
-            w.writerow([f"{t_s:.6f}", kind, detail])
+            w.writerow([repr(float(t_s)), kind, detail])
     return [data, metrics, events]
 
 

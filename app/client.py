@@ -172,6 +172,10 @@ class MillforceClient:
         params = {"since": since, "every": every, "fields": ",".join(fields) if fields else None}
         return self._json("GET", "/api/telemetry", params=params)
 
+    def channels(self) -> dict[str, Any]:
+        """{"ts_s": sample time (s), "channels": [{name, unit, dtype, no_value, label}, ...]}."""
+        return self._json("GET", "/api/channels")
+
     def events(self, since: int | None = None, limit: int | None = None) -> list[Event]:
         """Events with ``id > since``, oldest first (the server returns at most ``limit``, default 1000)."""
         return self.events_page(since, limit)["events"]

@@ -57,6 +57,7 @@ from controller import (
     scenario_from_dict,
 )
 from controller.adaptive import AdaptiveController
+from controller.recording import N_CHANNELS, fill
 from controller.scenario import check_fault
 from controller.tuning import TuningError, check_mode
 
@@ -81,8 +82,7 @@ RUNNING, PAUSED, FINISHED, FAULT = "running", "paused", "finished", "fault"
 RUN_STATES = (RUNNING, PAUSED, FINISHED, FAULT)
 ACTIONS = ("start", "pause", "resume", "step", "reset")
 
-_NAN = math.nan
-_NO_ESTIMATOR = (_NAN, _NAN, _NAN, *([_NAN] * 8))  # active, trace_p0, trace_p1, θ0 (4), θ1 (4)
+_NO_ESTIMATES = [math.nan] * 10  # trace_p0, trace_p1, θ0 (4), θ1 (4) without estimators
 
 
 class LoopError(Exception):
@@ -315,6 +315,7 @@ class LiveLoop:
     def state(self) -> dict[str, Any]:
         """The latest snapshot (docs/api.md "state") with the loop's health, run state and alarms."""
         st = dict(self._snapshot)
+        st["ts_s"] = self._scenario.machine.ts_s
         st["health"] = jsonable(self.health())
         # the machine's alarms (overload, detected faults: controller.Simulator) and the loop's own
         st["alarms"] = list(st.get("alarms") or []) + self.alarms()
@@ -776,9 +777,8 @@ class LiveLoop:
                 self._finish()
             return 0
         m = sim.machine
-        guide = m.guide
-        flat: list[float] = []  # row after row; one flat list converts to an array fastest
-        extend = flat.extend
+        width = len(STORED)
+        flat: list[float] = [0.0] * (n * width)  # row after row; one flat list converts to an array fastest
         run_id = float(self.run_id)
         reach_lo, reach_hi = self._reach
         next_reach = self._next_reach
@@ -788,29 +788,32 @@ class LiveLoop:
         ctrl: Any = None
         e0 = e1 = None
         try:
-            for _ in range(n):
+            for i in range(n):
                 step()
                 k = sim.k
-                tun = sim.tuning
                 if k >= next_reach:
-                    reach_lo, reach_hi = m.reachable_range(tun.travel_um)
+                    reach_lo, reach_hi = m.reachable_range(sim.tuning.travel_um)
                     next_reach = k + every
                 if sim.controller is not ctrl:  # the schedule (or an alarm) may switch the controller
                     ctrl = sim.controller
                     e0, e1 = ctrl.estimators if isinstance(ctrl, AdaptiveController) else (None, None)
-                extend((sim.t_s, m.x_mm, tun.reference_n, sim.force_n, m.ff_n, m.ffn_n, sim.command_um,
-                        guide.position_um, 1.0 if sim.saturated else 0.0))  # fmt: skip
+                at = i * width
+                fill(sim, flat, at)
+                j = at + N_CHANNELS
+                flat[j] = reach_lo
+                flat[j + 1] = reach_hi
                 if e0 is not None:
-                    extend((ctrl.active, e0.trace_p(), e1.trace_p()))
-                    extend(e0.theta)
-                    extend(e1.theta)
+                    flat[j + 2] = e0.trace_p()
+                    flat[j + 3] = e1.trace_p()
+                    flat[j + 4 : j + 8] = e0.theta
+                    flat[j + 8 : j + 12] = e1.theta
                 else:
-                    extend(_NO_ESTIMATOR)
-                extend((reach_lo, reach_hi, run_id))
+                    flat[j + 2 : j + 12] = _NO_ESTIMATES
+                flat[j + 12] = run_id
                 done += 1
         except Exception as exc:  # the controller or the model raised: record what we have, then fault
             error = exc
-            del flat[done * len(STORED) :]  # a half-written row
+        del flat[done * width :]  # rows not reached, or half written
         self._reach = (reach_lo, reach_hi)
         self._next_reach = next_reach
         if flat:

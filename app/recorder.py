@@ -39,14 +39,19 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from controller.channels import FIELDS
+
+from .ring import BOOL_FIELDS as RING_BOOL
+from .ring import INT_FIELDS as RING_INT
+
 if TYPE_CHECKING:
     from controller import SimulationResult
 
 RUNS_ENV = "MILLFORCE_RUNS_DIR"
 INDEX_NAME = "index.sqlite"
 KINDS = ("headless", "session", "live")
-BOOL_FIELDS = frozenset({"saturated", "guard_ok"})
-INT_FIELDS = frozenset({"active", "seq"})
+BOOL_FIELDS = RING_BOOL
+INT_FIELDS = RING_INT | {"seq"}
 # metrics copied into the index so runs can be queried without opening their folders
 INDEX_METRICS = ("rms_error_n", "post_step_rms_error_n", "saturated_fraction", "mean_force_n", "reachable")
 INDEX_UPDATE_S = 1.0  # wall-clock period of index updates (sample count, duration) while recording
@@ -138,8 +143,9 @@ def _connect(root: Path) -> sqlite3.Connection:
     return con
 
 
-def _format_columns(cols: Sequence[str], batch: Mapping[str, Any]) -> list[str]:
-    """CSV lines for a columnar batch (arrays or lists of equal length), one per sample."""
+def csv_lines(cols: Sequence[str], batch: Mapping[str, Any]) -> list[str]:
+    """CSV lines for a columnar batch (arrays or lists of equal length), one per sample: flags and whole
+    numbers as integers, every other value in the shortest form that reads back to the same float."""
     strs: list[list[str]] = []
     n = None
     for c in cols:
@@ -258,7 +264,7 @@ class RunRecorder:
     # -- writing -------------------------------------------------------------------------------
     def append(self, batch: Mapping[str, Any]) -> int:
         """Append a columnar batch (every recorded column, equal lengths) and flush; returns rows written."""
-        lines = _format_columns(self.columns, batch)
+        lines = csv_lines(self.columns, batch)
         if not lines:
             return 0
         self._data.writelines(lines)
@@ -333,8 +339,6 @@ def record_result(result: SimulationResult, root: str | os.PathLike[str] | None 
     Note ``result.scenario.tuning`` must be the tuning the run used (build the scenario with
     ``Scenario.with_tuning`` rather than passing overrides to ``simulate``) for the config to be exact.
     """
-    from controller import FIELDS
-
     cols = [f for f in FIELDS if f in result.data]
     rec = RunRecorder(root, kind=kind, config=result_config(result, scenario_dict=scenario_dict, **extra),
                       columns=cols)  # fmt: skip
@@ -490,11 +494,9 @@ def read_run_folder(p: Path, info: RunInfo | None = None) -> RecordedRun:
 # ------------------------------------------------------------------------------------------------
 # live recording: every sample from the loop's ring buffer (not the decimated UI stream)
 # ------------------------------------------------------------------------------------------------
-# ring fields recorded, in file order: controller.FIELDS where the ring has them, then what only the
+# ring fields recorded, in file order: every channel of a sample (controller.channels), then what only the
 # live loop knows (the reachable range it sampled, its run number)
-LIVE_COLUMNS = ("seq", "t_s", "x_mm", "reference_n", "force_n", "ff_n", "ffn_n", "command_um", "slide_um",
-                "saturated", "active", "theta_a1", "theta_a2", "theta_b0", "theta_b1", "trace_p",
-                "reach_min_n", "reach_max_n", "run_id")  # fmt: skip
+LIVE_COLUMNS = ("seq", *FIELDS, "reach_min_n", "reach_max_n", "run_id")
 LIVE_POLL_S = 0.05  # the ring keeps 60 s of machine time: even at 30× real time this loses nothing
 
 
@@ -603,9 +605,6 @@ class LiveRecorder:
                     self.rec.add_events([(float(cols["t_s"][0]), "recording_gap", f"{gap} samples lost")])
                 batch = dict(cols)
                 batch["seq"] = seq
-                act = batch["active"]
-                # headless convention: active = -1 when there is no estimator
-                batch["active"] = np.where(np.isfinite(act), act, -1.0)
                 batch["run_id"] = np.where(np.isfinite(batch["run_id"]), batch["run_id"], 0.0)
                 self.rec.append(batch)
                 self.stats.add(batch)

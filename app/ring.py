@@ -16,35 +16,24 @@ from collections.abc import Sequence
 
 import numpy as np
 
-# Columns as stored. The per-estimator columns let readers pick "the active estimator's θ" cheaply at
-# read time (see DERIVED) instead of storing it twice.
-STORED = (
-    "t_s", "x_mm", "reference_n", "force_n", "ff_n", "ffn_n", "command_um", "slide_um", "saturated",
-    "active", "trace_p0", "trace_p1",
-    "theta0_a1", "theta0_a2", "theta0_b0", "theta0_b1", "theta1_a1", "theta1_a2", "theta1_b0", "theta1_b1",
-    "reach_min_n", "reach_max_n", "run_id",
+from controller.channels import CHANNELS, Channel, names_of
+
+# Columns as stored and readable, in the documented order (docs/api.md, telemetry): every channel of a
+# sample (controller.channels), then what only the live loop knows: the reachable force range it samples,
+# both estimators' trace P and θ = [a1, a2, b0, b1] (the channels carry the active one's), the run number.
+LIVE_CHANNELS = (
+    Channel("reach_min_n", "N", "float", "lowest reachable force"),
+    Channel("reach_max_n", "N", "float", "highest reachable force"),
+    Channel("trace_p0", "", "float", "trace P of estimator 0"),
+    Channel("trace_p1", "", "float", "trace P of estimator 1"),
+    *(Channel(f"theta{e}_{c}", u, "float", f"estimator {e}: model coefficient {c}")
+      for e in (0, 1) for c, u in (("a1", ""), ("a2", ""), ("b0", "N/µm"), ("b1", "N/µm"))),
+    Channel("run_id", "", "int", "run number of the loop (reset and scenario switch start a new one)"),
 )  # fmt: skip
-
-# Fields computed from the stored ones: the active estimator's trace P and θ = [a1, a2, b0, b1].
-DERIVED = {
-    "trace_p": ("trace_p0", "trace_p1"),
-    "theta_a1": ("theta0_a1", "theta1_a1"),
-    "theta_a2": ("theta0_a2", "theta1_a2"),
-    "theta_b0": ("theta0_b0", "theta1_b0"),
-    "theta_b1": ("theta0_b1", "theta1_b1"),
-}
-
-# Every field a reader may ask for, in the documented order (docs/api.md, telemetry).
-FIELDS = (
-    "t_s", "x_mm", "reference_n", "force_n", "ff_n", "ffn_n", "command_um", "slide_um", "saturated",
-    "active", "trace_p", "theta_a1", "theta_a2", "theta_b0", "theta_b1", "reach_min_n", "reach_max_n",
-    "trace_p0", "trace_p1",
-    "theta0_a1", "theta0_a2", "theta0_b0", "theta0_b1", "theta1_a1", "theta1_a2", "theta1_b0", "theta1_b1",
-    "run_id",
-)  # fmt: skip
-
-BOOL_FIELDS = frozenset({"saturated"})
-INT_FIELDS = frozenset({"active", "run_id"})  # NaN (no estimator) is reported as null
+RING_CHANNELS = (*CHANNELS, *LIVE_CHANNELS)
+FIELDS = STORED = tuple(c.name for c in RING_CHANNELS)
+BOOL_FIELDS = names_of("bool", RING_CHANNELS)
+INT_FIELDS = names_of("int", RING_CHANNELS)  # a non-finite value is reported as null
 
 DEFAULT_CAPACITY = 300_000  # 60 s at 5 kHz
 DEFAULT_MAX_WRITE = 10_000  # the longest single write (2 s of samples)
@@ -95,7 +84,7 @@ class Ring:
     ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """Rows with ``seq > since`` and ``seq % every == 0`` (decimation aligned to seq, so successive
         reads decimate consistently), oldest first, at most ``limit`` of them. Returns (seq, columns)."""
-        unknown = [f for f in fields if f not in DERIVED and f not in self.index]
+        unknown = [f for f in fields if f not in self.index]
         if unknown:
             raise KeyError(unknown[0])
         if every < 1:
@@ -114,15 +103,8 @@ class Ring:
         if not valid.all():
             seq = seq[valid]
             rows = rows[valid]
-        out: dict[str, np.ndarray] = {}
         ix = self.index
-        for f in fields:
-            if f in DERIVED:
-                c0, c1 = DERIVED[f]
-                act = rows[:, ix["active"]]
-                out[f] = np.where(act == 1.0, rows[:, ix[c1]], np.where(act == 0.0, rows[:, ix[c0]], np.nan))
-            else:
-                out[f] = rows[:, ix[f]]
+        out = {f: rows[:, ix[f]] for f in fields}
         return seq, out
 
 

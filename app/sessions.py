@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from controller import MODES, Scenario, ScenarioError, builtin_names, scenario_from_dict, simulate
+from controller.channels import CHANNELS, FIELDS
 from controller.metrics import reachable_band
 
 if TYPE_CHECKING:
@@ -54,6 +55,7 @@ class Samples:
     reach_ref_n: np.ndarray
     events: list[tuple[float, str, str]] = field(default_factory=list)
     alarms: list[tuple[float, str, str]] = field(default_factory=list)  # (t_s, kind, message)
+    data: Mapping[str, np.ndarray] = field(default_factory=dict)  # every channel (controller.CHANNELS)
 
 
 ALARM_EVENT_KINDS = ("alarm", "fault")  # what `no_alarms` counts (an injected fault raises an alarm live)
@@ -489,7 +491,7 @@ def samples_from_result(result: SimulationResult) -> Samples:
         t_s=d["t_s"], force_n=d["force_n"], reference_n=d["reference_n"],
         saturated=d["saturated"].astype(bool),
         reach_t_s=d["t_s"][idx], reach_min_n=lo, reach_max_n=hi, reach_ref_n=d["reference_n"][idx],
-        events=list(result.events),
+        events=list(result.events), data=d,
     )  # fmt: skip
 
 
@@ -502,10 +504,11 @@ def samples_from_columns(cols: Mapping[str, Sequence[Any]], events: list[tuple[f
         return np.array([math.nan if v is None else v for v in cols[k]], dtype=float)
 
     ref = col("reference_n")
+    data = {c.name: c.cast(col(c.name)) for c in CHANNELS if c.name in cols}
     return Samples(t_s=t, force_n=col("force_n"), reference_n=ref,
                    saturated=np.asarray(cols["saturated"], dtype=bool), reach_t_s=t,
                    reach_min_n=col("reach_min_n"), reach_max_n=col("reach_max_n"), reach_ref_n=ref,
-                   events=events, alarms=alarms or [])  # fmt: skip
+                   events=events, alarms=alarms or [], data=data)  # fmt: skip
 
 
 def run_headless(session: Session, controller: str, *, seed: int | None = None) -> SimulationResult:
@@ -555,7 +558,7 @@ def run_session(session: Session, *, seed: int | None = None, live: str | Millfo
     return SessionReport(session, runs, "headless")
 
 
-LIVE_FIELDS = ("t_s", "force_n", "reference_n", "saturated", "reach_min_n", "reach_max_n")
+LIVE_FIELDS = (*FIELDS, "reach_min_n", "reach_max_n")  # every channel, and the reachable band
 TELEMETRY_CHUNK = 50_000  # samples per POST /api/run step (the server's limit)
 
 

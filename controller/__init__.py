@@ -4,6 +4,7 @@ Pure numerics (numpy, scipy, the standard library): no clocks, threads, web or v
 """
 
 from . import simulator as _simulator
+from .channels import CHANNELS, NO_ESTIMATOR, Channel
 from .design import DesignError, RSTDesign, pole_placement
 from .poles import am_at_one, desired_poles
 from .rls import RLS
@@ -20,7 +21,7 @@ def native_core() -> bool:
 
 
 __all__ = [
-    "FIELDS", "MODES", "RLS", "DesignError", "RSTDesign", "Scenario", "ScenarioError",
-    "SimulationResult", "Simulator", "Tuning", "TuningError", "am_at_one", "builtin_names",
+    "CHANNELS", "FIELDS", "MODES", "NO_ESTIMATOR", "RLS", "Channel", "DesignError", "RSTDesign", "Scenario",
+    "ScenarioError", "SimulationResult", "Simulator", "Tuning", "TuningError", "am_at_one", "builtin_names",
     "desired_poles", "load_scenario", "native_core", "pole_placement", "scenario_from_dict", "simulate",
 ]  # fmt: skip

@@ -1,59 +1,59 @@
-"""The per-sample recording of a headless run: steps a Simulator and keeps one value per field and
-sample (the loop behind :func:`controller.simulate`)."""
+"""The per-sample recording of a headless run: steps a Simulator and keeps one value per channel and
+sample (the loop behind :func:`controller.simulate`). :func:`fill` is the one computation of a sample's
+channel values; the live loop calls it too."""
 
 from __future__ import annotations
 
 import math
 
 from .adaptive import AdaptiveController
+from .channels import FIELDS, NO_ESTIMATOR
 from .simulator import Simulator
 
-# per-sample arrays of a result, in this order (units in the names; theta is [a1, a2, b0, b1])
-FIELDS = ("t_s", "x_mm", "reference_n", "force_n", "ff_n", "ffn_n", "command_um", "slide_um",
-          "saturated", "active", "theta_a1", "theta_a2", "theta_b0", "theta_b1", "trace_p", "guard_ok",
-          "ap_mm", "nominal_ae_mm", "k_scale", "fz_mm")  # fmt: skip
+N_CHANNELS = len(FIELDS)
+
+
+def fill(sim: Simulator, out: list[float], at: int) -> None:
+    """Write the channel values of ``sim``'s present sample into ``out[at : at + N_CHANNELS]``, in the
+    order of :data:`controller.channels.CHANNELS`. Booleans are 0.0/1.0; without an estimator ``active``
+    is NO_ESTIMATOR, θ and trace P are NaN and ``guard_ok`` is 1.0."""
+    m = sim.machine
+    ctrl = sim.controller
+    out[at] = sim.t_s
+    out[at + 1] = m.x_mm
+    out[at + 2] = sim.reference_n
+    out[at + 3] = sim.force_n
+    out[at + 4] = m.ff_n
+    out[at + 5] = m.ffn_n
+    out[at + 6] = sim.command_um
+    out[at + 7] = m.guide.position_um
+    out[at + 8] = 1.0 if sim.saturated else 0.0
+    if isinstance(ctrl, AdaptiveController):
+        est = ctrl.estimators[ctrl.active]
+        th = est.theta
+        out[at + 9] = float(ctrl.active)
+        out[at + 10] = th[0]
+        out[at + 11] = th[1]
+        out[at + 12] = th[2]
+        out[at + 13] = th[3]
+        out[at + 14] = est.trace_p()
+        out[at + 15] = 1.0 if ctrl.guard_ok else 0.0
+    else:
+        out[at + 9] = float(NO_ESTIMATOR)
+        out[at + 10] = out[at + 11] = out[at + 12] = out[at + 13] = out[at + 14] = math.nan
+        out[at + 15] = 1.0
+    out[at + 16] = m.ap_mm
+    out[at + 17] = m.nominal_ae_mm
+    out[at + 18] = m.k_scale
+    out[at + 19] = m.fz_mm
 
 
 def record(sim: Simulator, n: int) -> dict[str, list[float]]:
-    """Step ``sim`` n times; returns a column (list of n floats) per name of FIELDS. Booleans and the
-    active estimator index are stored as floats (−1: no estimator) for the caller to cast."""
-    cols: dict[str, list[float]] = {f: [0.0] * n for f in FIELDS}
-    c_t, c_x, c_ref, c_f = cols["t_s"], cols["x_mm"], cols["reference_n"], cols["force_n"]
-    c_ff, c_ffn, c_u, c_y = cols["ff_n"], cols["ffn_n"], cols["command_um"], cols["slide_um"]
-    c_sat, c_act = cols["saturated"], cols["active"]
-    c_a1, c_a2, c_b0, c_b1 = cols["theta_a1"], cols["theta_a2"], cols["theta_b0"], cols["theta_b1"]
-    c_tr, c_g = cols["trace_p"], cols["guard_ok"]
-    c_ap, c_ae, c_k, c_fz = cols["ap_mm"], cols["nominal_ae_mm"], cols["k_scale"], cols["fz_mm"]
-    m = sim.machine
-    guide = m.guide
+    """Step ``sim`` n times; returns a column (list of n floats) per name of FIELDS, stored as floats
+    (booleans 0.0/1.0, ``active`` a whole number) for the caller to cast."""
+    width = N_CHANNELS
+    flat: list[float] = [0.0] * (n * width)
     for i in range(n):
         sim.step()
-        ctrl = sim.controller
-        c_t[i] = sim.t_s
-        c_x[i] = m.x_mm
-        c_ref[i] = sim.reference_n
-        c_f[i] = sim.force_n
-        c_ff[i] = m.ff_n
-        c_ffn[i] = m.ffn_n
-        c_u[i] = sim.command_um
-        c_y[i] = guide.position_um
-        c_sat[i] = 1.0 if sim.saturated else 0.0
-        c_ap[i] = m.ap_mm
-        c_ae[i] = m.nominal_ae_mm
-        c_k[i] = m.k_scale
-        c_fz[i] = m.fz_mm
-        if isinstance(ctrl, AdaptiveController):
-            est = ctrl.estimators[ctrl.active]
-            th = est.theta
-            c_act[i] = ctrl.active
-            c_a1[i] = th[0]
-            c_a2[i] = th[1]
-            c_b0[i] = th[2]
-            c_b1[i] = th[3]
-            c_tr[i] = est.trace_p()
-            c_g[i] = 1.0 if ctrl.guard_ok else 0.0
-        else:
-            c_a1[i] = c_a2[i] = c_b0[i] = c_b1[i] = c_tr[i] = math.nan
-            c_act[i] = -1.0
-            c_g[i] = 1.0
-    return cols
+        fill(sim, flat, i * width)
+    return {name: flat[j::width] for j, name in enumerate(FIELDS)}

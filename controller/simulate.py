@@ -7,8 +7,9 @@ from typing import Any
 
 import numpy as np
 
+from .channels import CHANNELS, FIELDS
 from .metrics import compute_metrics
-from .recording import FIELDS, record
+from .recording import record
 from .scenario import Scenario, load_scenario
 from .simulator import Simulator
 from .tuning import field_names
@@ -61,8 +62,5 @@ def simulate(
         raise ValueError(f"duration_s must lie in (0, 3600] s, got {dur!r}")
     sim = Simulator(sc, mode=controller or sc.mode, seed=seed, tuning=tuning)
     cols = record(sim, round(dur / sim.ts_s))
-    data = {f: np.asarray(cols[f], dtype=float) for f in FIELDS}
-    data["saturated"] = data["saturated"].astype(bool)
-    data["guard_ok"] = data["guard_ok"].astype(bool)
-    data["active"] = data["active"].astype(int)
+    data = {c.name: c.cast(cols[c.name]) for c in CHANNELS}
     return SimulationResult(sc, sim.mode, seed, data, list(sim.events))

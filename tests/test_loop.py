@@ -23,7 +23,7 @@ from app.loop import (
 )
 from app.ring import FIELDS, STORED, Ring
 from conftest import StepOverride, wait_for
-from controller import TuningError, load_scenario
+from controller import NO_ESTIMATOR, TuningError, load_scenario
 
 MakeLoop = Callable[..., LiveLoop]
 TS = 0.0002
@@ -264,7 +264,7 @@ def test_off_mode_has_no_estimator_columns(make_loop: MakeLoop) -> None:
     loop = make_loop(mode="off")
     loop.run("step", 20)
     _, cols = loop.ring.read(0, fields=("active", "theta_a1", "trace_p"))
-    assert np.isnan(cols["active"]).all() and np.isnan(cols["theta_a1"]).all()
+    assert (cols["active"] == NO_ESTIMATOR).all() and np.isnan(cols["theta_a1"]).all()
 
 
 def test_ring_wraps_and_keeps_the_newest_rows() -> None:

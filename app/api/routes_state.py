@@ -1,4 +1,4 @@
-"""Reads: the state snapshot, the event log, the built-in scenarios."""
+"""Reads: the state snapshot, the channels of a sample, the event log, the built-in scenarios."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ from fastapi import APIRouter, Query, Response
 
 from controller.scenario import describe_builtins
 
+from ..ring import RING_CHANNELS
 from .deps import JSONText, LoopDep
 
 router = APIRouter(prefix="/api", tags=["state"])
@@ -20,6 +21,13 @@ async def get_state(loop: LoopDep) -> Response:
     """Machine time, forces, slide, mode, tuning, estimators, design, reachability, health, run, alarms
     (docs/api.md). The snapshot is at most ~33 ms old while the loop runs; a write returns a fresh one."""
     return Response(loop.state_json(), media_type="application/json")
+
+
+@router.get("/channels", response_class=JSONText, summary="The channels of a sample")
+def get_channels(loop: LoopDep) -> JSONText:
+    """Every telemetry field in order, with its unit, dtype, "no value" marker and label, and the
+    controller's sample time ``ts_s`` (s)."""
+    return JSONText({"ts_s": loop.scenario.machine.ts_s, "channels": [c.as_dict() for c in RING_CHANNELS]})
 
 
 @router.get("/events", response_class=JSONText, summary="The event log")

@@ -8,13 +8,13 @@ import io
 import time
 from typing import Annotated, Any
 
-import numpy as np
 from fastapi import APIRouter, Query, WebSocket, WebSocketDisconnect
 from fastapi.responses import Response
 
 from controller.tuning import TuningError
 
 from ..loop import LiveLoop
+from ..recorder import csv_lines
 from ..ring import FIELDS, column_list
 from .deps import JSONText, LoopDep, LoopWsDep, dumps
 
@@ -75,11 +75,10 @@ def export_csv(
     seq, cols = loop.ring.read(since, fields=FIELDS, limit=n)
     run_id = loop.state()["run_id"]
     keep = cols["run_id"] == run_id
-    table = np.column_stack([seq[keep].astype(float)] + [cols[f][keep] for f in FIELDS]) if len(seq) else None
+    batch = {"seq": seq[keep], **{f: cols[f][keep] for f in FIELDS}}
     buf = io.StringIO()
     buf.write(",".join(("seq", *FIELDS)) + "\n")
-    if table is not None and len(table):
-        np.savetxt(buf, table, delimiter=",", fmt="%.10g")
+    buf.writelines(csv_lines(("seq", *FIELDS), batch))
     name = f"millforce-{loop.scenario.name}-run{run_id}.csv"
     return Response(buf.getvalue(), media_type="text/csv",
                     headers={"Content-Disposition": f'attachment; filename="{name}"'})  # fmt: skip

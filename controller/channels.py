@@ -1,0 +1,72 @@
+"""The channels of a sample: name, unit, dtype, "no value" marker and label, defined once.
+
+Every path that carries samples follows :data:`CHANNELS` in its order: the headless recording
+(:func:`controller.simulate`), the live loop's ring, the recorded runs' ``data.csv``, the telemetry API
+(``GET /api/channels`` lists them), the Python client, the sessions' expectations and the dashboard.
+Adding a channel is one entry here plus its value in :func:`controller.recording.fill`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Final
+
+import numpy as np
+
+_NUMPY: Final[dict[str, type]] = {"float": float, "bool": bool, "int": int}
+NO_ESTIMATOR: Final = -1  # the value of ``active`` when the controller has no estimator (fixed, off)
+
+
+@dataclass(frozen=True)
+class Channel:
+    """One per-sample quantity. ``dtype``: "float", "bool" (stored as 0.0/1.0) or "int" (stored as a
+    whole float). ``no_value``: what the channel holds when it has no value; None means NaN for floats
+    (sent as JSON ``null``). ``unit``: SI-style symbol, "" for dimensionless."""
+
+    name: str
+    unit: str
+    dtype: str
+    label: str
+    no_value: float | None = None
+
+    def cast(self, values: Any) -> np.ndarray:
+        """``values`` (floats as stored, a sequence or an array) as an array of this channel's dtype."""
+        arr = np.asarray(values, dtype=float)
+        return arr.astype(_NUMPY[self.dtype]) if self.dtype != "float" else arr
+
+    def as_dict(self) -> dict[str, object]:
+        return {"name": self.name, "unit": self.unit, "dtype": self.dtype, "no_value": self.no_value,
+                "label": self.label}  # fmt: skip
+
+
+# θ = [a1, a2, b0, b1] of the active estimator's model A(q⁻¹) = 1 + a1 q⁻¹ + a2 q⁻², B = b0 + b1 q⁻¹
+CHANNELS: Final = (
+    Channel("t_s", "s", "float", "machine time"),
+    Channel("x_mm", "mm", "float", "tool position along the feed"),
+    Channel("reference_n", "N", "float", "force reference"),
+    Channel("force_n", "N", "float", "measured mean force per revolution"),
+    Channel("ff_n", "N", "float", "feed force"),
+    Channel("ffn_n", "N", "float", "feed-normal force"),
+    Channel("command_um", "µm", "float", "slide command"),
+    Channel("slide_um", "µm", "float", "slide position"),
+    Channel("saturated", "", "bool", "command at the travel limit"),
+    Channel("active", "", "int", "active estimator", NO_ESTIMATOR),
+    Channel("theta_a1", "", "float", "model coefficient a1"),
+    Channel("theta_a2", "", "float", "model coefficient a2"),
+    Channel("theta_b0", "N/µm", "float", "model coefficient b0"),
+    Channel("theta_b1", "N/µm", "float", "model coefficient b1"),
+    Channel("trace_p", "", "float", "trace of the estimator's covariance P"),
+    Channel("guard_ok", "", "bool", "the design guard accepts the estimate"),
+    Channel("ap_mm", "mm", "float", "depth of cut"),
+    Channel("nominal_ae_mm", "mm", "float", "nominal width of cut"),
+    Channel("k_scale", "", "float", "cutting coefficient scale"),
+    Channel("fz_mm", "mm", "float", "feed per tooth"),
+)
+
+FIELDS: Final = tuple(c.name for c in CHANNELS)
+BY_NAME: Final = {c.name: c for c in CHANNELS}
+
+
+def names_of(dtype: str, channels: tuple[Channel, ...] = CHANNELS) -> frozenset[str]:
+    """Names of the channels of one dtype ("bool", "int", "float")."""
+    return frozenset(c.name for c in channels if c.dtype == dtype)
