@@ -1,23 +1,39 @@
-"""Composition root: wires the live loop, the routers, the error handlers and the static files.
+"""The one wiring root: builds the whole service, the live loop, the API routers, the recorded runs, the
+3D scene, the error handlers, the security layer and the static files.
 
-``create_app(loop)`` serves a loop someone else starts and stops (``millforce serve``, tests); without a
-loop it builds one on the ``demo`` scenario and runs it for the app's lifetime (``uvicorn --factory
-app.main:create_app``). Extensions plug in without touching this file's callers: ``extra_routers`` are
-mounted before the static files, and ``services`` (objects with ``start()`` and ``stop()``, for example
-the viser scene) are started after the loop and stopped before it.
+``create_app()`` alone is what ``millforce serve`` serves (``uvicorn --factory app.main:create_app``): a
+loop on the ``demo`` scenario run for the app's lifetime, the runs API on ``$MILLFORCE_RUNS_DIR`` (or
+``./runs``) and the viser scene on port 8080 (viser moves to the next free one). Callers that start and
+stop a loop themselves pass it; tests switch off what they do not need (``runs=False``,
+``scene=False``). ``extra_routers`` are mounted before the static files; ``services`` (objects with
+``start()`` and ``stop()``) are started after the loop and stopped before it.
 """
 
 from __future__ import annotations
 
-from collections.abc import AsyncIterator, Sequence
+import os
+from collections.abc import AsyncIterator, Callable, Sequence
 from contextlib import asynccontextmanager
 from typing import Protocol
 
 from fastapi import APIRouter, FastAPI
 
-from .api import errors, routes_control, routes_safety, routes_state, routes_static, routes_telemetry
-from .loop import LiveLoop
-from .security import install_security
+from app import version
+from app.api import (
+    errors,
+    routes_control,
+    routes_runs,
+    routes_safety,
+    routes_scene,
+    routes_state,
+    routes_static,
+    routes_telemetry,
+)
+from app.api.security import install_security
+from app.live.loop import LiveLoop
+from controller import Scenario
+
+DEFAULT_VISER_PORT = 8080
 
 
 class Service(Protocol):
@@ -28,30 +44,77 @@ class Service(Protocol):
     def stop(self) -> None: ...
 
 
+class _Closer:
+    """A service whose stop() calls ``fn`` (start() does nothing)."""
+
+    def __init__(self, fn: Callable[[], object]) -> None:
+        self._fn = fn
+
+    def start(self) -> None:
+        pass
+
+    def stop(self) -> None:
+        self._fn()
+
+
 def create_app(
     loop: LiveLoop | None = None,
     *,
+    runs: bool = True,
+    runs_root: str | os.PathLike[str] | None = None,
+    scene: bool = True,
+    viser_port: int = DEFAULT_VISER_PORT,
     extra_routers: Sequence[APIRouter] = (),
     services: Sequence[Service] = (),
     manage_loop: bool | None = None,
     token: str | None = None,
 ) -> FastAPI:
-    """The FastAPI app around ``loop``. ``manage_loop``: start/stop the loop with the app (default:
-    only when the app made the loop itself). ``token``: access token for writes and the WebSocket
-    (app/security.py; None: open, for loopback)."""
+    """The FastAPI app around ``loop`` (None: a loop on ``demo``, started and stopped with the app).
+
+    ``runs``: serve the recorded runs in ``runs_root`` (default ``$MILLFORCE_RUNS_DIR`` or ``./runs``)
+    and record the live loop on request. ``scene``: the viser 3D scene on ``viser_port``, loopback only.
+    ``manage_loop``: start/stop the loop with the app (default: only when the app made the loop
+    itself). ``token``: access token for writes and the WebSocket (app/security.py; None: open, for
+    loopback). ``app.state`` holds ``loop``, ``runs`` (the RunsService or None), ``scene`` (the
+    SlideScene or None) and ``urls`` (lines naming where runs and scene are, for the console)."""
     if loop is None:
         loop = LiveLoop("demo")
         manage_loop = True if manage_loop is None else manage_loop
     own_loop = bool(manage_loop)
-    services = (*services, routes_safety.HealthWatch(loop))  # issue 7: a lagging loop raises an alarm
+    live = loop
+    routers: list[APIRouter] = [routes_state.router, routes_control.router, routes_telemetry.router,
+                                routes_safety.router]  # fmt: skip
+    all_services: list[Service] = list(services)
+    urls: list[str] = []
+    runs_service = slide_scene = None
+    if runs:
+        runs_router = routes_runs.make_router(loop, runs_root)
+        runs_service = runs_router.service  # type: ignore[attr-defined]
+        routers.append(runs_router)
+        all_services.append(_Closer(runs_service.shutdown))  # close a live recording cleanly on exit
+        urls.append(f"runs       {runs_service.root}")
+    if scene:
+        from app.scene.viser_scene import SlideScene, builtin_scenario
+
+        def scenario_fn(name: str) -> Scenario | None:
+            sc = live.scenario  # the loop's own (possibly inline) scenario draws the right workpiece
+            return sc if sc.name == name else builtin_scenario(name)
+
+        # loopback only, whatever the API listens on: viser has no access control (no token guards it)
+        slide_scene = SlideScene(state_fn=loop.state, host="127.0.0.1", port=viser_port,
+                                 scenario_fn=scenario_fn)  # fmt: skip
+        routers.append(routes_scene.make_router(slide_scene))
+        all_services.append(slide_scene)
+        urls.append(f"3D scene   {slide_scene.url}/ (loopback only)")
+    all_services.append(routes_safety.HealthWatch(loop))  # a lagging loop raises an alarm
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         if own_loop:
-            loop.start()
+            live.start()
         started: list[Service] = []
         try:
-            for s in services:
+            for s in all_services:
                 s.start()
                 started.append(s)
             yield
@@ -59,18 +122,20 @@ def create_app(
             for s in reversed(started):
                 s.stop()
             if own_loop:
-                loop.stop()
+                live.stop()
 
     app = FastAPI(
         title="millforce",
         summary="Adaptive cutting-force control on a simulated milling machine: the live service",
-        version="0.1.0",
+        version=version(),
         lifespan=lifespan,
     )
     app.state.loop = loop
+    app.state.runs = runs_service
+    app.state.scene = slide_scene
+    app.state.urls = urls
     errors.install(app)
-    install_security(app, token)  # issue 7: token, same-origin CORS, body size limit
-    routers = (routes_state.router, routes_control.router, routes_telemetry.router, routes_safety.router)
+    install_security(app, token)  # token, same-origin CORS, body size limit
     for r in (*routers, *extra_routers):
         app.include_router(r)
     app.include_router(routes_static.router)

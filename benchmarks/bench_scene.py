@@ -22,7 +22,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from app.scene import SlideScene
+from app.scene.viser_scene import SlideScene
 from controller import Simulator, load_scenario
 
 CLIENT = r"""

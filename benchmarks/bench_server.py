@@ -39,7 +39,7 @@ def start_server(speed: str) -> tuple[subprocess.Popen[str], str]:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     # -P: the installed millforce (with its compiled core), not the checkout's plain-Python sources
-    cmd = [sys.executable, "-P", "-m", "app.cli", "serve", "--port", str(port), "--speed", speed]
+    cmd = [sys.executable, "-P", "-m", "app.cli.main", "serve", "--port", str(port), "--speed", speed]
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert proc.stdout is not None

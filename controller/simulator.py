@@ -160,6 +160,16 @@ class Simulator:
         if alarm is not None:
             self._raise_alarm(alarm)
 
+    def step_retracted(self) -> None:
+        """One sample of the machine alone with the slide commanded to −travel: no controller, schedule
+        or supervision (the live loop's fault state, where the controller may be what failed)."""
+        u = -self.tuning.travel_um
+        self.force_n = self.machine.step(u)
+        self.command_um = u
+        self.saturated = True
+        self.k += 1
+        self.t_s = self.k * self.ts_s
+
     def _apply_schedule(self) -> None:
         sched = self.scenario.schedule
         while self._sched_i < len(sched) and sched[self._sched_i].at_s <= self.t_s + 1e-12:

@@ -22,10 +22,9 @@ sys.path.insert(0, str(ROOT))
 
 from playwright.sync_api import sync_playwright  # noqa: E402
 
-from app.cli import serve_extras  # noqa: E402
-from app.loop import LiveLoop  # noqa: E402
+from app.api.server import Server  # noqa: E402
+from app.live.loop import LiveLoop  # noqa: E402
 from app.main import create_app  # noqa: E402
-from app.server import Server  # noqa: E402
 
 CHROMIUM = "/usr/bin/chromium"
 ARGS = ["--headless", "--no-sandbox", "--disable-background-networking", "--disable-component-update",
@@ -50,8 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("MILLFORCE_RUNS_DIR", tempfile.mkdtemp(prefix="millforce-shot-runs-"))
     loop = LiveLoop(args.scenario, speed=1.0, running=True)
     # composed exactly as `millforce serve` composes it: the runs API and the viser scene included
-    routers, services, _ = serve_extras(loop, argparse.Namespace(no_scene=False, viser_port=free_port()))
-    app = create_app(loop, extra_routers=routers, services=services, manage_loop=True)
+    app = create_app(loop, viser_port=free_port(), manage_loop=True)
     server = Server(app, "127.0.0.1", 0).start()
     errors: list[str] = []
     try:

@@ -3,7 +3,7 @@
 Reusable by any test module:
 
 - ``free_port()``: a TCP port on 127.0.0.1 that was free a moment ago.
-- ``make_loop(**kw)``: a started :class:`app.loop.LiveLoop` (default: ``demo``, paused, small ring),
+- ``make_loop(**kw)``: a started :class:`app.live.loop.LiveLoop` (default: ``demo``, paused, small ring),
   stopped at teardown.
 - ``client``: a ``TestClient`` around a paused ``demo`` loop (``client.loop`` is the loop).
 - ``make_live_server(**kw)`` / ``live_server``: the full app under uvicorn in a thread on 127.0.0.1, with
@@ -25,9 +25,9 @@ warnings.filterwarnings("ignore", message=".*httpx.*", category=DeprecationWarni
 
 from fastapi.testclient import TestClient  # noqa: E402
 
-from app.loop import LiveLoop  # noqa: E402
+from app.api.server import Server  # noqa: E402
+from app.live.loop import LiveLoop  # noqa: E402
 from app.main import create_app  # noqa: E402
-from app.server import Server  # noqa: E402
 
 TEST_RING = 50_000  # 10 s of samples: enough for any test, cheap to allocate
 
@@ -85,7 +85,7 @@ def make_loop() -> Iterator[Callable[..., LiveLoop]]:
 @pytest.fixture
 def client(make_loop: Callable[..., LiveLoop]) -> Iterator[TestClient]:
     loop = make_loop("demo")
-    with TestClient(create_app(loop)) as c:
+    with TestClient(create_app(loop, runs=False, scene=False)) as c:
         c.loop = loop  # type: ignore[attr-defined]
         yield c
 
@@ -120,7 +120,7 @@ def make_live_server() -> Iterator[Callable[..., LiveServer]]:
     def make(scenario: str = "demo", **kw: Any) -> LiveServer:
         kw.setdefault("ring_capacity", TEST_RING)
         loop = LiveLoop(scenario, **kw)
-        app = create_app(loop, manage_loop=True)
+        app = create_app(loop, runs=False, scene=False, manage_loop=True)
         srv = LiveServer(Server(app, "127.0.0.1", 0).start(), loop)
         servers.append(srv)
         return srv

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
-from app.loop import LiveLoop
+from app.live.loop import LiveLoop
 from controller import builtin_names
 from controller.poles import desired_poles
 from controller.tuning import RANGES

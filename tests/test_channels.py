@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
-from app.loop import LiveLoop
-from app.recorder import LIVE_COLUMNS, LiveRecorder, RunStore, record_result
-from app.ring import FIELDS as RING_FIELDS
-from app.sessions import LIVE_FIELDS, samples_from_columns, samples_from_result
+from app.live.loop import LiveLoop
+from app.live.ring import FIELDS as RING_FIELDS
+from app.runs.recorder import LIVE_COLUMNS, LiveRecorder, RunStore, record_result
+from app.sessions.session import LIVE_FIELDS, samples_from_columns, samples_from_result
 from controller import CHANNELS, FIELDS, NO_ESTIMATOR, simulate
 from controller.recording import N_CHANNELS, fill
 
@@ -26,7 +26,7 @@ N = 400
 
 
 def test_the_registry_is_consistent() -> None:
-    assert FIELDS == tuple(c.name for c in CHANNELS)
+    assert tuple(c.name for c in CHANNELS) == FIELDS
     assert len(set(FIELDS)) == len(FIELDS)
     assert all(c.dtype in ("float", "bool", "int") for c in CHANNELS)
     assert {c.name: c.no_value for c in CHANNELS if c.no_value is not None} == {"active": NO_ESTIMATOR}
@@ -43,7 +43,7 @@ def test_fill_writes_every_channel_and_nothing_else(mode: str) -> None:
     fill(sim, out, 1)
     assert out[0] == sentinel and out[-1] == sentinel
     assert sentinel not in out[1:-1]
-    assert N_CHANNELS == len(FIELDS)
+    assert len(FIELDS) == N_CHANNELS
 
 
 @pytest.mark.parametrize("mode", ["robust", "fixed"])

@@ -16,7 +16,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from app.cli import COMMAND_MODULES, build_parser, main
+from app.cli.main import COMMAND_MODULES, build_parser, main
 from controller import builtin_names
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -117,7 +117,7 @@ def test_bad_scenario_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
 
 
 def test_command_modules_are_pluggable() -> None:
-    assert COMMAND_MODULES[0] == "app.cli"
+    assert COMMAND_MODULES[0] == "app.cli.main"
     sub = next(a for a in build_parser()._actions if a.dest == "command")
     assert {"serve", "simulate", "scenarios"} <= set(sub.choices)  # type: ignore[arg-type]
 

@@ -10,21 +10,20 @@ import numpy as np
 import pytest
 
 from app.client import ApiError, MillforceClient
-from app.recorder import RunStore
-from app.sessions import load_session, run_session
+from app.runs.recorder import RunStore
+from app.sessions.session import load_session, run_session
 
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory):
     """A live server with the runs router (runs directory in a temporary folder), loop paused."""
-    from app.api.routes_runs import make_router
-    from app.loop import LiveLoop
+    from app.api.server import Server
+    from app.live.loop import LiveLoop
     from app.main import create_app
-    from app.server import Server
 
     runs = tmp_path_factory.mktemp("live-runs")
     loop = LiveLoop("paper-fig7", running=False)
-    app = create_app(loop, extra_routers=[make_router(loop, runs)], manage_loop=True)
+    app = create_app(loop, runs_root=runs, scene=False, manage_loop=True)
     srv = Server(app).start()
     try:
         yield srv.url, runs, loop
@@ -178,7 +177,7 @@ def test_same_session_same_verdict_headless_and_live(tmp_path, server):
 
 
 def test_cli_session_live(tmp_path, server, capsys):
-    from app.cli_sessions import main
+    from app.cli.runs import main
 
     p = tmp_path / "s.toml"
     p.write_text(textwrap.dedent(SESSION))

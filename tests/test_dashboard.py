@@ -7,7 +7,6 @@ Skipped only when /usr/bin/chromium is missing and MILLFORCE_REQUIRE_BROWSER is 
 
 from __future__ import annotations
 
-import argparse
 import io
 import json
 import os
@@ -37,10 +36,9 @@ import numpy as np  # noqa: E402
 from PIL import Image  # noqa: E402
 from playwright.sync_api import Page, sync_playwright  # noqa: E402
 
-from app.cli import serve_extras  # noqa: E402
-from app.loop import LiveLoop  # noqa: E402
+from app.api.server import Server  # noqa: E402
+from app.live.loop import LiveLoop  # noqa: E402
 from app.main import create_app  # noqa: E402
-from app.server import Server  # noqa: E402
 from conftest import free_port  # noqa: E402
 
 
@@ -94,8 +92,7 @@ def dash() -> Iterator[Dash]:
     loop = LiveLoop("demo", speed=1.0, running=True, ring_capacity=50_000)
     # composed as `millforce serve` composes it: the runs API and the viser scene on a free port
     os.environ.setdefault("MILLFORCE_RUNS_DIR", tempfile.mkdtemp(prefix="millforce-dash-runs-"))
-    routers, services, _ = serve_extras(loop, argparse.Namespace(no_scene=False, viser_port=free_port()))
-    app = create_app(loop, extra_routers=routers, services=services, manage_loop=True)
+    app = create_app(loop, viser_port=free_port(), manage_loop=True)
     server = Server(app, "127.0.0.1", 0).start()
     try:
         with sync_playwright() as p:
@@ -387,7 +384,7 @@ def test_a_page_opened_after_a_scenario_switch_shows_only_the_new_run(dash: Dash
 
 
 def test_the_step_form_allows_what_the_server_allows(dash: Dash) -> None:
-    from app.loop import MAX_STEP
+    from app.live.loop import MAX_STEP
 
     page = dash.page
     assert page.get_attribute("#in-steps", "max") == str(MAX_STEP)

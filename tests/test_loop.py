@@ -10,7 +10,7 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from app.loop import (
+from app.live.loop import (
     FAULT,
     FINISHED,
     OVERRUN_LOG_LEN,
@@ -21,7 +21,7 @@ from app.loop import (
     LoopConflictError,
     LoopUnavailableError,
 )
-from app.ring import FIELDS, STORED, Ring
+from app.live.ring import FIELDS, STORED, Ring
 from conftest import StepOverride, wait_for
 from controller import NO_ESTIMATOR, TuningError, load_scenario
 

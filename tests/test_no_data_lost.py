@@ -19,9 +19,8 @@ from pathlib import Path
 import httpx
 import pytest
 
-from app.api.routes_runs import make_router
 from app.main import create_app
-from app.recorder import RunStore
+from app.runs.recorder import RunStore
 from conftest import StepOverride
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -29,12 +28,12 @@ ROOT = Path(__file__).resolve().parents[1]
 SERVER = """
 import sys
 from app.api.routes_runs import make_router
-from app.loop import LiveLoop
+from app.live.loop import LiveLoop
 from app.main import create_app
-from app.server import Server
+from app.api.server import Server
 
 loop = LiveLoop("demo", speed=1.0, running=True, ring_capacity=50_000)
-app = create_app(loop, extra_routers=[make_router(loop, root=sys.argv[1])], manage_loop=True)
+app = create_app(loop, runs_root=sys.argv[1], scene=False, manage_loop=True)
 try:
     Server(app, "127.0.0.1", int(sys.argv[2])).run()  # uvicorn in the main thread, as in millforce serve
 except KeyboardInterrupt:
@@ -98,8 +97,7 @@ def test_recording_survives_a_crash_of_the_loop(make_loop, tmp_path: Path) -> No
     from fastapi.testclient import TestClient
 
     loop = make_loop("demo", running=True, speed=1.0)
-    router = make_router(loop, root=tmp_path)
-    with TestClient(create_app(loop, extra_routers=[router])) as c:
+    with TestClient(create_app(loop, runs_root=tmp_path, scene=False)) as c:
         run_id = c.post("/api/recording", json={"action": "start"}).json()["run_id"]
         time.sleep(1.0)
 
@@ -121,5 +119,5 @@ def test_recording_survives_a_crash_of_the_loop(make_loop, tmp_path: Path) -> No
         run = store.read(run_id)
         assert len(run) > 1000 and store.get(run_id).status == "recording"
         assert any(k == "alarm" and "simulated controller crash" in d for _, k, d in run.events)
-        router.service.shutdown()
+        c.app.state.runs.shutdown()
     assert RunStore(tmp_path).get(run_id).status == "complete"

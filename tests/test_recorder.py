@@ -9,7 +9,7 @@ import sqlite3
 import numpy as np
 import pytest
 
-from app.recorder import (
+from app.runs.recorder import (
     INDEX_NAME,
     RunNotFoundError,
     RunRecorder,
@@ -114,8 +114,8 @@ def test_read_csv_columns_types():
 
 
 def test_live_recorder_records_every_ring_sample(tmp_path):
-    from app.loop import LiveLoop
-    from app.recorder import LIVE_COLUMNS, LiveRecorder
+    from app.live.loop import LiveLoop
+    from app.runs.recorder import LIVE_COLUMNS, LiveRecorder
 
     with LiveLoop("paper-fig7", mode="fixed", running=False) as loop:
         loop.run("step", 100)  # before the recording: must not be in it

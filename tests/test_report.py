@@ -9,9 +9,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
-from app.cli_sessions import main
-from app.recorder import RunStore, record_result
-from app.report import DPI, estimates_figure, force_figure, load_runs, slide_figure, trace_p_figure
+from app.cli.runs import main
+from app.runs.recorder import RunStore, record_result
+from app.runs.report import DPI, estimates_figure, force_figure, load_runs, slide_figure, trace_p_figure
 from controller import simulate
 from controller.metrics import reachable_band
 

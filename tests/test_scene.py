@@ -16,7 +16,7 @@ import pytest
 import viser
 from websockets.sync.client import connect
 
-from app import scene as sm
+from app.scene import view, viser_scene
 from controller import Simulator, load_scenario
 
 K = 100.0  # the default exaggeration the scene starts with
@@ -79,62 +79,62 @@ def y_of(handle: Any) -> float:
 
 # -- pure functions ---------------------------------------------------------------------------------
 def test_magnet_gaps_follow_the_slide() -> None:
-    gaps = sm.magnet_gaps_um(150.0, 700.0)
+    gaps = view.magnet_gaps_um(150.0, 700.0)
     assert len(gaps) == 8
-    for m, g in zip(sm.MAGNETS, gaps, strict=True):
+    for m, g in zip(view.MAGNETS, gaps, strict=True):
         assert g == (550.0 if m.side > 0 else 850.0)
-    assert sum(m.side > 0 for m in sm.MAGNETS) == 4  # four magnets on each side
+    assert sum(m.side > 0 for m in view.MAGNETS) == 4  # four magnets on each side
 
 
 def test_gap_colour_runs_green_yellow_red() -> None:
-    assert sm.gap_colour(700, 700, 500) == sm.GREEN
-    assert sm.gap_colour(900, 700, 500) == sm.GREEN  # wider than nominal is no danger
-    assert sm.gap_colour(600, 700, 500) == sm.YELLOW
-    assert sm.gap_colour(500, 700, 500) == sm.RED
-    assert sm.gap_colour(450, 700, 500) == sm.RED
-    assert sm.gap_colour(float("nan"), 700, 500) == sm.RED
+    assert view.gap_colour(700, 700, 500) == view.GREEN
+    assert view.gap_colour(900, 700, 500) == view.GREEN  # wider than nominal is no danger
+    assert view.gap_colour(600, 700, 500) == view.YELLOW
+    assert view.gap_colour(500, 700, 500) == view.RED
+    assert view.gap_colour(450, 700, 500) == view.RED
+    assert view.gap_colour(float("nan"), 700, 500) == view.RED
     # a quarter of the way: half way from green to yellow
-    mid = tuple(round((a + b) / 2) for a, b in zip(sm.GREEN, sm.YELLOW, strict=True))
-    assert sm.gap_colour(650, 700, 500) == mid
+    mid = tuple(round((a + b) / 2) for a, b in zip(view.GREEN, view.YELLOW, strict=True))
+    assert view.gap_colour(650, 700, 500) == mid
 
 
 def test_exaggeration_makes_10_um_visible() -> None:
-    assert sm.exaggerated_m(10.0, K) == pytest.approx(1e-3)  # 1 mm in the scene
-    assert sm.exaggerated_m(-200.0, 250.0) == pytest.approx(-0.05)
+    assert view.exaggerated_m(10.0, K) == pytest.approx(1e-3)  # 1 mm in the scene
+    assert view.exaggerated_m(-200.0, 250.0) == pytest.approx(-0.05)
 
 
 def test_envelope_and_force_arrow() -> None:
-    assert sm.envelope_colour(True, 200.0, 200.0) == sm.RED
-    assert sm.envelope_colour(False, 185.0, 200.0) == sm.AMBER
-    assert sm.envelope_colour(False, -185.0, 200.0) == sm.AMBER
-    assert sm.envelope_colour(False, 100.0, 200.0) == sm.ENVELOPE_OK
-    assert sm.force_arrow_length_m(10.0) == pytest.approx(10.0 * sm.FORCE_SCALE_M_PER_N)
-    assert sm.force_arrow_length_m(1e6) == sm.FORCE_ARROW_MAX_M
-    assert sm.force_arrow_length_m(float("nan")) == 0.0
+    assert view.envelope_colour(True, 200.0, 200.0) == view.RED
+    assert view.envelope_colour(False, 185.0, 200.0) == view.AMBER
+    assert view.envelope_colour(False, -185.0, 200.0) == view.AMBER
+    assert view.envelope_colour(False, 100.0, 200.0) == view.ENVELOPE_OK
+    assert view.force_arrow_length_m(10.0) == pytest.approx(10.0 * view.FORCE_SCALE_M_PER_N)
+    assert view.force_arrow_length_m(1e6) == view.FORCE_ARROW_MAX_M
+    assert view.force_arrow_length_m(float("nan")) == 0.0
 
 
 def test_part_profile_has_the_demo_steps() -> None:
-    prof = sm.PartProfile.from_scenario(load_scenario("demo"))
+    prof = view.PartProfile.from_scenario(load_scenario("demo"))
     at12 = [c for c in prof.columns if c[0] == 12.0]
     assert [c[1] for c in at12] == [2.0, 2.2]  # the axial step at x = 12 mm: a vertical face
     assert prof.columns[0][0] == 0.0 and prof.columns[-1][0] == 60.0  # one repeat of the part
     verts, faces = prof.mesh(K)
     assert verts.shape == (4 * len(prof.columns), 3) and faces.max() < len(verts)
     tops = {round(float(z), 6) for z in verts[:, 2]}
-    assert round(sm.TOOL_TIP_Z_M + 2.2 * sm.DEPTH_SCALE_M_PER_MM, 6) in tops
+    assert round(view.TOOL_TIP_Z_M + 2.2 * view.DEPTH_SCALE_M_PER_MM, 6) in tops
 
 
 # -- the scene on a real server ---------------------------------------------------------------------
 def test_slide_at_plus_150(server: viser.ViserServer) -> None:
     snap = demo_snapshot(slide_um=150.0, command_um=160.0, saturated=False, force_n=9.5, reference_n=10.5)
-    sc = sm.SlideScene(server, lambda: snap)
+    sc = viser_scene.SlideScene(server, lambda: snap)
     assert sc.update_once() is True
     h = sc.handles
     assert y_of(h["slide"]) == pytest.approx(150e-6 * K)
     assert y_of(h["ghost"]) == pytest.approx(160e-6 * K)
     wall = y_of(h["wall/+y"])
-    assert wall == pytest.approx(sm.SLIDE_HALF_WIDTH_M + 700e-6 * K)
-    for m in sm.MAGNETS:
+    assert wall == pytest.approx(view.SLIDE_HALF_WIDTH_M + 700e-6 * K)
+    for m in view.MAGNETS:
         expect_um = 700.0 - 150.0 if m.side > 0 else 700.0 + 150.0
         assert h[f"label/gap/{m.name}"].text == f"{m.name} {expect_um:.0f} µm"
         gap = h[f"gap/{m.name}"]
@@ -143,21 +143,21 @@ def test_slide_at_plus_150(server: viser.ViserServer) -> None:
         outer = y_of(gap) + m.side * gap.dimensions[1] / 2
         assert outer == pytest.approx(m.side * wall)
         inner = y_of(gap) - m.side * gap.dimensions[1] / 2
-        assert inner == pytest.approx(150e-6 * K + m.side * sm.SLIDE_HALF_WIDTH_M)
+        assert inner == pytest.approx(150e-6 * K + m.side * view.SLIDE_HALF_WIDTH_M)
         # 550 µm is 75 % of the way from nominal (700) to critical (500): half way yellow → red
-        yellow_red = tuple(round((a + b) / 2) for a, b in zip(sm.YELLOW, sm.RED, strict=True))
-        rgb = yellow_red if m.side > 0 else sm.GREEN
+        yellow_red = tuple(round((a + b) / 2) for a, b in zip(view.YELLOW, view.RED, strict=True))
+        rgb = yellow_red if m.side > 0 else view.GREEN
         assert tuple(gap.color) == rgb and tuple(h[f"magnet/{m.name}"].color) == rgb
-    assert tuple(h["envelope/+y"].color) == sm.ENVELOPE_OK
+    assert tuple(h["envelope/+y"].color) == view.ENVELOPE_OK
     assert h["label/status"].text == "running"
     assert h["label/mode"].text == f"mode: {snap['mode']}"
     assert h["label/force"].text == "F 9.50 N (ref 10.50 N)"
     assert h["label/slide"].text == "slide +150.0 µm · command +160.0 µm"
     arrow = h["force"].points
-    assert float(arrow[0, 1, 1] - arrow[0, 0, 1]) == pytest.approx(-9.5 * sm.FORCE_SCALE_M_PER_N, rel=1e-5)
+    assert float(arrow[0, 1, 1] - arrow[0, 0, 1]) == pytest.approx(-9.5 * view.FORCE_SCALE_M_PER_N, rel=1e-5)
     assert "air gap ×100" in h["label/scale"].text
     # the tool's place along the path: the table carries the part so that x_mm sits under the tool
-    assert float(h["table"].position[0]) == pytest.approx(-snap["x_mm"] * sm.PATH_SCALE_M_PER_MM)
+    assert float(h["table"].position[0]) == pytest.approx(-snap["x_mm"] * view.PATH_SCALE_M_PER_MM)
 
 
 def test_real_simulator_at_the_limit_saturates(server: viser.ViserServer) -> None:
@@ -167,28 +167,28 @@ def test_real_simulator_at_the_limit_saturates(server: viser.ViserServer) -> Non
         sim.step()
     snap = sim.snapshot()
     assert snap["saturated"] and snap["slide_um"] == pytest.approx(200.0, abs=0.05)
-    sc = sm.SlideScene(server, sim.snapshot)
+    sc = viser_scene.SlideScene(server, sim.snapshot)
     sc.update_once()
     h = sc.handles
     assert "SATURATED" in h["label/status"].text
-    assert tuple(h["envelope/+y"].color) == sm.RED and tuple(h["envelope/-y"].color) == sm.RED
+    assert tuple(h["envelope/+y"].color) == view.RED and tuple(h["envelope/-y"].color) == view.RED
     # the +y magnets at the critical gap 700 − 200 = 500 µm: red; the −y ones at 900 µm: green
-    for m in sm.MAGNETS:
+    for m in view.MAGNETS:
         expect = 700.0 - m.side * snap["slide_um"]
         assert h[f"label/gap/{m.name}"].text == f"{m.name} {expect:.0f} µm"
-        assert tuple(h[f"magnet/{m.name}"].color) == (sm.RED if m.side > 0 else sm.GREEN)
+        assert tuple(h[f"magnet/{m.name}"].color) == (view.RED if m.side > 0 else view.GREEN)
     # the slide's +y face sits on the travel limit
-    assert y_of(h["slide"]) + sm.SLIDE_HALF_WIDTH_M == pytest.approx(y_of(h["envelope/+y"]), abs=1e-5)
+    assert y_of(h["slide"]) + view.SLIDE_HALF_WIDTH_M == pytest.approx(y_of(h["envelope/+y"]), abs=1e-5)
 
 
 def test_fault_tints_and_labels(server: viser.ViserServer) -> None:
     alarm = {"kind": "fault", "message": "dynamometer dropout", "t_s": 1.2, "acknowledged": False}
     snap = demo_snapshot(run="fault", alarms=[alarm], force_n=float("nan"), slide_um=-40.0, command_um=-40.0)
-    sc = sm.SlideScene(server, lambda: snap)
+    sc = viser_scene.SlideScene(server, lambda: snap)
     sc.update_once()
     h = sc.handles
     assert h["label/status"].text == "FAULT — dynamometer dropout"
-    assert tuple(h["slide/body"].color) == sm.SLIDE_FAULT
+    assert tuple(h["slide/body"].color) == view.SLIDE_FAULT
     assert h["label/force"].text.startswith("F — N")
     assert float(abs(h["force"].points[0, 1, 1] - h["force"].points[0, 0, 1])) == 0.0
     # −40 µm: the −y magnets close in (660 µm), the +y ones open (740 µm)
@@ -196,12 +196,12 @@ def test_fault_tints_and_labels(server: viser.ViserServer) -> None:
     # clearing the fault restores the body colour
     snap2 = dict(snap, run="running", alarms=[])
     sc.update_once(snap2)
-    assert tuple(h["slide/body"].color) == sm.SLIDE_OK and h["label/status"].text == "running"
+    assert tuple(h["slide/body"].color) == view.SLIDE_OK and h["label/status"].text == "running"
 
 
 def test_exaggeration_slider_rescales_and_relabels(server: viser.ViserServer) -> None:
     snap = demo_snapshot(slide_um=10.0, command_um=10.0)
-    sc = sm.SlideScene(server, lambda: snap)
+    sc = viser_scene.SlideScene(server, lambda: snap)
     sc.update_once()
     assert y_of(sc.handles["slide"]) == pytest.approx(10e-6 * K)
     sc.handles["gui/exaggeration"].value = 250.0
@@ -212,7 +212,7 @@ def test_exaggeration_slider_rescales_and_relabels(server: viser.ViserServer) ->
 
 def test_updates_are_coalesced(server: viser.ViserServer) -> None:
     snap = demo_snapshot(slide_um=20.0)
-    sc = sm.SlideScene(server, lambda: snap)
+    sc = viser_scene.SlideScene(server, lambda: snap)
     assert sc.update_once() is True
     assert sc.update_once() is False  # nothing visible changed: no atomic block, no messages
     assert sc.updates_applied == 1
@@ -227,7 +227,7 @@ def test_thread_idles_without_clients_and_runs_at_about_30_hz_with_one(server: v
         calls[0] += 1
         return dict(snap, slide_um=float(calls[0] % 50))  # every state differs: every tick applies
 
-    sc = sm.SlideScene(server, state)
+    sc = viser_scene.SlideScene(server, state)
     sc.start()
     try:
         time.sleep(0.4)
@@ -255,7 +255,7 @@ def test_port_is_read_back_when_busy() -> None:
         busy.bind(("127.0.0.1", 0))
         busy.listen()
         port = int(busy.getsockname()[1])
-        sc = sm.SlideScene(state_fn=lambda: None, host="127.0.0.1", port=port)
+        sc = viser_scene.SlideScene(state_fn=lambda: None, host="127.0.0.1", port=port)
         try:
             assert sc.port != port
             assert sc.url == f"http://127.0.0.1:{sc.port}"
@@ -266,4 +266,4 @@ def test_port_is_read_back_when_busy() -> None:
 
 def test_needs_a_state_fn(server: viser.ViserServer) -> None:
     with pytest.raises(ValueError, match="state_fn"):
-        sm.SlideScene(server)
+        viser_scene.SlideScene(server)

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from app.scene import SlideScene
+from app.scene.viser_scene import SlideScene
 from controller import Simulator, load_scenario
 
 CHROMIUM = "/usr/bin/chromium"

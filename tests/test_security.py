@@ -1,4 +1,4 @@
-"""app.security: token on writes and WebSockets, same-origin CORS, 413, generic 500, bind check."""
+"""app.api.security: token on writes and WebSockets, same-origin CORS, 413, generic 500, bind check."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from fastapi import FastAPI, Request, WebSocket
 from fastapi.testclient import TestClient
 from starlette.websockets import WebSocketDisconnect
 
-from app.security import COOKIE, SecurityError, check_bind, install_security, resolve_token
+from app.api.security import COOKIE, SecurityError, check_bind, install_security, resolve_token
 
 TOKEN = "s3cret-token"
 
@@ -154,7 +154,7 @@ def service(make_loop, token: str | None = TOKEN) -> TestClient:  # type: ignore
     from app.main import create_app
 
     loop = make_loop("paper-fig7", running=False)
-    return TestClient(create_app(loop, token=token))
+    return TestClient(create_app(loop, runs=False, scene=False, token=token))
 
 
 def test_service_writes_need_the_token_reads_do_not(make_loop) -> None:  # type: ignore[no-untyped-def]
@@ -187,7 +187,7 @@ def test_service_fault_injection_validated_detected_and_shown(make_loop) -> None
 
 
 def test_cli_refuses_public_host_without_token(capsys: pytest.CaptureFixture[str], monkeypatch) -> None:  # type: ignore[no-untyped-def]
-    from app.cli import main
+    from app.cli.main import main
 
     monkeypatch.delenv("MILLFORCE_TOKEN", raising=False)
     assert main(["serve", "--host", "0.0.0.0", "--port", "0"]) == 2
@@ -199,7 +199,7 @@ def test_service_lag_injection_raises_a_lagging_loop_alarm(make_loop) -> None:  
     from app.main import create_app
 
     loop = make_loop("demo", running=True, speed=1.0)
-    with TestClient(create_app(loop)) as c:  # the lifespan starts the health watch
+    with TestClient(create_app(loop, runs=False, scene=False)) as c:  # the lifespan starts the health watch
         before = loop.overruns
         assert c.post("/api/faults", json={"fault": "lag", "lag_ms": 200}).status_code == 200
         assert loop.overruns > before  # a 200 ms stall is a missed tick

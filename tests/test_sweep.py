@@ -11,8 +11,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
-from app.cli_sessions import main
-from app.sweep import (
+from app.cli.runs import main
+from app.runs.sweep import (
     SWEEP_METRICS,
     Progress,
     SweepError,

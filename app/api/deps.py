@@ -8,7 +8,7 @@ from typing import Annotated, Any
 from fastapi import Depends, Request, WebSocket
 from fastapi.responses import Response
 
-from ..loop import LiveLoop
+from app.live.loop import LiveLoop
 
 
 def get_loop(request: Request) -> LiveLoop:

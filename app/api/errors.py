@@ -20,11 +20,10 @@ from fastapi.exceptions import RequestValidationError
 from pydantic import BaseModel
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from app.api.deps import JSONText
+from app.api.schemas import FIELD_RANGES, INTEGER_FIELDS
+from app.live.loop import LoopConflictError, LoopUnavailableError
 from controller import ScenarioError, TuningError
-
-from ..loop import LoopConflictError, LoopUnavailableError
-from .deps import JSONText
-from .schemas import FIELD_RANGES, INTEGER_FIELDS
 
 log = logging.getLogger("millforce.api")
 

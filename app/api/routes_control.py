@@ -5,9 +5,9 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
-from ..loop import resolve_scenario
-from .deps import JSONText, LoopDep
-from .schemas import ControllerIn, RunIn, ScenarioIn, SetpointIn, SpeedIn, TuningIn
+from app.api.deps import JSONText, LoopDep
+from app.api.schemas import ControllerIn, RunIn, ScenarioIn, SetpointIn, SpeedIn, TuningIn
+from app.live.loop import resolve_scenario
 
 router = APIRouter(prefix="/api", tags=["control"])
 

@@ -8,7 +8,7 @@
   the live run: every sample from the loop's ring buffer (not the decimated UI stream) goes to the runs
   directory as a run of kind ``live``. 409 when already recording / not recording.
 
-Include with ``app.include_router(make_router(loop))`` (``loop``: the :class:`app.loop.LiveLoop` or a
+Include with ``app.include_router(make_router(loop))`` (``loop``: the :class:`app.live.loop.LiveLoop` or a
 callable returning it; None: ``request.app.state.loop``). ``router.service.shutdown()`` ends a recording
 cleanly; without it the data recorded so far is still on disk and indexed (crash-safe by design).
 """
@@ -24,7 +24,7 @@ from fastapi import APIRouter, HTTPException, Query, Request
 from fastapi.responses import FileResponse
 from pydantic import BaseModel, Field
 
-from ..recorder import LiveRecorder, RunNotFoundError, RunStore, runs_dir
+from app.runs.recorder import LiveRecorder, RunNotFoundError, RunStore, runs_dir
 
 
 class RecordingCommand(BaseModel):
@@ -86,7 +86,7 @@ def make_router(loop: Any = None, root: str | os.PathLike[str] | None = None) ->
 
     @router.get("/api/runs/{run_id}")
     def get_run(run_id: str) -> dict[str, Any]:
-        from ..recorder import jsonable
+        from app.runs.recorder import jsonable
 
         _path(run_id)
         r = svc.store.read(run_id)

@@ -17,11 +17,10 @@ from typing import Literal
 from fastapi import APIRouter
 from pydantic import BaseModel, ConfigDict, Field
 
+from app.api.deps import JSONText, LoopDep
+from app.api.schemas import LAG_MS_RANGE
+from app.live.loop import RUNNING, LiveLoop, LoopError
 from controller.faults import FAULT_CLEARED, FAULT_DETECTED, judge_loop_health
-
-from ..loop import RUNNING, LiveLoop, LoopError
-from .deps import JSONText, LoopDep
-from .schemas import LAG_MS_RANGE
 
 router = APIRouter(prefix="/api", tags=["safety"])
 

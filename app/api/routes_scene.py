@@ -8,7 +8,7 @@ from fastapi import APIRouter, Request
 
 
 def make_router(scene: Any) -> APIRouter:
-    """``scene``: an :class:`app.scene.SlideScene` (anything with ``port`` and ``url``).
+    """``scene``: an :class:`app.scene.viser_scene.SlideScene` (anything with ``port`` and ``url``).
 
     The port is read back from viser on every request: viser silently moves to the next free port when
     the asked one is busy. The scene binds to loopback only (viser has no access control), so the URL

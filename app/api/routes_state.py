@@ -6,10 +6,9 @@ from typing import Annotated
 
 from fastapi import APIRouter, Query, Response
 
+from app.api.deps import JSONText, LoopDep
+from app.live.ring import RING_CHANNELS
 from controller.scenario import describe_builtins
-
-from ..ring import RING_CHANNELS
-from .deps import JSONText, LoopDep
 
 router = APIRouter(prefix="/api", tags=["state"])
 

@@ -11,12 +11,11 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Query, WebSocket, WebSocketDisconnect
 from fastapi.responses import Response
 
+from app.api.deps import JSONText, LoopDep, LoopWsDep, dumps
+from app.live.loop import LiveLoop
+from app.live.ring import FIELDS, column_list
+from app.runs.recorder import csv_lines
 from controller.tuning import TuningError
-
-from ..loop import LiveLoop
-from ..recorder import csv_lines
-from ..ring import FIELDS, column_list
-from .deps import JSONText, LoopDep, LoopWsDep, dumps
 
 router = APIRouter(tags=["telemetry"])
 

@@ -10,10 +10,9 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, create_model, model_validator
 
+from app.live.loop import ACTIONS, MAX_STEP, SPEED_RANGE
 from controller import MODES, Tuning
 from controller.tuning import RANGES, THETA_BOUND, field_names
-
-from ..loop import ACTIONS, MAX_STEP, SPEED_RANGE
 
 TUNABLES = tuple(field_names())
 

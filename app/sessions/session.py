@@ -25,9 +25,8 @@ from controller.channels import CHANNELS, FIELDS
 from controller.metrics import reachable_band
 
 if TYPE_CHECKING:
+    from app.client import MillforceClient
     from controller import SimulationResult
-
-    from .client import MillforceClient
 
 
 class SessionError(ValueError):
@@ -402,8 +401,8 @@ def load_session(path: str | Path) -> Session:
 
 
 def shipped_sessions_dir() -> Path | None:
-    """The example sessions, installed with the package (``app/example_sessions/``)."""
-    p = Path(__file__).resolve().parent / "example_sessions"
+    """The example sessions, installed with the package (``app/sessions/examples/``)."""
+    p = Path(__file__).resolve().parent / "examples"
     return p if p.is_dir() else None
 
 
@@ -524,11 +523,11 @@ def run_session(session: Session, *, seed: int | None = None, live: str | Millfo
     record each run (kind ``session``) unless ``record`` is false."""
     import time
 
-    from .recorder import record_result
+    from app.runs.recorder import record_result
 
     runs: list[ControllerRun] = []
     if live is not None:
-        from .client import MillforceClient
+        from app.client import MillforceClient
 
         client = MillforceClient(live) if isinstance(live, str) else live
         for c in session.controllers:
@@ -580,7 +579,7 @@ def run_live(client: MillforceClient, session: Session, controller: str, *, seed
     """One controller's part of the session on a live server: pause, install the scenario (steps in its
     schedule, seed), step exactly the run's samples, read every sample back from ``/api/telemetry``.
     With ``record``, the server records the run (``POST /api/recording``) into its runs directory."""
-    from .client import ApiError
+    from app.client import ApiError
 
     d = live_scenario(session, controller)
     ts = scenario_from_dict(d).machine.ts_s

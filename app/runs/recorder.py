@@ -39,10 +39,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from app import version
+from app.live.ring import BOOL_FIELDS as RING_BOOL
+from app.live.ring import INT_FIELDS as RING_INT
 from controller.channels import FIELDS
-
-from .ring import BOOL_FIELDS as RING_BOOL
-from .ring import INT_FIELDS as RING_INT
 
 if TYPE_CHECKING:
     from controller import SimulationResult
@@ -87,22 +87,6 @@ class RunNotFoundError(KeyError):
 def runs_dir(explicit: str | os.PathLike[str] | None = None) -> Path:
     """The runs directory: ``explicit``, else ``$MILLFORCE_RUNS_DIR``, else ``./runs``."""
     return Path(explicit or os.environ.get(RUNS_ENV) or "runs")
-
-
-def millforce_version() -> str:
-    """The installed package version; from a checkout, the version in pyproject.toml."""
-    from importlib import metadata
-
-    try:
-        return metadata.version("millforce")
-    except metadata.PackageNotFoundError:
-        pass
-    pyproject = Path(__file__).resolve().parent.parent / "pyproject.toml"
-    with contextlib.suppress(OSError, ValueError):
-        import tomllib
-
-        return str(tomllib.loads(pyproject.read_text(encoding="utf-8"))["project"]["version"]) + "+checkout"
-    return "unknown"
 
 
 def jsonable(v: Any) -> Any:
@@ -238,8 +222,9 @@ class RunRecorder:
                 break
             except FileExistsError:
                 continue
-        self.config = {"id": self.id, "kind": kind, **dict(config), "millforce_version": millforce_version(),
-                       "started_at": self.started_at, "columns": list(self.columns)}  # fmt: skip
+        self.config = {"id": self.id, "kind": kind, **dict(config), "millforce_version": version(),
+                       "started_at": self.started_at,
+                       "columns": list(self.columns)}  # fmt: skip
         write_json_atomic(self.path / "config.json", self.config)
         self._data = open(self.path / "data.csv", "w", encoding="utf-8", newline="")  # noqa: SIM115
         self._data.write(",".join(self.columns) + "\n")
@@ -558,7 +543,7 @@ class LiveStats:
 class LiveRecorder:
     """Records the live loop: a thread polls the loop's ring (``loop.ring.read``) and event log and
     appends every new sample to a :class:`RunRecorder` (kind ``live``). ``loop`` is an
-    :class:`app.loop.LiveLoop` (duck-typed: ``ring``, ``events(since)``, ``state()``, ``event_ids``)."""
+    :class:`app.live.loop.LiveLoop` (duck-typed: ``ring``, ``events(since)``, ``state()``, ``event_ids``)."""
 
     def __init__(self, loop: Any, root: str | os.PathLike[str] | None = None, *, label: str | None = None,
                  scenario_dict: Mapping[str, Any] | None = None) -> None:  # fmt: skip

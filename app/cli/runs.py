@@ -1,4 +1,4 @@
-"""CLI commands for scripted sessions, recorded runs, reports and sweeps (plugged into ``app.cli``).
+"""CLI commands for scripted sessions, recorded runs, reports and sweeps (plugged into ``app.cli.main``).
 
     millforce session FILE [--live URL] [--seed N] [--out DIR] [--junit FILE]
     millforce record SCENARIO [--controller C] [--seed N] [--duration S] [--set NAME=VALUE ...]
@@ -36,8 +36,8 @@ def _runs_dir_arg(p: argparse.ArgumentParser) -> None:
 
 # -- session ---------------------------------------------------------------------------------------
 def cmd_session(args: argparse.Namespace) -> int:
-    from .client import ApiError
-    from .sessions import SessionError, load_session, resolve_session_path, run_session
+    from app.client import ApiError
+    from app.sessions.session import SessionError, load_session, resolve_session_path, run_session
 
     try:
         session = load_session(resolve_session_path(args.file))
@@ -46,7 +46,7 @@ def cmd_session(args: argparse.Namespace) -> int:
     root = args.out or args.runs_dir
     try:
         if args.live:
-            from .client import MillforceClient
+            from app.client import MillforceClient
 
             with MillforceClient(args.live, token=args.token) as client:
                 report = run_session(session, seed=args.seed, live=client, record=not args.no_record)
@@ -86,9 +86,8 @@ def _parse_set(specs: list[str]) -> dict[str, Any]:
 
 
 def cmd_record(args: argparse.Namespace) -> int:
+    from app.runs.recorder import record_result
     from controller import ScenarioError, TuningError, load_scenario, simulate
-
-    from .recorder import record_result
 
     try:
         sc = load_scenario(args.scenario)
@@ -116,7 +115,7 @@ def _fmt(v: Any, nd: int = 4) -> str:
 
 
 def cmd_runs(args: argparse.Namespace) -> int:
-    from .recorder import RunStore
+    from app.runs.recorder import RunStore
 
     store = RunStore(args.runs_dir)
     if not (store.root / "index.sqlite").is_file() and not args.json:
@@ -141,8 +140,8 @@ def cmd_runs(args: argparse.Namespace) -> int:
 
 # -- report ----------------------------------------------------------------------------------------
 def cmd_report(args: argparse.Namespace) -> int:
-    from .recorder import RunNotFoundError
-    from .report import load_runs, write_report
+    from app.runs.recorder import RunNotFoundError
+    from app.runs.report import load_runs, write_report
 
     try:
         runs = load_runs(args.runs, args.runs_dir)
@@ -156,9 +155,7 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 # -- sweep -----------------------------------------------------------------------------------------
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from controller import ScenarioError
-
-    from .sweep import (
+    from app.runs.sweep import (
         SWEEP_METRICS,
         Progress,
         SweepError,
@@ -170,6 +167,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         write_heatmap,
         write_points_csv,
     )
+    from controller import ScenarioError
 
     try:
         grid = parse_grid(args.grid or [])
@@ -261,7 +259,7 @@ def add_parser(subparsers: Any) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Stand-alone entry (``python -m app.cli_sessions``) until/unless ``app.cli`` dispatches here."""
+    """Stand-alone entry (``python -m app.cli.runs``) until/unless ``app.cli.main`` dispatches here."""
     parser = argparse.ArgumentParser(prog="millforce")
     add_parser(parser.add_subparsers(dest="command", required=True))
     args = parser.parse_args(argv)

@@ -30,8 +30,8 @@ EXIT_OK, EXIT_USAGE = 0, 2
 
 #: Modules that add subcommands; to add one, append its dotted name.
 COMMAND_MODULES: list[str] = [
-    "app.cli",  # serve, simulate, scenarios (this module)
-    "app.cli_sessions",  # session, record, runs, report, sweep
+    "app.cli.main",  # serve, simulate, scenarios (this module)
+    "app.cli.runs",  # session, record, runs, report, sweep
 ]
 
 
@@ -53,7 +53,7 @@ def fail(cmd: str, message: str) -> int:
 # ================================================================================================
 def parse_speed(text: str) -> float | None:
     """'1', '0.5', … in [0.1, 10], or 'max' / 'none' for as fast as possible."""
-    from .loop import SPEED_RANGE
+    from app.live.loop import SPEED_RANGE
 
     if text.strip().lower() in ("max", "none", "asap"):
         return None
@@ -78,54 +78,12 @@ def parse_port(text: str) -> int:
     return v
 
 
-def serve_extras(loop: Any, args: argparse.Namespace) -> tuple[list[Any], list[Any], list[str]]:
-    """(routers, services, URL lines) that ``serve`` adds around the core API.
-
-    This is the hook for the 3D scene (``app.scene``, a service with start()/stop() on
-    ``args.viser_port``; read its port back after start, viser moves to a free one) and other
-    extensions: append to the lists here."""
-    from .api import routes_runs, routes_scene
-
-    runs = routes_runs.make_router(loop)
-    routers: list[Any] = [runs]
-    services: list[Any] = [_Closer(runs.service.shutdown)]  # close a live recording cleanly on exit
-    urls: list[str] = [f"runs       {runs.service.root}"]
-    if not args.no_scene:
-        from .scene import SlideScene, builtin_scenario
-
-        def scenario_fn(name: str) -> Any:
-            sc = loop.scenario  # the loop's own (possibly inline) scenario draws the right workpiece
-            return sc if sc.name == name else builtin_scenario(name)
-
-        # loopback only, whatever --host says: viser has no access control (the token cannot guard it)
-        scene = SlideScene(state_fn=loop.state, host="127.0.0.1", port=args.viser_port,
-                           scenario_fn=scenario_fn)  # fmt: skip
-        routers.append(routes_scene.make_router(scene))
-        services.append(scene)
-        urls.append(f"3D scene   {scene.url}/ (loopback only)")
-    return routers, services, urls
-
-
-class _Closer:
-    """A service whose stop() calls ``fn`` (start() does nothing)."""
-
-    def __init__(self, fn: Any) -> None:
-        self._fn = fn
-
-    def start(self) -> None:
-        pass
-
-    def stop(self) -> None:
-        self._fn()
-
-
 def cmd_serve(args: argparse.Namespace) -> int:
+    from app.api.security import SecurityError, check_bind, resolve_token
+    from app.api.server import Server
+    from app.live.loop import LiveLoop
+    from app.main import create_app
     from controller import ScenarioError, TuningError
-
-    from .loop import LiveLoop
-    from .main import create_app
-    from .security import SecurityError, check_bind, resolve_token
-    from .server import Server
 
     token = resolve_token(args.token)  # issue 7: --token or MILLFORCE_TOKEN
     try:
@@ -138,8 +96,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
         return fail("serve", f"--scenario: {exc}")
     except TuningError as exc:
         return fail("serve", f"--controller: {exc}")
-    routers, services, urls = serve_extras(loop, args)
-    app = create_app(loop, extra_routers=routers, services=services, manage_loop=True, token=token)
+    app = create_app(loop, scene=not args.no_scene, viser_port=args.viser_port, manage_loop=True, token=token)
     try:
         server = Server(app, args.host, args.port, log_level=args.log_level)
     except OSError as exc:
@@ -153,7 +110,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     print(f"millforce: scenario {loop.scenario.name}, controller {loop.sim.mode}, {speed}, {core}")
     print(f"  dashboard  {server.url}/")
     print(f"  API docs   {server.url}/docs")
-    for line in urls:
+    for line in app.state.urls:
         print(f"  {line}")
     print("  Ctrl-C to stop", flush=True)
     # Everything built so far lives as long as the server: move it out of the cyclic collector's
@@ -203,14 +160,14 @@ def parse_set(items: list[str] | None) -> dict[str, Any]:
 
 
 def _clean(obj: Any) -> Any:
-    from .loop import jsonable
+    from app.live.loop import jsonable
 
     return jsonable(obj)
 
 
 def write_outputs(result: Any, out: Path) -> list[Path]:
     """data.csv (one row per sample), metrics.json, events.csv in ``out``."""
-    from .recorder import csv_lines
+    from app.runs.recorder import csv_lines
 
     out.mkdir(parents=True, exist_ok=True)
     names = list(result.data)
@@ -327,7 +284,7 @@ def add_parser(subparsers: Any) -> None:
 
 
 def _command_module(name: str) -> Any:
-    if name in ("app.cli", __name__):  # this module, also when run as ``python -m app.cli``
+    if name in ("app.cli.main", __name__):  # this module, also when run as ``python -m app.cli.main``
         return sys.modules[__name__]
     return importlib.import_module(name)
 

@@ -179,7 +179,7 @@ class Progress:
 def _context() -> mp.context.BaseContext:
     if "forkserver" in mp.get_all_start_methods():
         ctx = mp.get_context("forkserver")
-        ctx.set_forkserver_preload(["controller", "app.sweep"])
+        ctx.set_forkserver_preload(["controller", "app.runs.sweep"])
         return ctx
     return mp.get_context("spawn")
 

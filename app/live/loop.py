@@ -15,7 +15,7 @@ wait on a :class:`concurrent.futures.Future`. The loop thread applies queued com
 samples (it sleeps *on the queue*, so a command is applied at once when the loop is idle or waiting for
 its next tick), publishes a fresh snapshot and resolves the future with the state the command produced.
 
-Telemetry. Every sample goes into a preallocated :class:`app.ring.Ring` (60 s at 5 kHz); the reachable
+Telemetry. Every sample goes into a preallocated :class:`app.live.ring.Ring` (60 s at 5 kHz); the reachable
 force range is recomputed every ``REACH_EVERY_S`` (10 ms) of machine time and held in between. The event
 log is a bounded deque with monotonic ids. A snapshot (``Simulator.snapshot()``, about 0.1–0.3 ms) is taken
 at ``publish_hz`` of wall time and after every command; readers get the latest one (latest wins).
@@ -47,6 +47,7 @@ from typing import Any
 
 import numpy as np
 
+from app.live.ring import STORED, Ring
 from controller import (
     Scenario,
     ScenarioError,
@@ -60,8 +61,6 @@ from controller.adaptive import AdaptiveController
 from controller.recording import N_CHANNELS, fill
 from controller.scenario import check_fault
 from controller.tuning import TuningError, check_mode
-
-from .ring import STORED, Ring
 
 TICK_S = 0.01  # wall period of the paced loop
 BACKLOG_MAX_S = 0.1  # a late tick catches up on at most this much wall time; beyond it the backlog is dropped
@@ -767,7 +766,7 @@ class LiveLoop:
         sim = self.sim
         if self.run_state == FAULT:
             n = min(n, self._fault_left)
-            step = self._safe_step
+            step = sim.step_retracted
         else:
             step = sim.step
         if self._end_k is not None:
@@ -828,16 +827,6 @@ class LiveLoop:
         elif self._end_k is not None and sim.k >= self._end_k and self.run_state != FAULT:
             self._finish()
         return done
-
-    def _safe_step(self) -> None:
-        """One sample of the machine alone, the slide commanded to the retract position (fault state)."""
-        sim = self.sim
-        u = -sim.tuning.travel_um
-        sim.force_n = sim.machine.step(u)
-        sim.command_um = u
-        sim.saturated = True
-        sim.k += 1
-        sim.t_s = sim.k * sim.ts_s
 
     def _finish(self) -> None:
         if self.run_state in (RUNNING, PAUSED):
