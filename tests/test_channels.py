@@ -18,7 +18,7 @@ from fastapi.testclient import TestClient
 from app.live.loop import LiveLoop
 from app.live.ring import FIELDS as RING_FIELDS
 from app.runs.recorder import LIVE_COLUMNS, LiveRecorder, RunStore, record_result
-from app.sessions.session import LIVE_FIELDS, samples_from_columns, samples_from_result
+from app.sessions.runner import LIVE_FIELDS, samples_from_columns, samples_from_result
 from controller import CHANNELS, FIELDS, NO_ESTIMATOR, simulate
 from controller.recording import N_CHANNELS, fill
 

@@ -11,7 +11,8 @@ import pytest
 
 from app.client import ApiError, MillforceClient
 from app.runs.recorder import RunStore
-from app.sessions.session import load_session, run_session
+from app.sessions.format import load_session
+from app.sessions.runner import run_session
 
 
 @pytest.fixture(scope="module")

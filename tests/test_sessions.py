@@ -12,7 +12,8 @@ import pytest
 
 from app.cli.runs import main
 from app.runs.recorder import RunStore
-from app.sessions.session import SessionError, load_session, run_session
+from app.sessions.format import SessionError, load_session
+from app.sessions.runner import run_session
 from controller import load_scenario, simulate
 
 DUR = 0.6
@@ -200,7 +201,7 @@ def test_bad_flag_exit_2_names_flag(capsys):
 @pytest.mark.parametrize("name", ["paper-fig7", "paper-fig8", "compare-controllers"])
 def test_shipped_sessions_pass_at_their_own_seed(name):
     # what `millforce session NAME` runs for a new user: every expectation of the examples must hold
-    from app.sessions.session import resolve_session_path
+    from app.sessions.format import resolve_session_path
 
     rep = run_session(load_session(resolve_session_path(name)), record=False)
     failed = [o.message for o in rep.outcomes if not o.passed]
@@ -208,7 +209,7 @@ def test_shipped_sessions_pass_at_their_own_seed(name):
 
 
 def test_shipped_sessions_parse():
-    from app.sessions.session import resolve_session_path
+    from app.sessions.format import resolve_session_path
 
     for name in ("paper-fig7", "paper-fig8", "compare-controllers"):
         s = load_session(resolve_session_path(name))

@@ -37,7 +37,8 @@ def _runs_dir_arg(p: argparse.ArgumentParser) -> None:
 # -- session ---------------------------------------------------------------------------------------
 def cmd_session(args: argparse.Namespace) -> int:
     from app.client import ApiError
-    from app.sessions.session import SessionError, load_session, resolve_session_path, run_session
+    from app.sessions.format import SessionError, load_session, resolve_session_path
+    from app.sessions.runner import run_session
 
     try:
         session = load_session(resolve_session_path(args.file))

@@ -1,0 +1,215 @@
+"""Running a session: every controller headless (the scenario with the steps merged into its schedule,
+then :func:`controller.simulate`) or against a live server (:mod:`app.client`); both produce the same
+:class:`Samples`, judged by the same expectations, so a session gives the same verdict either way."""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from app.sessions.expectations import Outcome, Samples, evaluate
+from app.sessions.format import Session, SessionError
+from controller import scenario_from_dict, simulate
+from controller.channels import CHANNELS, FIELDS
+from controller.metrics import reachable_band
+
+if TYPE_CHECKING:
+    from app.client import MillforceClient
+    from controller import SimulationResult
+
+
+@dataclass
+class ControllerRun:
+    """One controller's part of a session: its outcomes, the recorded run id and the samples."""
+
+    controller: str
+    outcomes: list[Outcome]
+    samples: Samples
+    run_id: str | None = None
+    wall_s: float = 0.0
+
+    @property
+    def passed(self) -> bool:
+        return all(o.passed for o in self.outcomes)
+
+
+@dataclass
+class SessionReport:
+    session: Session
+    runs: list[ControllerRun]
+    where: str  # "headless" or the live URL
+
+    @property
+    def passed(self) -> bool:
+        return all(r.passed for r in self.runs)
+
+    @property
+    def outcomes(self) -> list[Outcome]:
+        return [o for r in self.runs for o in r.outcomes]
+
+    def failures(self) -> list[Outcome]:
+        return [o for o in self.outcomes if not o.passed]
+
+    def junit(self) -> ET.ElementTree:
+        """JUnit XML: one testsuite per controller, one testcase per expectation."""
+        from app.sessions.junit import junit_tree
+
+        return junit_tree(self)
+
+    def write_junit(self, path: str | Path) -> None:
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        self.junit().write(path, encoding="utf-8", xml_declaration=True)
+
+
+def samples_from_result(result: SimulationResult) -> Samples:
+    """Samples of a headless run; the reachable band from the force model every 25th sample."""
+    d = result.data
+    idx, lo, hi = reachable_band(result)
+    return Samples(
+        t_s=d["t_s"], force_n=d["force_n"], reference_n=d["reference_n"],
+        saturated=d["saturated"].astype(bool),
+        reach_t_s=d["t_s"][idx], reach_min_n=lo, reach_max_n=hi, reach_ref_n=d["reference_n"][idx],
+        events=list(result.events), data=d,
+    )  # fmt: skip
+
+
+def samples_from_columns(cols: Mapping[str, Sequence[Any]], events: list[tuple[float, str, str]],
+                         alarms: list[tuple[float, str, str]] | None = None) -> Samples:  # fmt: skip
+    """Samples from columnar telemetry (the live server's fields, including reach_min_n/reach_max_n)."""
+    t = np.asarray(cols["t_s"], dtype=float)
+
+    def col(k: str) -> np.ndarray:
+        return np.array([math.nan if v is None else v for v in cols[k]], dtype=float)
+
+    ref = col("reference_n")
+    data = {c.name: c.cast(col(c.name)) for c in CHANNELS if c.name in cols}
+    return Samples(t_s=t, force_n=col("force_n"), reference_n=ref,
+                   saturated=np.asarray(cols["saturated"], dtype=bool), reach_t_s=t,
+                   reach_min_n=col("reach_min_n"), reach_max_n=col("reach_max_n"), reach_ref_n=ref,
+                   events=events, alarms=alarms or [], data=data)  # fmt: skip
+
+
+def run_headless(session: Session, controller: str, *, seed: int | None = None) -> SimulationResult:
+    """Simulate one controller's part of the session (session tuning in the scenario, steps in its
+    schedule)."""
+    return simulate(session.scenario(), controller=controller, seed=session.seed if seed is None else seed,
+                    duration_s=session.duration_s)  # fmt: skip
+
+
+def run_session(session: Session, *, seed: int | None = None, live: str | MillforceClient | None = None,
+                runs_root: str | Path | None = None, record: bool = True) -> SessionReport:  # fmt: skip
+    """Run every controller of ``session`` headless (default) or on the live server at ``live``;
+    record each run (kind ``session``) unless ``record`` is false."""
+    import time
+
+    from app.runs.recorder import record_result
+
+    runs: list[ControllerRun] = []
+    if live is not None:
+        from app.client import MillforceClient
+
+        client = MillforceClient(live) if isinstance(live, str) else live
+        for c in session.controllers:
+            t0 = time.perf_counter()
+            samples, run_id = run_live(client, session, c, seed=seed, record=record)
+            runs.append(ControllerRun(c, evaluate(samples, session.expectations, c), samples, run_id,
+                                      time.perf_counter() - t0))  # fmt: skip
+        return SessionReport(session, runs, client.base_url)
+    for c in session.controllers:
+        t0 = time.perf_counter()
+        result = run_headless(session, c, seed=seed)
+        samples = samples_from_result(result)
+        outcomes = evaluate(samples, session.expectations, c)
+        wall = time.perf_counter() - t0
+        run_id = None
+        if record:
+            run_id = record_result(
+                result, runs_root, kind="session", scenario_dict=session.scenario_with_steps(),
+                verdict="pass" if all(o.passed for o in outcomes) else "fail",
+                label=session.name, session=session.name,
+                session_file=str(session.path) if session.path else None,
+                scenario_source=session.scenario_source,
+                outcomes=[{"expectation": o.expectation.label(), "passed": o.passed, "measured": o.measured,
+                           "message": o.message} for o in outcomes],
+            )  # fmt: skip
+        runs.append(ControllerRun(c, outcomes, samples, run_id, wall))
+    return SessionReport(session, runs, "headless")
+
+
+LIVE_FIELDS = (*FIELDS, "reach_min_n", "reach_max_n")  # every channel, and the reachable band
+TELEMETRY_CHUNK = 50_000  # samples per POST /api/run step (the server's limit)
+
+
+def live_scenario(session: Session, controller: str) -> dict[str, Any]:
+    """The inline scenario a live server gets: the session's steps in its schedule (applied by the
+    server's simulator at the same sample as headless), the *full* tuning (a server keeps a user's
+    tunables the scenario does not set) and mode, and the run's duration."""
+    sc = session.scenario()
+    d = session.scenario_with_steps()
+    d["tuning"] = sc.tuning.as_dict()
+    d["mode"] = controller
+    d.pop("endless", None)
+    d["duration_s"] = session.duration_s or sc.duration_s or sc.default_duration_s
+    return d
+
+
+def run_live(client: MillforceClient, session: Session, controller: str, *, seed: int | None = None,
+             record: bool = True) -> tuple[Samples, str | None]:  # fmt: skip
+    """One controller's part of the session on a live server: pause, install the scenario (steps in its
+    schedule, seed), step exactly the run's samples, read every sample back from ``/api/telemetry``.
+    With ``record``, the server records the run (``POST /api/recording``) into its runs directory."""
+    from app.client import ApiError
+
+    d = live_scenario(session, controller)
+    ts = scenario_from_dict(d).machine.ts_s
+    n = round(float(d["duration_s"]) / ts)
+    client.pause()
+    page = client.events_page()
+    ev0 = int(page["newest_id"]) if "newest_id" in page else max([0, *(e["id"] for e in page["events"])])
+    while "newest_id" not in page and page["events"]:  # a server without newest_id: page to the end
+        page = client.events_page(since=ev0)
+        ev0 = max([ev0, *(e["id"] for e in page["events"])])
+    st = client.set_scenario(scenario=d, seed=session.seed if seed is None else seed)
+    seq0 = int(st["seq"])
+    run_id = None
+    if record:
+        try:
+            run_id = client.recording("start", label=session.name).get("run_id")
+        except ApiError as exc:
+            if exc.status_code != 409:  # 409: someone records already; that recording has our samples
+                raise
+    try:
+        left = n
+        while left > 0:
+            k = min(left, TELEMETRY_CHUNK)
+            client.step(k)
+            left -= k
+    finally:
+        if run_id is not None:
+            client.recording("stop")
+    cols: dict[str, list[Any]] = {f: [] for f in LIVE_FIELDS}
+    since = seq0
+    while since < seq0 + n:
+        tel = client.telemetry(since=since, fields=list(LIVE_FIELDS))
+        got = tel.get("seq", [])
+        if not got:
+            break
+        for f in LIVE_FIELDS:
+            cols[f].extend(tel[f])
+        since = int(got[-1])
+    if len(cols["t_s"]) != n:
+        raise SessionError(f"live server returned {len(cols['t_s'])} samples for a run of {n}")
+    events: list[tuple[float, str, str]] = []
+    while True:  # the server pages its event log
+        page = client.events(since=ev0)
+        if not page:
+            break
+        events += [(float(e["t_s"]), str(e["kind"]), str(e.get("detail", ""))) for e in page]
+        ev0 = int(page[-1]["id"])
+    return samples_from_columns(cols, events), run_id
