@@ -17,7 +17,9 @@ from fastapi.testclient import TestClient
 
 from app.live.loop import LiveLoop
 from app.live.ring import FIELDS as RING_FIELDS
-from app.runs.recorder import LIVE_COLUMNS, LiveRecorder, RunStore, record_result
+from app.runs.live_recorder import LIVE_COLUMNS, LiveRecorder
+from app.runs.store import RunStore
+from app.runs.writer import record_result
 from app.sessions.runner import LIVE_FIELDS, samples_from_columns, samples_from_result
 from controller import CHANNELS, FIELDS, NO_ESTIMATOR, simulate
 from controller.recording import N_CHANNELS, fill

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from app.client import ApiError, MillforceClient
-from app.runs.recorder import RunStore
+from app.runs.store import RunStore
 from app.sessions.format import load_session
 from app.sessions.runner import run_session
 

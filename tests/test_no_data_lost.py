@@ -20,7 +20,7 @@ import httpx
 import pytest
 
 from app.main import create_app
-from app.runs.recorder import RunStore
+from app.runs.store import RunStore
 from conftest import StepOverride
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -9,16 +9,9 @@ import sqlite3
 import numpy as np
 import pytest
 
-from app.runs.recorder import (
-    INDEX_NAME,
-    RunNotFoundError,
-    RunRecorder,
-    RunStore,
-    jsonable,
-    read_csv_columns,
-    record_result,
-    write_json_atomic,
-)  # fmt: skip
+from app.jsonvalues import jsonable  # fmt: skip
+from app.runs.store import INDEX_NAME, RunNotFoundError, RunStore, read_csv_columns
+from app.runs.writer import RunRecorder, record_result, write_json_atomic
 from controller import FIELDS, load_scenario, simulate
 
 
@@ -115,7 +108,7 @@ def test_read_csv_columns_types():
 
 def test_live_recorder_records_every_ring_sample(tmp_path):
     from app.live.loop import LiveLoop
-    from app.runs.recorder import LIVE_COLUMNS, LiveRecorder
+    from app.runs.live_recorder import LIVE_COLUMNS, LiveRecorder
 
     with LiveLoop("paper-fig7", mode="fixed", running=False) as loop:
         loop.run("step", 100)  # before the recording: must not be in it

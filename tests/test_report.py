@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 from app.cli.runs import main
-from app.runs.recorder import RunStore, record_result
 from app.runs.report import DPI, estimates_figure, force_figure, load_runs, slide_figure, trace_p_figure
+from app.runs.store import RunStore
+from app.runs.writer import record_result
 from controller import simulate
 from controller.metrics import reachable_band
 

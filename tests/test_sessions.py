@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from app.cli.runs import main
-from app.runs.recorder import RunStore
+from app.runs.store import RunStore
 from app.sessions.format import SessionError, load_session
 from app.sessions.runner import run_session
 from controller import load_scenario, simulate

@@ -24,7 +24,8 @@ from fastapi import APIRouter, HTTPException, Query, Request
 from fastapi.responses import FileResponse
 from pydantic import BaseModel, Field
 
-from app.runs.recorder import LiveRecorder, RunNotFoundError, RunStore, runs_dir
+from app.runs.live_recorder import LiveRecorder
+from app.runs.store import RunNotFoundError, RunStore, runs_dir
 
 
 class RecordingCommand(BaseModel):
@@ -86,7 +87,7 @@ def make_router(loop: Any = None, root: str | os.PathLike[str] | None = None) ->
 
     @router.get("/api/runs/{run_id}")
     def get_run(run_id: str) -> dict[str, Any]:
-        from app.runs.recorder import jsonable
+        from app.jsonvalues import jsonable
 
         _path(run_id)
         r = svc.store.read(run_id)

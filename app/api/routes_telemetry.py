@@ -14,7 +14,7 @@ from fastapi.responses import Response
 from app.api.deps import JSONText, LoopDep, LoopWsDep, dumps
 from app.live.loop import LiveLoop
 from app.live.ring import FIELDS, column_list
-from app.runs.recorder import csv_lines
+from app.runs.writer import csv_lines
 from controller.tuning import TuningError
 
 router = APIRouter(tags=["telemetry"])

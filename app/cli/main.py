@@ -160,14 +160,14 @@ def parse_set(items: list[str] | None) -> dict[str, Any]:
 
 
 def _clean(obj: Any) -> Any:
-    from app.live.loop import jsonable
+    from app.jsonvalues import jsonable
 
     return jsonable(obj)
 
 
 def write_outputs(result: Any, out: Path) -> list[Path]:
     """data.csv (one row per sample), metrics.json, events.csv in ``out``."""
-    from app.runs.recorder import csv_lines
+    from app.runs.writer import csv_lines
 
     out.mkdir(parents=True, exist_ok=True)
     names = list(result.data)

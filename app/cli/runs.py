@@ -87,7 +87,7 @@ def _parse_set(specs: list[str]) -> dict[str, Any]:
 
 
 def cmd_record(args: argparse.Namespace) -> int:
-    from app.runs.recorder import record_result
+    from app.runs.writer import record_result
     from controller import ScenarioError, TuningError, load_scenario, simulate
 
     try:
@@ -116,7 +116,7 @@ def _fmt(v: Any, nd: int = 4) -> str:
 
 
 def cmd_runs(args: argparse.Namespace) -> int:
-    from app.runs.recorder import RunStore
+    from app.runs.store import RunStore
 
     store = RunStore(args.runs_dir)
     if not (store.root / "index.sqlite").is_file() and not args.json:
@@ -141,8 +141,8 @@ def cmd_runs(args: argparse.Namespace) -> int:
 
 # -- report ----------------------------------------------------------------------------------------
 def cmd_report(args: argparse.Namespace) -> int:
-    from app.runs.recorder import RunNotFoundError
     from app.runs.report import load_runs, write_report
+    from app.runs.store import RunNotFoundError
 
     try:
         runs = load_runs(args.runs, args.runs_dir)

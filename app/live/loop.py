@@ -47,6 +47,7 @@ from typing import Any
 
 import numpy as np
 
+from app.jsonvalues import jsonable
 from app.live.ring import STORED, Ring
 from controller import (
     Scenario,
@@ -117,31 +118,6 @@ class Alarm:
         return {"id": self.id, "kind": self.kind, "message": self.message, "t_s": self.t_s,
                 "reaction": "retract", "acknowledged": self.acknowledged, "active": self.active,
                 "source": "loop"}  # fmt: skip
-
-
-def jsonable(obj: Any) -> Any:
-    """``obj`` with tuples as lists, numpy scalars as Python numbers and NaN/±inf as None (JSON has no
-    NaN; a dropout fault puts NaN in the force)."""
-    t = type(obj)  # exact-type checks first: this runs over every snapshot, ABC checks are slow
-    if t is float:
-        return obj if obj - obj == 0.0 else None
-    if t is dict:
-        return {k if type(k) is str else str(k): jsonable(v) for k, v in obj.items()}
-    if t is list or t is tuple:
-        return [jsonable(v) for v in obj]
-    if t is str or t is int or t is bool or obj is None:
-        return obj
-    if isinstance(obj, float):
-        return float(obj) if math.isfinite(obj) else None
-    if isinstance(obj, Mapping):
-        return {str(k): jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [jsonable(v) for v in obj]
-    if isinstance(obj, np.generic):
-        return jsonable(obj.item())
-    if isinstance(obj, np.ndarray):
-        return jsonable(obj.tolist())
-    return obj
 
 
 def resolve_scenario(spec: str | Mapping[str, Any]) -> tuple[Scenario, frozenset[str], bool]:

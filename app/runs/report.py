@@ -28,7 +28,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 
-from app.runs.recorder import RecordedRun, RunStore, read_run_folder
+from app.runs.store import RecordedRun, RunStore, read_run_folder
 
 MAX_POINTS = 20_000  # per line: plenty for a PNG, keeps a 60 s live run (300 k samples) fast
 COLUMN_W_IN = 4.2

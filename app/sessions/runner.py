@@ -108,7 +108,7 @@ def run_session(session: Session, *, seed: int | None = None, live: str | Millfo
     record each run (kind ``session``) unless ``record`` is false."""
     import time
 
-    from app.runs.recorder import record_result
+    from app.runs.writer import record_result
 
     runs: list[ControllerRun] = []
     if live is not None:

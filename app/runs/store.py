@@ -1,0 +1,297 @@
+"""The runs directory and its SQLite index: one folder per run, listed and queried through the index,
+read back as :class:`RecordedRun`.
+
+Layout of a runs directory (default ``./runs``, else ``$MILLFORCE_RUNS_DIR`` or an explicit path)::
+
+    runs/
+      index.sqlite                 one row per run (id, kind, scenario, controller, seed, started_at, ...)
+      20250101T120000Z-paper-fig7-robust-3fa2/
+        config.json                scenario (name, source dict), controller mode, tuning, seed, version
+        data.csv                   one row per sample; header = the recorded channels (controller.CHANNELS)
+        events.csv                 t_s,kind,detail
+        metrics.json               figures of merit (written when the run ends)
+
+``RunStore.reindex`` rebuilds the index from the folders. Numbers are written in the shortest form that
+reads back to the same float (:func:`app.runs.writer.csv_lines`), so reading a run back returns
+bit-identical arrays.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import io
+import json
+import os
+import re
+import sqlite3
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from app.jsonvalues import jsonable
+from app.live.ring import BOOL_FIELDS as RING_BOOL
+from app.live.ring import INT_FIELDS as RING_INT
+
+if TYPE_CHECKING:
+    pass
+
+
+RUNS_ENV = "MILLFORCE_RUNS_DIR"
+
+
+INDEX_NAME = "index.sqlite"
+
+
+KINDS = ("headless", "session", "live")
+
+
+BOOL_FIELDS = RING_BOOL
+
+
+INT_FIELDS = RING_INT | {"seq"}
+
+
+# metrics copied into the index so runs can be queried without opening their folders
+INDEX_METRICS = ("rms_error_n", "post_step_rms_error_n", "saturated_fraction", "mean_force_n", "reachable")
+
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS runs (
+    id TEXT PRIMARY KEY,
+    kind TEXT NOT NULL,
+    scenario TEXT,
+    controller TEXT,
+    seed INTEGER,
+    started_at TEXT NOT NULL,
+    duration_s REAL,
+    n_samples INTEGER NOT NULL DEFAULT 0,
+    status TEXT NOT NULL,
+    rms_error_n REAL,
+    post_step_rms_error_n REAL,
+    saturated_fraction REAL,
+    mean_force_n REAL,
+    reachable INTEGER,
+    verdict TEXT,
+    label TEXT
+)
+"""
+
+
+_COLUMNS = ("id", "kind", "scenario", "controller", "seed", "started_at", "duration_s", "n_samples", "status",
+            *INDEX_METRICS, "verdict", "label")  # fmt: skip
+
+
+class RunNotFoundError(KeyError):
+    """No run with that id in the runs directory."""
+
+
+def runs_dir(explicit: str | os.PathLike[str] | None = None) -> Path:
+    """The runs directory: ``explicit``, else ``$MILLFORCE_RUNS_DIR``, else ``./runs``."""
+    return Path(explicit or os.environ.get(RUNS_ENV) or "runs")
+
+
+def connect_index(root: Path) -> sqlite3.Connection:
+    # one short-lived connection per operation: safe from any thread (the live recorder, web handlers)
+    con = sqlite3.connect(root / INDEX_NAME, timeout=10.0)
+    con.row_factory = sqlite3.Row
+    with contextlib.suppress(sqlite3.OperationalError):
+        con.execute("PRAGMA journal_mode=WAL")  # readers do not block the recorder
+    con.execute(_SCHEMA)
+    return con
+
+
+@dataclass
+class RunInfo:
+    """One row of the index. ``duration_s`` is machine time recorded (s)."""
+
+    id: str
+    kind: str
+    scenario: str | None
+    controller: str | None
+    seed: int | None
+    started_at: str
+    duration_s: float | None
+    n_samples: int
+    status: str  # "recording" | "complete"
+    metrics: dict[str, Any] = field(default_factory=dict)
+    verdict: str | None = None
+    label: str | None = None
+
+    @classmethod
+    def from_row(cls, row: sqlite3.Row) -> RunInfo:
+        d = dict(row)
+        metrics = {k: d.pop(k) for k in INDEX_METRICS}
+        if metrics["reachable"] is not None:
+            metrics["reachable"] = bool(metrics["reachable"])
+        return cls(metrics=metrics, **d)
+
+    def as_dict(self) -> dict[str, Any]:
+        return jsonable(
+            {"id": self.id, "kind": self.kind, "scenario": self.scenario, "controller": self.controller,
+             "seed": self.seed, "started_at": self.started_at, "duration_s": self.duration_s,
+             "n_samples": self.n_samples, "status": self.status, "verdict": self.verdict,
+             "label": self.label, "metrics": self.metrics}
+        )  # fmt: skip
+
+
+@dataclass
+class RecordedRun:
+    """A run read back: its folder, config, per-sample columns, events (t_s, kind, detail), metrics."""
+
+    info: RunInfo
+    path: Path
+    config: dict[str, Any]
+    data: dict[str, np.ndarray]
+    events: list[tuple[float, str, str]]
+    metrics: dict[str, Any]
+
+    def __len__(self) -> int:
+        return len(self.data.get("t_s", ()))
+
+
+def read_csv_columns(text: str) -> dict[str, np.ndarray]:
+    """Columns of a data.csv; a torn last line (crash while writing) is dropped."""
+    lines = text.split("\n")
+    if not lines or not lines[0]:
+        return {}
+    header = lines[0].split(",")
+    body = lines[1:]
+    # the file ends with "\n" when complete; anything after the last newline is a torn row
+    body = body[:-1]
+    rows = [ln.split(",") for ln in body if ln]
+    rows = [r for r in rows if len(r) == len(header)]
+    out: dict[str, np.ndarray] = {}
+    arr = np.array(rows, dtype=float).reshape(len(rows), len(header))
+    for j, name in enumerate(header):
+        col = arr[:, j]
+        if name in BOOL_FIELDS:
+            out[name] = col.astype(bool)
+        elif name in INT_FIELDS:
+            out[name] = col.astype(int)
+        else:
+            out[name] = col
+    return out
+
+
+def _read_events(path: Path) -> list[tuple[float, str, str]]:
+    if not path.is_file():
+        return []
+    text = path.read_text(encoding="utf-8")
+    out = []
+    for row in list(csv.reader(io.StringIO(text)))[1:]:
+        if len(row) == 3:
+            with contextlib.suppress(ValueError):
+                out.append((float(row[0]), row[1], row[2]))
+    return out
+
+
+class RunStore:
+    """Query and read the runs of one runs directory."""
+
+    def __init__(self, root: str | os.PathLike[str] | None = None) -> None:
+        self.root = runs_dir(root)
+
+    def _con(self) -> sqlite3.Connection:
+        self.root.mkdir(parents=True, exist_ok=True)
+        return connect_index(self.root)
+
+    def list(self, *, kind: str | None = None, scenario: str | None = None, controller: str | None = None,
+             limit: int | None = None) -> list[RunInfo]:  # fmt: skip
+        """Runs, newest first, optionally filtered."""
+        where, args = [], []
+        for col, val in (("kind", kind), ("scenario", scenario), ("controller", controller)):
+            if val is not None:
+                where.append(f"{col} = ?")
+                args.append(val)
+        sql = "SELECT " + ", ".join(_COLUMNS) + " FROM runs"
+        if where:
+            sql += " WHERE " + " AND ".join(where)
+        sql += " ORDER BY started_at DESC, id DESC"
+        if limit is not None:
+            sql += " LIMIT ?"
+            args.append(int(limit))
+        with contextlib.closing(self._con()) as con:
+            return [RunInfo.from_row(r) for r in con.execute(sql, args)]
+
+    def get(self, run_id: str) -> RunInfo:
+        with contextlib.closing(self._con()) as con:
+            sql = "SELECT " + ", ".join(_COLUMNS) + " FROM runs WHERE id = ?"
+            row = con.execute(sql, (run_id,)).fetchone()
+        if row is None:
+            raise RunNotFoundError(run_id)
+        return RunInfo.from_row(row)
+
+    def path(self, run_id: str) -> Path:
+        """The folder of a run (checked: ids never escape the runs directory)."""
+        if not re.fullmatch(r"[A-Za-z0-9_.-]+", run_id) or run_id.startswith("."):
+            raise RunNotFoundError(run_id)
+        p = self.root / run_id
+        if not (p / "config.json").is_file():
+            raise RunNotFoundError(run_id)
+        return p
+
+    def read(self, run_id: str) -> RecordedRun:
+        """Everything of one run; a run still recording (or cut short by a crash) reads as far as written."""
+        p = self.path(run_id)
+        try:
+            info = self.get(run_id)
+        except RunNotFoundError:  # folder without index row (index lost): still readable
+            info = _info_from_folder(p)
+        return read_run_folder(p, info)
+
+    def data_csv_path(self, run_id: str) -> Path:
+        return self.path(run_id) / "data.csv"
+
+    def reindex(self) -> int:
+        """Rebuild index rows from the run folders (after the index was lost); returns rows added."""
+        added = 0
+        with contextlib.closing(self._con()) as con, con:
+            known = {r[0] for r in con.execute("SELECT id FROM runs")}
+            for p in sorted(self.root.iterdir()):
+                if p.name in known or not (p / "config.json").is_file():
+                    continue
+                i = _info_from_folder(p)
+                marks = ", ".join("?" * len(_COLUMNS))
+                con.execute(
+                    "INSERT INTO runs (" + ", ".join(_COLUMNS) + ") VALUES (" + marks + ")",
+                    (i.id, i.kind, i.scenario, i.controller, i.seed, i.started_at, i.duration_s, i.n_samples,
+                     i.status, *[int(v) if isinstance(v, bool) else v for v in
+                                 (i.metrics.get(k) for k in INDEX_METRICS)], i.verdict, i.label),
+                )  # fmt: skip
+                added += 1
+        return added
+
+    def __iter__(self) -> Iterator[RunInfo]:
+        return iter(self.list())
+
+
+def _info_from_folder(p: Path) -> RunInfo:
+    cfg = json.loads((p / "config.json").read_text(encoding="utf-8"))
+    metrics = {}
+    if (p / "metrics.json").is_file():
+        metrics = json.loads((p / "metrics.json").read_text(encoding="utf-8"))
+    data_csv = p / "data.csv"
+    data = read_csv_columns(data_csv.read_text(encoding="utf-8")) if data_csv.is_file() else {}
+    t = data.get("t_s")
+    return RunInfo(
+        id=p.name, kind=cfg.get("kind", "headless"), scenario=cfg.get("scenario"),
+        controller=cfg.get("controller"), seed=cfg.get("seed"), started_at=cfg.get("started_at", ""),
+        duration_s=float(t[-1]) if t is not None and len(t) else None, n_samples=0 if t is None else len(t),
+        status="complete" if (p / "metrics.json").is_file() else "recording",
+        metrics={k: metrics.get(k) for k in INDEX_METRICS}, verdict=None, label=cfg.get("label"),
+    )  # fmt: skip
+
+
+def read_run_folder(p: Path, info: RunInfo | None = None) -> RecordedRun:
+    """Read a run folder directly (a path given on the command line, or a copied folder)."""
+    p = Path(p)
+    config = json.loads((p / "config.json").read_text(encoding="utf-8"))
+    data = read_csv_columns((p / "data.csv").read_text(encoding="utf-8"))
+    metrics = {}
+    if (p / "metrics.json").is_file():
+        metrics = json.loads((p / "metrics.json").read_text(encoding="utf-8"))
+    return RecordedRun(info or _info_from_folder(p), p, config, data, _read_events(p / "events.csv"), metrics)

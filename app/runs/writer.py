@@ -1,0 +1,205 @@
+"""Writing one run folder: config first, samples appended and flushed batch by batch, metrics at the end.
+
+Crash safety: ``config.json`` and the index row are written when the run *starts* (status
+``recording``); sample rows are appended and flushed batch by batch, so whatever was recorded before a
+crash is on disk and a reader drops at most one torn last line. JSON files are written atomically
+(temporary file + ``os.replace``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import json
+import os
+import re
+import secrets
+import time
+from collections.abc import Iterable, Mapping, Sequence
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from app import version
+from app.jsonvalues import jsonable
+from app.runs.store import BOOL_FIELDS, INDEX_METRICS, INT_FIELDS, KINDS, connect_index, runs_dir
+from controller.channels import FIELDS
+
+if TYPE_CHECKING:
+    from controller import SimulationResult
+
+
+INDEX_UPDATE_S = 1.0  # wall-clock period of index updates (sample count, duration) while recording
+
+
+def write_json_atomic(path: Path, obj: Any) -> None:
+    """Write JSON so a reader sees the old file or the new one, never half of one."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "w", encoding="utf-8") as f:
+        json.dump(jsonable(obj), f, indent=2, sort_keys=False, allow_nan=False)
+        f.write("\n")
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def _slug(s: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "-", s).strip("-")[:40] or "run"
+
+
+def csv_lines(cols: Sequence[str], batch: Mapping[str, Any]) -> list[str]:
+    """CSV lines for a columnar batch (arrays or lists of equal length), one per sample: flags and whole
+    numbers as integers, every other value in the shortest form that reads back to the same float."""
+    strs: list[list[str]] = []
+    n = None
+    for c in cols:
+        arr = np.asarray(batch[c])
+        if n is None:
+            n = len(arr)
+        elif len(arr) != n:
+            raise ValueError(f"column {c!r} has {len(arr)} values, expected {n}")
+        if c in BOOL_FIELDS or c in INT_FIELDS:
+            strs.append([str(int(v)) for v in arr.astype(np.int64).tolist()])
+        else:
+            # tolist gives Python floats, whose repr is the shortest exact form ('nan', 'inf' for the rest)
+            strs.append([repr(v) for v in arr.astype(float).tolist()])
+    return [",".join(row) + "\n" for row in zip(*strs, strict=True)]
+
+
+class RunRecorder:
+    """Writes one run incrementally. Use as a context manager or call :meth:`close`.
+
+    ``config`` is stored as ``config.json`` (``scenario``, ``controller``, ``seed`` and ``label`` are also
+    indexed); ``columns`` are the per-sample fields in file order.
+    """
+
+    def __init__(self, root: str | os.PathLike[str] | None, *, kind: str, config: Mapping[str, Any],
+                 columns: Sequence[str]) -> None:  # fmt: skip
+        if kind not in KINDS:
+            raise ValueError(f"kind must be one of {', '.join(KINDS)}, got {kind!r}")
+        self.root = runs_dir(root)
+        self.root.mkdir(parents=True, exist_ok=True)
+        self.kind = kind
+        self.columns = tuple(columns)
+        self.started_at = datetime.now(UTC).isoformat(timespec="milliseconds")
+        stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
+        sc_slug = _slug(str(config.get("scenario") or "run"))
+        base = f"{stamp}-{sc_slug}-{_slug(str(config.get('controller') or kind))}"
+        while True:  # unique even for many runs per second (sweeps, tests)
+            self.id = f"{base}-{secrets.token_hex(2)}"
+            self.path = self.root / self.id
+            try:
+                self.path.mkdir()
+                break
+            except FileExistsError:
+                continue
+        self.config = {"id": self.id, "kind": kind, **dict(config), "millforce_version": version(),
+                       "started_at": self.started_at,
+                       "columns": list(self.columns)}  # fmt: skip
+        write_json_atomic(self.path / "config.json", self.config)
+        self._data = open(self.path / "data.csv", "w", encoding="utf-8", newline="")  # noqa: SIM115
+        self._data.write(",".join(self.columns) + "\n")
+        self._data.flush()
+        self._events = open(self.path / "events.csv", "w", encoding="utf-8", newline="")  # noqa: SIM115
+        self._ev_writer = csv.writer(self._events, lineterminator="\n")
+        self._ev_writer.writerow(["t_s", "kind", "detail"])
+        self._events.flush()
+        self.n_samples = 0
+        self.last_t_s: float | None = None
+        self.closed = False
+        self._last_index = 0.0
+        seed = config.get("seed")
+        with contextlib.closing(connect_index(self.root)) as con, con:
+            con.execute(
+                "INSERT INTO runs (id, kind, scenario, controller, seed, started_at, n_samples, status,"
+                " label) VALUES (?, ?, ?, ?, ?, ?, 0, 'recording', ?)",
+                (self.id, kind, config.get("scenario"), config.get("controller"),
+                 None if seed is None else int(seed), self.started_at, config.get("label")),
+            )  # fmt: skip
+
+    # -- writing -------------------------------------------------------------------------------
+    def append(self, batch: Mapping[str, Any]) -> int:
+        """Append a columnar batch (every recorded column, equal lengths) and flush; returns rows written."""
+        lines = csv_lines(self.columns, batch)
+        if not lines:
+            return 0
+        self._data.writelines(lines)
+        self._data.flush()
+        self.n_samples += len(lines)
+        if "t_s" in batch:
+            self.last_t_s = float(np.asarray(batch["t_s"])[-1])
+        now = time.monotonic()
+        if now - self._last_index >= INDEX_UPDATE_S:
+            self._last_index = now
+            self._update_index()
+        return len(lines)
+
+    def add_events(self, events: Iterable[tuple[float, str, str]]) -> None:
+        """Append events (t_s in s, kind, detail) and flush."""
+        for t, kind, detail in events:
+            self._ev_writer.writerow([repr(float(t)), kind, detail])
+        self._events.flush()
+
+    def _update_index(self, **extra: Any) -> None:
+        cols = {"n_samples": self.n_samples, "duration_s": self.last_t_s, **extra}
+        sets = ", ".join(f"{k} = ?" for k in cols)
+        with contextlib.closing(connect_index(self.root)) as con, con:
+            con.execute(f"UPDATE runs SET {sets} WHERE id = ?", (*cols.values(), self.id))
+
+    def close(self, metrics: Mapping[str, Any] | None = None, *, verdict: str | None = None) -> str:
+        """Finish the run: write ``metrics.json``, mark the index row complete; returns the run id."""
+        if self.closed:
+            return self.id
+        self.closed = True
+        self._data.close()
+        self._events.close()
+        m = jsonable(dict(metrics or {}))
+        write_json_atomic(self.path / "metrics.json", m)
+        extra: dict[str, Any] = {"status": "complete", "verdict": verdict}
+        for k in INDEX_METRICS:
+            v = m.get(k)
+            extra[k] = int(v) if isinstance(v, bool) else v
+        self._update_index(**extra)
+        return self.id
+
+    def __enter__(self) -> RunRecorder:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def result_config(result: SimulationResult, *, scenario_dict: Mapping[str, Any] | None = None,
+                  **extra: Any) -> dict[str, Any]:  # fmt: skip
+    """The config of a headless result: scenario name (+ its source dict), controller, tuning, seed."""
+    sc = result.scenario
+    cfg: dict[str, Any] = {
+        "scenario": sc.name,
+        "scenario_dict": dict(scenario_dict) if scenario_dict is not None else None,
+        "controller": result.mode,
+        "tuning": sc.tuning.as_dict(),
+        "seed": result.seed,
+        "duration_s": float(result.data["t_s"][-1]) if len(result) else 0.0,
+        "schedule": [{"at_s": ev.at_s, **dict(ev.changes)} for ev in sc.schedule],
+    }
+    cfg.update(extra)
+    return cfg
+
+
+def record_result(result: SimulationResult, root: str | os.PathLike[str] | None = None, *,
+                  kind: str = "headless", scenario_dict: Mapping[str, Any] | None = None,
+                  metrics: Mapping[str, Any] | None = None, verdict: str | None = None,
+                  **extra: Any) -> str:  # fmt: skip
+    """Record a finished headless :class:`controller.SimulationResult`; returns the run id.
+
+    Note ``result.scenario.tuning`` must be the tuning the run used (build the scenario with
+    ``Scenario.with_tuning`` rather than passing overrides to ``simulate``) for the config to be exact.
+    """
+    cols = [f for f in FIELDS if f in result.data]
+    rec = RunRecorder(root, kind=kind, config=result_config(result, scenario_dict=scenario_dict, **extra),
+                      columns=cols)  # fmt: skip
+    rec.append(result.data)
+    rec.add_events(result.events)
+    return rec.close(metrics if metrics is not None else result.metrics(), verdict=verdict)
