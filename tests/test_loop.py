@@ -10,10 +10,10 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
+from app.live.health import OVERRUN_LOG_LEN
 from app.live.loop import (
     FAULT,
     FINISHED,
-    OVERRUN_LOG_LEN,
     PAUSED,
     RUNNING,
     TICK_S,

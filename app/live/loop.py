@@ -31,23 +31,23 @@ from __future__ import annotations
 import contextlib
 import json
 import math
-import os
 import queue
 import sys
 import threading
 import time
 import tomllib
-from collections import deque
 from collections.abc import Callable, Collection, Mapping
 from concurrent.futures import Future
 from concurrent.futures import TimeoutError as FutureTimeout
-from dataclasses import dataclass
 from importlib import resources
 from typing import Any
 
 import numpy as np
 
 from app.jsonvalues import jsonable
+from app.live.events import Alarm, EventLog
+from app.live.health import HealthStats
+from app.live.priority import set_thread_priority
 from app.live.ring import STORED, Ring
 from controller import (
     Scenario,
@@ -71,12 +71,7 @@ SPEED_RANGE = (0.1, 10.0)  # allowed speed factors (None: as fast as possible)
 MAX_STEP = 50_000  # longest single-step command (10 s of machine time at 5 kHz)
 EVENT_LOG_LEN = 10_000
 COMMAND_TIMEOUT_S = 10.0  # a caller waits at most this long for the loop to apply its command
-HEALTH_WINDOW_TICKS = 1000  # lateness percentiles over the last 10 s of ticks
-OVERRUN_LOG_LEN = 10  # the most recent overruns kept with their time and lateness (health.last_overruns)
-RTF_WINDOW_S = 2.0  # real-time factor measured over the last 2 s of wall time
 
-LOOP_RT_PRIORITY = 1  # SCHED_FIFO priority of the paced loop thread where allowed (see _set_thread_priority)
-LOOP_NICE = -10  # its nice value where FIFO is refused but a negative nice is not
 
 RUNNING, PAUSED, FINISHED, FAULT = "running", "paused", "finished", "fault"
 RUN_STATES = (RUNNING, PAUSED, FINISHED, FAULT)
@@ -100,24 +95,6 @@ class LoopConflictError(LoopError):
 
 class LoopUnavailableError(LoopError):
     """The loop thread is not running, is busy beyond the timeout, or has stopped."""
-
-
-@dataclass
-class Alarm:
-    """A latched alarm. ``active`` turns false when its cause is cleared (reset); issue 7 adds
-    acknowledgement, which sets ``acknowledged``."""
-
-    id: int
-    kind: str
-    message: str
-    t_s: float
-    acknowledged: bool = False
-    active: bool = True
-
-    def as_dict(self) -> dict[str, Any]:
-        return {"id": self.id, "kind": self.kind, "message": self.message, "t_s": self.t_s,
-                "reaction": "retract", "acknowledged": self.acknowledged, "active": self.active,
-                "source": "loop"}  # fmt: skip
 
 
 def resolve_scenario(spec: str | Mapping[str, Any]) -> tuple[Scenario, frozenset[str], bool]:
@@ -150,33 +127,6 @@ def merge_tuning(user: Tuning, scenario: Tuning, explicit: Collection[str] | Non
         return scenario
     sd = scenario.as_dict()
     return user.replace(**{k: sd[k] for k in explicit if k in sd})
-
-
-def _set_thread_priority(paced: bool) -> str:
-    """Scheduling of the calling (loop) thread, where the OS allows it (Linux, root or CAP_SYS_NICE);
-    returns what was set. Paced: real-time FIFO priority LOOP_RT_PRIORITY, else nice LOOP_NICE, else
-    unchanged. On 2 cores a woken loop thread at normal priority queued behind the web server's and the
-    clients' threads for up to ~13 ms, with every server thread idle: a missed tick (load benchmark,
-    8 runs: 4 overruns; with FIFO, 4 runs: none). A paced loop needs a few percent of a core, so
-    preferring it costs the others little. As fast as possible it would take a whole core: then it runs
-    at normal priority. What FIFO cannot remove (the thread's /proc schedstat under the same load: no
-    run-queue wait left): the wait for the interpreter lock when the web server's thread holds it at the
-    wake-up, and the host taking the virtual CPU (steal)."""
-    tid = threading.get_native_id()
-    try:
-        if paced:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(LOOP_RT_PRIORITY))
-            return "fifo"
-        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
-        os.setpriority(os.PRIO_PROCESS, tid, 0)
-        return "normal"
-    except (AttributeError, OSError):
-        pass
-    if paced:
-        with contextlib.suppress(AttributeError, OSError):
-            os.setpriority(os.PRIO_PROCESS, tid, LOOP_NICE)
-            return "nice"
-    return "unchanged"
 
 
 class LiveLoop:
@@ -213,23 +163,14 @@ class LiveLoop:
         self._publish_period = 1.0 / publish_hz
         self._next_publish = 0.0
         # event log and alarms: written by the loop thread, read by any thread
-        self._events: deque[dict[str, Any]] = deque(maxlen=event_log_len)
-        self._next_event_id = 1
+        self.event_log = EventLog(event_log_len)
         self._alarms: list[Alarm] = []
         self._next_alarm_id = 1
         self._state_cache: tuple[tuple[int, int], float, str] | None = None
         self._alarm_lock = threading.Lock()
         # health
         self.speed: float | None = speed
-        self.overruns = 0
-        # (epoch s, machine s, lateness s): the wall clock time lets one line an overrun up with what the
-        # rest of the computer did then (the load benchmark compares it with the host's steal time)
-        self._overrun_log: deque[tuple[float, float, float]] = deque(maxlen=OVERRUN_LOG_LEN)
-        self.thread_priority = "unchanged"  # the loop thread's scheduling: fifo, nice, normal, unchanged
-        self.dropped_s = 0.0  # machine time never simulated because the loop was starved
-        self.ticks = 0
-        self._lateness: deque[float] = deque(maxlen=HEALTH_WINDOW_TICKS)
-        self._rtf_samples: deque[tuple[float, float, float]] = deque()  # (wall, machine, work) s
+        self.stats = HealthStats()
         self._machine_s = 0.0  # machine time advanced since the loop was made (never reset)
         self._work_s = 0.0  # wall time spent stepping, for the cost per step
         self._work_steps = 0
@@ -320,39 +261,15 @@ class LiveLoop:
         return self._scenario
 
     def health(self) -> dict[str, Any]:
-        """rtf: measured machine/wall time over the last 2 s (0 when not stepping); lateness of the
-        paced ticks (ms, None when not paced); overruns: ticks that woke more than one tick late, since
-        start; last_overruns: the latest OVERRUN_LOG_LEN of them, oldest first (``at``: Unix time s,
-        ``t_s``: machine time, ``late_ms``); dropped_s: machine time skipped after starvation; step_us:
-        wall cost per sample; busy: fraction of wall time spent stepping over the last 2 s (the loop's
-        utilisation)."""
-        lat = list(self._lateness)  # one C call: atomic under the GIL
-        rtf_s = list(self._rtf_samples)
-        rtf = busy = 0.0
-        if len(rtf_s) >= 2 and rtf_s[-1][0] > rtf_s[0][0]:
-            wall = rtf_s[-1][0] - rtf_s[0][0]
-            rtf = (rtf_s[-1][1] - rtf_s[0][1]) / wall
-            busy = (rtf_s[-1][2] - rtf_s[0][2]) / wall
-        p50 = p99 = None
-        if lat:
-            a = np.asarray(lat)
-            p50, p99 = (float(v) * 1e3 for v in np.percentile(a, [50.0, 99.0]))
+        """The loop's health figures (:meth:`app.live.health.HealthStats.figures`)."""
         steps = self._work_steps
-        return {
-            "rtf": rtf if self._stepping() else 0.0,
-            "busy": busy if self._stepping() else 0.0,
-            "speed": self.speed,
-            "lateness_p50_ms": p50,
-            "lateness_p99_ms": p99,
-            "overruns": self.overruns,
-            "last_overruns": [
-                {"at": at, "t_s": t_s, "late_ms": late * 1e3} for at, t_s, late in list(self._overrun_log)
-            ],
-            "thread_priority": self.thread_priority,
-            "dropped_s": self.dropped_s,
-            "ticks": self.ticks,
-            "step_us": self._work_s / steps * 1e6 if steps else None,
-        }
+        return self.stats.figures(stepping=self._stepping(), speed=self.speed,
+                                  step_us=self._work_s / steps * 1e6 if steps else None)  # fmt: skip
+
+    @property
+    def overruns(self) -> int:
+        """Ticks that woke more than one tick late, since the loop was made."""
+        return self.stats.overruns
 
     def alarms(self) -> list[dict[str, Any]]:
         """The loop's own alarms (a fault inside a step); the machine's are in the snapshot."""
@@ -361,20 +278,12 @@ class LiveLoop:
 
     def events(self, since: int = 0, limit: int | None = None) -> list[dict[str, Any]]:
         """Events with ``id > since``, oldest first (at most ``limit``, the oldest of them)."""
-        evs = list(self._events)  # atomic copy
-        if not evs:
-            return []
-        start = max(0, since - evs[0]["id"] + 1)  # ids are contiguous
-        out = evs[start:]
-        return out[:limit] if limit is not None else out
+        return self.event_log.since(since, limit)
 
     @property
     def event_ids(self) -> tuple[int, int]:
         """(oldest, newest) id in the log; (next, next − 1) when empty."""
-        evs = list(self._events)
-        if not evs:
-            return self._next_event_id, self._next_event_id - 1
-        return evs[0]["id"], evs[-1]["id"]
+        return self.event_log.ids
 
     # ================================================================================================
     # commands (any thread): validate here, apply in the loop thread, return the resulting state
@@ -558,7 +467,7 @@ class LiveLoop:
         while not self._stop:
             if (self.speed is not None) != paced:
                 paced = self.speed is not None
-                self.thread_priority = _set_thread_priority(paced)
+                self.stats.thread_priority = set_thread_priority(paced)
             try:
                 self._once()
             except Exception as exc:  # a bug in the loop itself: fault, keep serving the API
@@ -582,7 +491,7 @@ class LiveLoop:
             self._wait(min(self._next_tick, self._next_publish) - now)
             return
         late = now - self._next_tick
-        self._lateness.append(late)
+        self.stats.lateness.append(late)
         if late > BACKLOG_MAX_S:
             # starved for long (the OS or another thread held us): drop the backlog instead of a burst
             self._overrun(late)
@@ -597,20 +506,17 @@ class LiveLoop:
         self._tick_i = due
         if n > 0:
             self._timed_advance(n)
-        self.ticks += 1
-        self._rtf_samples.append((now, self._machine_s, self._work_s))
-        self._trim_rtf(now)
+        self.stats.tick(now, self._machine_s, self._work_s)
         if late > BACKLOG_MAX_S:
             t = time.perf_counter()
             # machine time is where it should have been at self._next_tick; the wall time since is lost
-            self.dropped_s += (t - self._next_tick) * (self.speed or 1.0)
+            self.stats.dropped_s += (t - self._next_tick) * (self.speed or 1.0)
             self._anchor(t)
         else:
             self._next_tick = self._anchor_wall + (due + 1) * TICK_S
 
     def _overrun(self, late_s: float) -> None:
-        self.overruns += 1
-        self._overrun_log.append((time.time(), self.sim.t_s, late_s))
+        self.stats.overrun(time.time(), self.sim.t_s, late_s)
 
     def _stepping(self) -> bool:
         return self.run_state == RUNNING or (self.run_state == FAULT and self._fault_left > 0)
@@ -626,14 +532,7 @@ class LiveLoop:
                 break
             if self.run_state not in (RUNNING, FAULT):
                 break
-        self.ticks += 1
-        self._rtf_samples.append((now, self._machine_s, self._work_s))
-        self._trim_rtf(now)
-
-    def _trim_rtf(self, now: float) -> None:
-        r = self._rtf_samples
-        while len(r) > 2 and r[0][0] < now - RTF_WINDOW_S:
-            r.popleft()
+        self.stats.tick(now, self._machine_s, self._work_s)
 
     def _wait(self, timeout: float) -> None:
         """Sleep up to ``timeout`` s, waking at once to apply a command."""
@@ -679,8 +578,7 @@ class LiveLoop:
 
     def _restart_health(self) -> None:
         self._anchor(time.perf_counter())
-        self._lateness.clear()
-        self._rtf_samples.clear()
+        self.stats.restart()
 
     def _set_run(self, state: str) -> None:
         if state != self.run_state:
@@ -855,9 +753,7 @@ class LiveLoop:
         self._append_event(self.sim.t_s, kind, detail)
 
     def _append_event(self, t_s: float, kind: str, detail: str) -> None:
-        self._events.append({"id": self._next_event_id, "t_s": float(t_s), "kind": kind, "detail": detail,
-                             "run_id": self.run_id})  # fmt: skip
-        self._next_event_id += 1
+        self.event_log.append(t_s, kind, detail, self.run_id)
 
     def _publish(self) -> None:
         """Take a snapshot for the readers (latest wins)."""
@@ -880,7 +776,6 @@ class LiveLoop:
 
 
 __all__ = [
-    "ACTIONS", "FAULT", "FINISHED", "PAUSED", "RUNNING", "RUN_STATES", "SPEED_RANGE", "STORED", "Alarm",
-    "LiveLoop", "LoopConflictError", "LoopError", "LoopUnavailableError", "jsonable", "merge_tuning",
-    "resolve_scenario",
+    "ACTIONS", "FAULT", "FINISHED", "PAUSED", "RUNNING", "RUN_STATES", "SPEED_RANGE", "LiveLoop",
+    "LoopConflictError", "LoopError", "LoopUnavailableError", "merge_tuning", "resolve_scenario",
 ]  # fmt: skip
