@@ -16,7 +16,7 @@ from .tuning import MODES, Tuning, TuningError
 
 def native_core() -> bool:
     """True when the per-sample modules run compiled by mypyc (setup.py), False when they run as the
-    plain Python they are written in. Both give bit-identical results (tests/test_native.py)."""
+    plain Python they are written in. Both give bit-identical results (tests/system/test_native.py)."""
     return not (_simulator.__file__ or "").endswith(".py")
 
 

@@ -20,7 +20,7 @@ import pytest
 
 import controller
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 if not controller.native_core():
     if os.environ.get("MILLFORCE_REQUIRE_NATIVE"):

@@ -23,7 +23,7 @@ from app.main import create_app
 from app.runs.store import RunStore
 from conftest import StepOverride
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 SERVER = """
 import sys

@@ -19,7 +19,7 @@ import pytest
 from app.cli.main import COMMAND_MODULES, build_parser, main
 from controller import builtin_names
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _run(*args: str, timeout: float = 120) -> subprocess.CompletedProcess[str]:
