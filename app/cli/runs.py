@@ -1,4 +1,4 @@
-"""CLI commands for scripted sessions, recorded runs, reports and sweeps (plugged into ``app.cli.main``).
+"""CLI commands for scripted sessions, recorded runs, reports and sweeps (plugged into :mod:`app.cli.main`).
 
     millforce session FILE [--live URL] [--seed N] [--out DIR] [--junit FILE]
     millforce record SCENARIO [--controller C] [--seed N] [--duration S] [--set NAME=VALUE ...]
@@ -15,18 +15,18 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 from typing import Any
 
+from app.cli.options import (
+    EXIT_ERROR,
+    EXIT_FAILED,
+    EXIT_OK,
+    add_set_flag,
+    fail,
+    parse_set,
+)
 from controller import MODES
-
-EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_ERROR = 0, 1, 2, 3
-
-
-def _err(cmd: str, msg: str, code: int = EXIT_USAGE) -> int:
-    print(f"millforce {cmd}: error: {msg}", file=sys.stderr)
-    return code
 
 
 def _runs_dir_arg(p: argparse.ArgumentParser) -> None:
@@ -43,7 +43,7 @@ def cmd_session(args: argparse.Namespace) -> int:
     try:
         session = load_session(resolve_session_path(args.file))
     except SessionError as exc:
-        return _err("session", str(exc))
+        return fail("session", str(exc))
     root = args.out or args.runs_dir
     try:
         if args.live:
@@ -54,9 +54,9 @@ def cmd_session(args: argparse.Namespace) -> int:
         else:
             report = run_session(session, seed=args.seed, runs_root=root, record=not args.no_record)
     except SessionError as exc:
-        return _err("session", str(exc))
+        return fail("session", str(exc))
     except ApiError as exc:
-        return _err("session", f"live server: {exc}", EXIT_ERROR)
+        return fail("session", f"live server: {exc}", EXIT_ERROR)
     for o in report.outcomes:
         if not o.passed or not args.quiet:
             print(o.line())
@@ -73,30 +73,17 @@ def cmd_session(args: argparse.Namespace) -> int:
 
 
 # -- record ----------------------------------------------------------------------------------------
-def _parse_set(specs: list[str]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for spec in specs:
-        k, sep, v = spec.partition("=")
-        if not sep:
-            raise ValueError(f"--set {spec!r}: expected NAME=VALUE")
-        try:
-            out[k.strip()] = json.loads(v)
-        except json.JSONDecodeError:
-            raise ValueError(f"--set {spec!r}: VALUE must be a number or a JSON list") from None
-    return out
-
-
 def cmd_record(args: argparse.Namespace) -> int:
     from app.runs.writer import record_result
     from controller import ScenarioError, TuningError, load_scenario, simulate
 
     try:
         sc = load_scenario(args.scenario)
-        sets = _parse_set(args.set or [])
+        sets = parse_set(args.set)
         sc = sc.with_tuning(**sets) if sets else sc
         res = simulate(sc, controller=args.controller, seed=args.seed, duration_s=args.duration)
     except (ScenarioError, TuningError, ValueError) as exc:
-        return _err("record", str(exc))
+        return fail("record", str(exc))
     run_id = record_result(res, args.runs_dir, kind="headless", label=args.label)
     m = res.metrics()
     print(f"{run_id}  rms_error_n={m['rms_error_n']:.4g}  "
@@ -148,7 +135,7 @@ def cmd_report(args: argparse.Namespace) -> int:
         runs = load_runs(args.runs, args.runs_dir)
     except RunNotFoundError as exc:
         hint = "give a run id from 'millforce runs' or a run folder"
-        return _err("report", f"no run {exc} ({hint})", EXIT_ERROR)
+        return fail("report", f"no run {exc} ({hint})", EXIT_ERROR)
     for p in write_report(runs, args.out):
         print(p)
     return EXIT_OK
@@ -192,7 +179,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         res = run_sweep(args.scenario, grid, seeds=args.seeds, jobs=args.jobs, controller=args.controller,
                         duration_s=args.duration, progress=prog.update if prog else None)  # fmt: skip
     except (SweepError, ScenarioError) as exc:
-        return _err("sweep", str(exc))
+        return fail("sweep", str(exc))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     for p in (write_csv(res, out / "sweep.csv"), write_points_csv(res, out / "points.csv"),
@@ -224,7 +211,7 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--controller", choices=MODES, help="controller mode (default: the scenario's)")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="noise seed (default 0)")
     p.add_argument("--duration", type=float, metavar="S", help="machine time to simulate (s)")
-    p.add_argument("--set", action="append", metavar="NAME=VALUE", help="tunable override, e.g. lam=0.99")
+    add_set_flag(p)
     p.add_argument("--label", help="free label stored with the run")
     _runs_dir_arg(p)
     p.set_defaults(func=cmd_record)
@@ -257,15 +244,3 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--y", metavar="AXIS", help="heatmap y axis (default: the second grid axis)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress line")
     p.set_defaults(func=cmd_sweep)
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Stand-alone entry (``python -m app.cli.runs``) until/unless ``app.cli.main`` dispatches here."""
-    parser = argparse.ArgumentParser(prog="millforce")
-    add_parser(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
-    return int(args.func(args))
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -178,7 +178,7 @@ def test_same_session_same_verdict_headless_and_live(tmp_path, server):
 
 
 def test_cli_session_live(tmp_path, server, capsys):
-    from app.cli.runs import main
+    from app.cli.main import main
 
     p = tmp_path / "s.toml"
     p.write_text(textwrap.dedent(SESSION))

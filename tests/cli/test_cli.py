@@ -117,7 +117,7 @@ def test_bad_scenario_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
 
 
 def test_command_modules_are_pluggable() -> None:
-    assert COMMAND_MODULES[0] == "app.cli.main"
+    assert COMMAND_MODULES[0] == "app.cli.serve"
     sub = next(a for a in build_parser()._actions if a.dest == "command")
     assert {"serve", "simulate", "scenarios"} <= set(sub.choices)  # type: ignore[arg-type]
 
@@ -223,3 +223,13 @@ def test_serve_wires_the_scene_and_the_runs_api(tmp_path):
         out, _ = proc.communicate(timeout=20)
     assert proc.returncode == 0, out
     assert "3D scene" in out and "stopped" in out
+
+
+def test_version_flag_prints_the_package_version(capsys) -> None:  # type: ignore[no-untyped-def]
+    import tomllib
+
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0
+    want = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]["version"]
+    assert capsys.readouterr().out.startswith(f"millforce {want}")

@@ -9,7 +9,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
-from app.cli.runs import main
+from app.cli.main import main
 from app.runs.report import DPI, estimates_figure, force_figure, load_runs, slide_figure, trace_p_figure
 from app.runs.store import RunStore
 from app.runs.writer import record_result

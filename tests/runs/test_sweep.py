@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
-from app.cli.runs import main
+from app.cli.main import main
 from app.runs.sweep import (
     SWEEP_METRICS,
     Progress,

@@ -10,7 +10,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from app.cli.runs import main
+from app.cli.main import main
 from app.runs.store import RunStore
 from app.sessions.format import SessionError, load_session
 from app.sessions.runner import run_session

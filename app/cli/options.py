@@ -1,0 +1,87 @@
+"""What every command shares: exit codes, the parser with one-line errors, the ``--set`` flag and its
+parser, and the parsers of ports and speeds."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from typing import Any, NoReturn
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_ERROR = 0, 1, 2, 3
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with a one-line error (no usage dump) and exit code 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+
+
+def fail(cmd: str, message: str, code: int = EXIT_USAGE) -> int:
+    """Print one line naming the problem; returns ``code`` (default: the usage exit code)."""
+    print(f"millforce {cmd}: error: {message}", file=sys.stderr)
+    return code
+
+
+def add_set_flag(p: argparse.ArgumentParser) -> None:
+    """The ``--set KEY=VALUE`` flag (repeatable) of every command that takes tunable overrides."""
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="tunable override, e.g. lam=0.99 or theta0=[0.1,0.1,10,10] (repeatable)")  # fmt: skip
+
+
+def parse_set(items: list[str] | None) -> dict[str, Any]:
+    """KEY=VALUE pairs: numbers, or JSON for lists (theta0=[0.1,0.1,10,10]). ValueError names the item."""
+    from controller.tuning import field_names
+
+    out: dict[str, Any] = {}
+    known = field_names()
+    for item in items or []:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ValueError(f"--set {item!r}: expected KEY=VALUE")
+        if key not in known:
+            raise ValueError(f"--set {key}: unknown tunable; known: {', '.join(known)}")
+        text = text.strip()
+        value: Any
+        try:
+            value = int(text)
+        except ValueError:
+            try:
+                value = float(text)
+            except ValueError:
+                try:
+                    value = json.loads(text)
+                except json.JSONDecodeError:
+                    raise ValueError(f"--set {key}: {text!r} is not a number or a JSON list") from None
+        out[key] = value
+    return out
+
+
+def parse_speed(text: str) -> float | None:
+    """'1', '0.5', … in [0.1, 10], or 'max' / 'none' for as fast as possible."""
+    from app.live.loop import SPEED_RANGE
+
+    if text.strip().lower() in ("max", "none", "asap"):
+        return None
+    lo, hi = SPEED_RANGE
+    try:
+        v = float(text)
+    except ValueError:
+        msg = f"must be a number in [{lo:g}, {hi:g}] or 'max', got {text!r}"
+        raise argparse.ArgumentTypeError(msg) from None
+    if not (math.isfinite(v) and lo <= v <= hi):
+        raise argparse.ArgumentTypeError(f"must lie in [{lo:g}, {hi:g}] (or 'max'), got {text}")
+    return v
+
+
+def parse_port(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a port number in [0, 65535], got {text!r}") from None
+    if not 0 <= v <= 65535:
+        raise argparse.ArgumentTypeError(f"must be a port number in [0, 65535], got {v}")
+    return v

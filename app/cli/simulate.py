@@ -1,0 +1,118 @@
+"""``millforce simulate`` (a scenario headless, its metrics, optionally its samples) and ``millforce
+scenarios`` (the built-in ones).
+
+    millforce simulate SCENARIO [--controller C] [--seed N] [--duration S] [--set KEY=VALUE ...]
+                       [--json] [--out DIR]
+    millforce scenarios
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from app.cli.options import EXIT_OK, add_set_flag, fail, parse_set
+from controller import MODES
+
+
+def _clean(obj: Any) -> Any:
+    from app.jsonvalues import jsonable
+
+    return jsonable(obj)
+
+
+def write_outputs(result: Any, out: Path) -> list[Path]:
+    """data.csv (one row per sample), metrics.json, events.csv in ``out``."""
+    from app.runs.writer import csv_lines
+
+    out.mkdir(parents=True, exist_ok=True)
+    names = list(result.data)
+    data = out / "data.csv"
+    with data.open("w", encoding="utf-8") as fh:
+        fh.write(",".join(names) + "\n")
+        fh.writelines(csv_lines(names, result.data))
+    metrics = out / "metrics.json"
+    metrics.write_text(json.dumps(_clean(result.metrics()), indent=2) + "\n", encoding="utf-8")
+    events = out / "events.csv"
+    with events.open("w", encoding="utf-8", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["t_s", "kind", "detail"])
+        for t_s, kind, detail in result.events:
+            w.writerow([repr(float(t_s)), kind, detail])
+    return [data, metrics, events]
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from controller import ScenarioError, TuningError, load_scenario, simulate
+
+    try:
+        overrides = parse_set(args.set)
+    except ValueError as exc:
+        return fail("simulate", str(exc))
+    try:
+        sc = load_scenario(args.scenario)
+    except ScenarioError as exc:
+        return fail("simulate", f"SCENARIO: {exc}")
+    if args.duration is not None and not (math.isfinite(args.duration) and 0 < args.duration <= 3600):
+        return fail("simulate", f"--duration: must lie in (0, 3600] s, got {args.duration:g}")
+    try:
+        sc.tuning.replace(**overrides)
+    except TuningError as exc:
+        return fail("simulate", f"--set {exc.field}: {exc}")
+    try:
+        result = simulate(sc, controller=args.controller, seed=args.seed, duration_s=args.duration,
+                          **overrides)
+    except TuningError as exc:
+        return fail("simulate", f"--set {exc.field}: {exc}")
+    except ValueError as exc:
+        return fail("simulate", str(exc))
+    metrics = _clean(result.metrics())
+    if args.out:
+        try:
+            paths = write_outputs(result, Path(args.out))
+        except OSError as exc:
+            return fail("simulate", f"--out: cannot write {args.out}: {exc.strerror or exc}")
+    if args.json:
+        print(json.dumps(metrics, separators=(", ", ": ")))
+    else:
+        n = len(result)
+        dur = n * sc.machine.ts_s
+        print(f"{sc.name}: {n} samples ({dur:g} s), controller {result.mode}, seed {args.seed}")
+        width = max((len(k) for k in metrics), default=0)
+        for k, v in metrics.items():
+            text = f"{v:.6g}" if isinstance(v, float) else json.dumps(v)
+            print(f"  {k:<{width}}  {text}")
+    if args.out and not args.json:
+        for p in paths:
+            print(f"wrote {p}")
+    return EXIT_OK
+
+
+def cmd_scenarios(args: argparse.Namespace) -> int:
+    from controller.scenario import describe_builtins
+
+    items = describe_builtins()
+    width = max((len(d["name"]) for d in items), default=0)
+    for d in items:
+        print(f"{d['name']:<{width}}  {d['description']}")
+    return EXIT_OK
+
+
+def add_parser(subparsers: Any) -> None:
+    """Register simulate and scenarios."""
+    p = subparsers.add_parser("simulate", help="run a scenario headless and print its metrics")
+    p.add_argument("scenario", metavar="SCENARIO", help="built-in scenario name or TOML path")
+    p.add_argument("--controller", choices=MODES, default=None, help="controller mode (default robust)")
+    p.add_argument("--seed", type=int, default=0, metavar="N", help="noise seed (default 0)")
+    p.add_argument("--duration", type=float, metavar="S", help="machine time (s; default: the scenario's)")
+    add_set_flag(p)
+    p.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
+    p.add_argument("--out", metavar="DIR", help="write data.csv, metrics.json and events.csv here")
+    p.set_defaults(func=cmd_simulate)
+
+    p = subparsers.add_parser("scenarios", help="list the built-in scenarios")
+    p.set_defaults(func=cmd_scenarios)
