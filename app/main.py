@@ -74,7 +74,7 @@ def create_app(
     ``runs``: serve the recorded runs in ``runs_root`` (default ``$MILLFORCE_RUNS_DIR`` or ``./runs``)
     and record the live loop on request. ``scene``: the viser 3D scene on ``viser_port``, loopback only.
     ``manage_loop``: start/stop the loop with the app (default: only when the app made the loop
-    itself). ``token``: access token for writes and the WebSocket (app/security.py; None: open, for
+    itself). ``token``: access token for writes and the WebSocket (app/api/security.py; None: open, for
     loopback). ``app.state`` holds ``loop``, ``runs`` (the RunsService or None), ``scene`` (the
     SlideScene or None) and ``urls`` (lines naming where runs and scene are, for the console)."""
     if loop is None:

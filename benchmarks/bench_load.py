@@ -1,4 +1,4 @@
-"""Load benchmark of the live service (a script, not a test; issue 7).
+"""Load benchmark of the live service (a script, not a test).
 
 Starts ``millforce serve`` at 1× real time in its own process on a free loopback port, then for
 ``--seconds`` (default 60) keeps ``--ws`` (default 8) WebSocket clients reading telemetry frames and
@@ -15,7 +15,7 @@ with the CPU time the host took from this virtual machine while the loop was lat
 ``--runs N`` repeats the run N times, each on a fresh server, and ends with a summary over all of them
 (overruns are rare events: one run says little about them).
 
-Targets (issue 7): real-time factor ≥ 0.99, zero overruns, REST p99 ≤ 20 ms, memory growth ≤ 10 MB.
+Targets: real-time factor ≥ 0.99, zero overruns, REST p99 ≤ 20 ms, memory growth ≤ 10 MB.
 """
 
 from __future__ import annotations

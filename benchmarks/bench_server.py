@@ -9,7 +9,7 @@ overruns during the run, the WebSocket frame rate and the REST latency p50/p99/m
 
     python benchmarks/bench_server.py [--seconds 20] [--rps 50] [--speed 1] [--json]
 
-Targets (issue 3): real-time factor 1.00 ± 0.01, zero overruns, REST p99 ≤ 10 ms.
+Targets: real-time factor 1.00 ± 0.01, zero overruns, REST p99 ≤ 10 ms.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Soak benchmark of the live service (a script, not a test; issue 7).
+"""Soak benchmark of the live service (a script, not a test).
 
 ``millforce serve`` at 1× for ``--seconds`` (default 600 = 10 minutes) with a dashboard-like load: one
 WebSocket client and ``--rps`` (default 5) REST requests per second. Samples the server's resident memory
@@ -8,7 +8,7 @@ leak), plus the real-time factor and overruns over the whole run.
 
     python benchmarks/bench_soak.py [--seconds 600] [--json]
 
-Target (issue 7): memory growth ≤ 10 MB.
+Target: memory growth ≤ 10 MB.
 """
 
 from __future__ import annotations

@@ -67,7 +67,7 @@ class Scenario:
     tuning: Tuning = field(default_factory=Tuning)
     schedule: tuple[ScheduleEvent, ...] = ()
     metrics: MetricsSpec = field(default_factory=MetricsSpec)
-    # overload limits and fault-detector thresholds (issue 7; controller/overload.py)
+    # overload limits and fault-detector thresholds (controller/overload.py)
     safety: SafetyParams = field(default_factory=SafetyParams)
 
     def with_tuning(self, **changes: Any) -> Scenario:

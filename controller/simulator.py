@@ -30,7 +30,7 @@ Controller = AdaptiveController | FixedGainController | OffController
 SPIKE_N: Final = 25.0  # size of an injected dynamometer spike
 INCLUSION_K: Final = 1.8  # coefficient scale of an injected hard inclusion
 ALARM_KEEP: Final = 100  # alarms kept in Simulator.alarms (the oldest acknowledged ones go first)
-# issue 7: what a detected fault raises — condition -> (alarm kind, reaction); spike: event only.
+# what a detected fault raises — condition -> (alarm kind, reaction); spike: event only.
 # stale and stuck also hold the controller's input (see Simulator.step); dropout is held by the controller.
 FAULT_ALARMS = {
     "dropout": ("sensor_fault", "message"),
@@ -69,7 +69,7 @@ class Simulator:
         self.machine = Machine(scenario.machine, scenario.workpiece, scenario.operating, self.rng)
         self.controller = make_controller(self.mode, self.tuning, self.ts_s)
         self.events: list[tuple[float, str, str]] = []
-        # issue 7: overload monitor and fault detectors (thresholds from the scenario's [safety] table)
+        # overload monitor and fault detectors (thresholds from the scenario's [safety] table)
         self.safety = scenario.safety
         self.overload = OverloadMonitor.from_params(self.safety)
         self.detectors = FaultDetectors(self.safety, self.ts_s, self.machine.samples_per_rev)
@@ -92,7 +92,7 @@ class Simulator:
         sched = self.scenario.schedule
         self._next_at = sched[0].at_s if sched else math.inf
         self.events.clear()
-        # issue 7: a new run forgets alarms and reactions
+        # a new run forgets alarms and reactions
         self.overload.reset()
         self.detectors.set_revolution(self.machine.samples_per_rev)
         self.detectors.reset(self.force_n)
@@ -118,7 +118,7 @@ class Simulator:
     def set_mode(self, mode: str) -> None:
         """Switch controller; the new one starts from the slide's present command (bumpless)."""
         check_mode(mode)
-        self.retracted = False  # an explicit mode choice ends a retract (issue 7)
+        self.retracted = False  # an explicit mode choice ends a retract
         if mode == self.mode:
             return
         self.mode = mode
@@ -150,7 +150,7 @@ class Simulator:
         f = self.force_n = m.step(u)
         self.k += 1
         self.t_s = self.k * self.ts_s
-        # issue 7: supervision, a few comparisons per sample (controller/faults.py, overload.py)
+        # supervision, a few comparisons per sample (controller/faults.py, overload.py)
         y = m.guide.position_um
         evs = self.detectors.update(f, m.ff_n, m.ffn_n, u, y, self._prev_slide_um, m.ae_mm)
         self._prev_slide_um = y
@@ -219,7 +219,7 @@ class Simulator:
         f.refresh()
         self.log("fault", fault)
 
-    # -- alarms and reactions (issue 7) --------------------------------------------------------
+    # -- alarms and reactions --------------------------------------------------------
     def _on_detected(self, evs: list[tuple[str, str]]) -> None:
         """Log detector events, raise the alarms of FAULT_ALARMS, update the input hold."""
         active = self.detectors.active
@@ -320,7 +320,7 @@ class Simulator:
             "scenario": self.scenario.name, "seed": self.seed,
             "faults": m.faults.names() + (["stuck"] if m.guide.stuck else []),
             "estimators": None, "active": None, "design": None,
-            # issue 7: what the detectors see (not the injected truth in "faults") and the alarms
+            # what the detectors see (not the injected truth in "faults") and the alarms
             "faults_detected": sorted(self.detectors.active),
             "alarms": [dict(a) for a in self.alarms],
             "feed_hold": self._feed_held is not None, "retracted": self.retracted,

@@ -1,5 +1,5 @@
 """Fault injection (``POST /api/faults``) and the loop-health watch that turns a lagging loop into an
-alarm (issue 7). Alarm acknowledgement is ``POST /api/alarms/ack`` in routes_control.
+alarm. Alarm acknowledgement is ``POST /api/alarms/ack`` in routes_control.
 
 Faults: the machine faults of :func:`controller.Simulator.inject_fault` (``dropout``, ``stale``,
 ``spike``, ``stuck``, ``tool_breakage``, ``inclusion``, ``clear``) and ``lag``, which stalls the loop

@@ -39,7 +39,7 @@ class Server:
         self.host = host
         self.port: int = self.sock.getsockname()[1]
         # No permessage-deflate: compressing 30 telemetry frames a second per client cost the event loop
-        # more CPU than the loop thread can spare on 2 cores (load benchmark: overruns); the frames are
+        # more CPU than the loop thread can spare on 2 cores (overruns in benchmarks/bench_load.py); the frames are
         # a few kB, nothing for loopback or a LAN.
         config = uvicorn.Config(app, log_level=log_level, timeout_graceful_shutdown=1, lifespan="on",
                                 ws_ping_interval=None, ws_per_message_deflate=False)  # fmt: skip

@@ -23,7 +23,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     from app.main import create_app
     from controller import ScenarioError, TuningError
 
-    token = resolve_token(args.token)  # issue 7: --token or MILLFORCE_TOKEN
+    token = resolve_token(args.token)  # --token or MILLFORCE_TOKEN
     try:
         check_bind(args.host, token)  # a non-loopback host needs a token
     except SecurityError as exc:

@@ -13,9 +13,9 @@ LOOP_NICE = -10  # its nice value where FIFO is refused but a negative nice is n
 def set_thread_priority(paced: bool) -> str:
     """Scheduling of the calling (loop) thread, where the OS allows it (Linux, root or CAP_SYS_NICE);
     returns what was set. Paced: real-time FIFO priority LOOP_RT_PRIORITY, else nice LOOP_NICE, else
-    unchanged. On 2 cores a woken loop thread at normal priority queued behind the web server's and the
-    clients' threads for up to ~13 ms, with every server thread idle: a missed tick (load benchmark,
-    8 runs: 4 overruns; with FIFO, 4 runs: none). A paced loop needs a few percent of a core, so
+    unchanged. On 2 cores a woken loop thread at normal priority can queue behind the web server's and the
+    clients' threads for more than a tick, with every server thread idle: a missed tick
+    (benchmarks/bench_load.py measures it). A paced loop needs a few percent of a core, so
     preferring it costs the others little. As fast as possible it would take a whole core: then it runs
     at normal priority. What FIFO cannot remove (the thread's /proc schedstat under the same load: no
     run-queue wait left): the wait for the interpreter lock when the web server's thread holds it at the

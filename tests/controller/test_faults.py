@@ -1,5 +1,5 @@
 """Each injected fault is detected (event), shown (snapshot) and handled as documented; the detectors
-raise nothing on healthy runs; the loop-health judgement (issue 7)."""
+raise nothing on healthy runs; the loop-health judgement."""
 
 from __future__ import annotations
 

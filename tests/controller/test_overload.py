@@ -1,4 +1,4 @@
-"""OverloadMonitor semantics and the three overload reactions in the simulator (issue 7)."""
+"""OverloadMonitor semantics and the three overload reactions in the simulator."""
 
 from __future__ import annotations
 

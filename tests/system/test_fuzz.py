@@ -1,5 +1,5 @@
 """Fuzz of the whole API from its OpenAPI schema (schemathesis) against a real uvicorn server on
-loopback (issue 7): valid and invalid inputs for every operation; no 5xx, every refusal a 4xx with a
+loopback: valid and invalid inputs for every operation; no 5xx, every refusal a 4xx with a
 message, and the loop still runs in real time afterwards. Bounded: a few examples per operation and
 generation mode, about 30 s in all on the shared 2-core machine."""
 

@@ -1,4 +1,4 @@
-"""No data lost (issue 7): a live recording survives a crash of the loop, a Ctrl-C (SIGINT) and a hard
+"""No data lost: a live recording survives a crash of the loop, a Ctrl-C (SIGINT) and a hard
 kill (SIGKILL) of the serving process. What was recorded up to then is readable and indexed.
 
 The serving process is the real service composed as ``millforce serve`` composes it, plus the runs

@@ -1,4 +1,4 @@
-"""Safety invariants at every sample over random scenarios, tunings and fault sequences (issue 7):
+"""Safety invariants at every sample over random scenarios, tunings and fault sequences:
 the command is finite and within ±travel, the slide stays within the machine's travel, the estimators
 stay finite, alarms and detected faults show in the snapshot. Short runs (≤ 0.3 s, ≤ 30 examples)."""
 
