@@ -14,9 +14,10 @@ from __future__ import annotations
 import os
 from collections.abc import AsyncIterator, Callable, Sequence
 from contextlib import asynccontextmanager
-from typing import Protocol
+from typing import Any, Protocol
 
 from fastapi import APIRouter, FastAPI
+from fastapi.openapi.utils import get_openapi
 
 from app import version
 from app.api import (
@@ -29,7 +30,8 @@ from app.api import (
     routes_static,
     routes_telemetry,
 )
-from app.api.security import install_security
+from app.api.schemas import ERROR_RESPONSES
+from app.api.security import SAFE_METHODS, install_security
 from app.live.loop import LiveLoop
 from controller import Scenario
 
@@ -55,6 +57,23 @@ class _Closer:
 
     def stop(self) -> None:
         self._fn()
+
+
+def _openapi(app: FastAPI, *, guarded: bool) -> dict[str, Any]:
+    """The OpenAPI document with the access token declared as a bearer scheme (the Authorize button of
+    /docs); with a token set, every write operation requires it."""
+    if app.openapi_schema is None:
+        schema = get_openapi(title=app.title, version=app.version, summary=app.summary, routes=app.routes)
+        bearer = {"type": "http", "scheme": "bearer",
+                  "description": "the access token of `millforce serve --token` (writes, the WebSocket)"}
+        schema.setdefault("components", {})["securitySchemes"] = {"bearerToken": bearer}
+        if guarded:
+            for ops in schema["paths"].values():
+                for method, op in ops.items():
+                    if method.upper() not in SAFE_METHODS:
+                        op["security"] = [{"bearerToken": []}]
+        app.openapi_schema = schema
+    return app.openapi_schema
 
 
 def create_app(
@@ -129,6 +148,9 @@ def create_app(
         summary="Adaptive cutting-force control on a simulated milling machine: the live service",
         version=version(),
         lifespan=lifespan,
+        docs_url=None,  # routes_static serves /docs from the installed Swagger UI (no CDN)
+        redoc_url=None,
+        responses=ERROR_RESPONSES,
     )
     app.state.loop = loop
     app.state.runs = runs_service
@@ -139,5 +161,6 @@ def create_app(
     for r in (*routers, *extra_routers):
         app.include_router(r)
     app.include_router(routes_static.router)
+    app.openapi = lambda: _openapi(app, guarded=token is not None)  # type: ignore[method-assign]
     app.mount("/", routes_static.static_files(), name="static")  # last: it answers every other path
     return app

@@ -6,6 +6,8 @@ from typing import Any
 
 from fastapi import APIRouter, Request
 
+from app.api.schemas import SceneOut
+
 
 def make_router(scene: Any) -> APIRouter:
     """``scene``: an :class:`app.scene.viser_scene.SlideScene` (anything with ``port`` and ``url``).
@@ -15,7 +17,7 @@ def make_router(scene: Any) -> APIRouter:
     names 127.0.0.1 whatever address the API itself listens on."""
     router = APIRouter(tags=["scene"])
 
-    @router.get("/api/scene")
+    @router.get("/api/scene", response_model=SceneOut)
     def scene_info(request: Request) -> dict[str, Any]:
         """The URL of the 3D scene (an iframe target) and its port."""
         return {"url": f"http://127.0.0.1:{scene.port}/", "port": scene.port, "loopback_only": True}

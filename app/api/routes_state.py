@@ -7,6 +7,7 @@ from typing import Annotated
 from fastapi import APIRouter, Query, Response
 
 from app.api.deps import JSONText, LoopDep
+from app.api.schemas import ChannelsOut, EventsOut, ScenariosOut
 from app.live.ring import RING_CHANNELS
 from controller.scenario import describe_builtins
 
@@ -22,14 +23,16 @@ async def get_state(loop: LoopDep) -> Response:
     return Response(loop.state_json(), media_type="application/json")
 
 
-@router.get("/channels", response_class=JSONText, summary="The channels of a sample")
+@router.get("/channels", response_class=JSONText, summary="The channels of a sample",
+            responses={200: {"model": ChannelsOut}})
 def get_channels(loop: LoopDep) -> JSONText:
     """Every telemetry field in order, with its unit, dtype, "no value" marker and label, and the
     controller's sample time ``ts_s`` (s)."""
     return JSONText({"ts_s": loop.scenario.machine.ts_s, "channels": [c.as_dict() for c in RING_CHANNELS]})
 
 
-@router.get("/events", response_class=JSONText, summary="The event log")
+@router.get("/events", response_class=JSONText, summary="The event log",
+            responses={200: {"model": EventsOut}})
 async def get_events(
     loop: LoopDep,
     since: Annotated[int, Query(ge=0, description="return events with id > since")] = 0,
@@ -40,7 +43,8 @@ async def get_events(
     return JSONText({"events": evs, "oldest_id": oldest, "newest_id": newest})
 
 
-@router.get("/scenarios", response_class=JSONText, summary="Built-in scenarios")
+@router.get("/scenarios", response_class=JSONText, summary="Built-in scenarios",
+            responses={200: {"model": ScenariosOut}})
 def get_scenarios() -> JSONText:
     global _scenarios_cache
     if _scenarios_cache is None:  # parsing every TOML file costs a few ms; they are package data

@@ -1,8 +1,9 @@
-"""Browser files: the dashboard (package ``static``) and the chart library from its installed package.
+"""Browser files: the dashboard (package ``static``), the chart library and the API documentation page
+from their installed packages.
 
 Both are located with importlib.resources, so they are served from a non-editable ``pip install .``
 as well as from a checkout. Third-party browser code is never copied into the repository (DESIGN §1):
-uPlot comes from the ``uplot-python`` package, where pip put it.
+uPlot comes from the ``uplot-python`` package, Swagger UI from ``swagger-ui-bundle``, where pip put them.
 """
 
 from __future__ import annotations
@@ -10,8 +11,9 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
-from fastapi import APIRouter, HTTPException
-from fastapi.responses import FileResponse
+from fastapi import APIRouter, HTTPException, Request
+from fastapi.openapi.docs import get_swagger_ui_html
+from fastapi.responses import FileResponse, HTMLResponse
 from fastapi.staticfiles import StaticFiles
 
 router = APIRouter(tags=["static"], include_in_schema=False)
@@ -37,6 +39,32 @@ def uplot_file(name: str) -> FileResponse:
     if not path.is_file():
         raise HTTPException(404, f"{name} is not in the installed uplot package")
     return FileResponse(path, media_type=UPLOT_FILES[name])
+
+
+SWAGGER_FILES = {"swagger-ui-bundle.js": "text/javascript", "swagger-ui.css": "text/css",
+                 "favicon-32x32.png": "image/png"}  # fmt: skip
+
+
+@router.get("/vendor/swagger-ui/{name}")
+def swagger_file(name: str) -> FileResponse:
+    """Swagger UI's script, style sheet and icon, from the installed ``swagger-ui-bundle`` package."""
+    import swagger_ui_bundle
+
+    if name not in SWAGGER_FILES:
+        raise HTTPException(404, f"no such file: {name}")
+    path = Path(swagger_ui_bundle.swagger_ui_path) / name
+    if not path.is_file():
+        raise HTTPException(404, f"{name} is not in the installed swagger-ui-bundle package")
+    return FileResponse(path, media_type=SWAGGER_FILES[name])
+
+
+@router.get("/docs")
+def docs(request: Request) -> HTMLResponse:
+    """The interactive API documentation, served without a CDN (it works offline)."""
+    return get_swagger_ui_html(openapi_url=request.app.openapi_url, title="millforce API",
+                               swagger_js_url="/vendor/swagger-ui/swagger-ui-bundle.js",
+                               swagger_css_url="/vendor/swagger-ui/swagger-ui.css",
+                               swagger_favicon_url="/vendor/swagger-ui/favicon-32x32.png")  # fmt: skip
 
 
 def static_files() -> StaticFiles:

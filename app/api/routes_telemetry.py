@@ -12,6 +12,7 @@ from fastapi import APIRouter, Query, WebSocket, WebSocketDisconnect
 from fastapi.responses import Response
 
 from app.api.deps import JSONText, LoopDep, LoopWsDep, dumps
+from app.api.schemas import TelemetryOut
 from app.live.loop import LiveLoop
 from app.live.ring import FIELDS, column_list
 from app.runs.writer import csv_lines
@@ -49,7 +50,8 @@ def columns(loop: LiveLoop, since: int, every: int, fields: tuple[str, ...], lim
     return out
 
 
-@router.get("/api/telemetry", response_class=JSONText, summary="Columnar samples after a sequence number")
+@router.get("/api/telemetry", response_class=JSONText, summary="Columnar samples after a sequence number",
+            responses={200: {"model": TelemetryOut}})
 def get_telemetry(
     loop: LoopDep,
     since: Annotated[int, Query(ge=0, description="samples with seq > since")] = 0,

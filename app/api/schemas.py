@@ -132,3 +132,84 @@ class SpeedIn(Strict):
     factor: Annotated[float, Field(ge=SPEED_RANGE[0], le=SPEED_RANGE[1], strict=True)] | None = Field(
         description="real-time factor, or null for as fast as possible"
     )
+
+
+# -- responses: the documented shapes (OpenAPI), which the client's types follow -------------------------
+class ErrorItem(BaseModel):
+    """One refusal: the field it concerns (None: the request as a whole), a message for people, the
+    allowed range or values where there is one, pydantic's location and error type, the input given."""
+
+    field: str | None
+    message: str
+    type: str
+    allowed: str | None = None
+    loc: list[str | int] | None = None
+    input: Any = None
+
+
+class ErrorBody(BaseModel):
+    """Every 4xx/5xx body of the API (app/api/errors.py)."""
+
+    detail: list[ErrorItem]
+
+
+class ChannelOut(BaseModel):
+    name: str
+    unit: str
+    dtype: Literal["float", "bool", "int"]
+    no_value: float | None
+    label: str
+
+
+class ChannelsOut(BaseModel):
+    """The channels of a sample in telemetry order and the controller's sample time ``ts_s`` (s)."""
+
+    ts_s: float
+    channels: list[ChannelOut]
+
+
+class EventOut(BaseModel):
+    id: int
+    t_s: float
+    kind: str
+    detail: str
+    run_id: int
+
+
+class EventsOut(BaseModel):
+    events: list[EventOut]
+    oldest_id: int
+    newest_id: int
+
+
+class ScenarioInfo(BaseModel):
+    name: str
+    description: str
+
+
+class ScenariosOut(BaseModel):
+    scenarios: list[ScenarioInfo]
+
+
+class SceneOut(BaseModel):
+    """Where the dashboard finds the viser scene (its own port, loopback only)."""
+
+    url: str
+    port: int
+    loopback_only: bool
+
+
+class TelemetryOut(BaseModel):
+    """Columnar samples: ``seq`` and one list per asked field (docs/api.md), plus the ring's bounds."""
+
+    model_config = ConfigDict(extra="allow")
+
+    seq: list[int]
+    oldest_seq: int
+    newest_seq: int
+    more: bool
+
+
+ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
+    422: {"model": ErrorBody, "description": "Invalid input: the field, a message and the allowed range"},
+}

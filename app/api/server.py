@@ -38,9 +38,9 @@ class Server:
         self.sock = bind(host, port)
         self.host = host
         self.port: int = self.sock.getsockname()[1]
-        # No permessage-deflate: compressing 30 telemetry frames a second per client cost the event loop
-        # more CPU than the loop thread can spare on 2 cores (overruns in benchmarks/bench_load.py); the frames are
-        # a few kB, nothing for loopback or a LAN.
+        # No permessage-deflate: compressing 30 telemetry frames a second per client costs the event
+        # loop more CPU than the loop thread can spare on 2 cores (benchmarks/bench_load.py shows the
+        # overruns); the frames are a few kB, nothing for loopback or a LAN.
         config = uvicorn.Config(app, log_level=log_level, timeout_graceful_shutdown=1, lifespan="on",
                                 ws_ping_interval=None, ws_per_message_deflate=False)  # fmt: skip
         self.server = uvicorn.Server(config)
