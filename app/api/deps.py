@@ -6,7 +6,7 @@ import json
 from typing import Annotated, Any
 
 from fastapi import Depends, Request, WebSocket
-from fastapi.responses import Response
+from fastapi.responses import JSONResponse
 
 from app.live.loop import LiveLoop
 
@@ -29,11 +29,10 @@ def dumps(obj: Any) -> str:
     return json.dumps(obj, separators=(",", ":"), allow_nan=False, ensure_ascii=False)
 
 
-class JSONText(Response):
+class JSONText(JSONResponse):
     """A JSON response encoded with :func:`json.dumps` directly: FastAPI's ``jsonable_encoder`` walks
-    every element in Python and is far too slow for columns of thousands of samples."""
-
-    media_type = "application/json"
+    every element in Python and is far too slow for columns of thousands of samples. A JSONResponse,
+    so the OpenAPI schema documents its body as JSON (the shapes routes declare in ``responses``)."""
 
     def render(self, content: Any) -> bytes:
         return dumps(content).encode("utf-8")

@@ -1,7 +1,8 @@
 """Fuzz of the whole API from its OpenAPI schema (schemathesis) against a real uvicorn server on
-loopback: valid and invalid inputs for every operation; no 5xx, every refusal a 4xx with a
-message, and the loop still runs in real time afterwards. Bounded: a few examples per operation and
-generation mode, about 30 s in all on the shared 2-core machine."""
+loopback: valid and invalid inputs for every operation; no 5xx, every refusal a 4xx with a message,
+every body shaped as the schema documents it for its status, and the loop still runs in real time
+afterwards. Bounded: a few examples per operation and generation mode, about 30 s in all on the
+shared 2-core machine."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ import schemathesis
 from hypothesis import HealthCheck, given, settings
 from hypothesis.errors import Unsatisfiable
 from schemathesis import GenerationMode
+from schemathesis.specs.openapi.checks import response_schema_conformance
 
 EXAMPLES = {GenerationMode.POSITIVE: 6, GenerationMode.NEGATIVE: 6}
 SKIP_PATHS = {"/ws/telemetry"}  # not HTTP; the WebSocket is covered by test_security and test_server
@@ -39,6 +41,10 @@ def fuzz_operation(op: Any, mode: GenerationMode, n: int, url: str, seen: list[t
         resp = case.call(base_url=url, timeout=15)
         code = resp.status_code
         seen.append((op.label, code))
+        try:  # the body has the shape the schema documents for this status (where it documents one)
+            case.validate_response(resp, checks=(response_schema_conformance,))
+        except Exception as exc:  # schemathesis reports a failed check as an exception (group)
+            failures.append(f"{op.label} → {code}: body does not match the schema: {str(exc)[:300]}")
         if code >= 500:
             failures.append(f"{op.label} → {code}: {resp.text[:200]}")
         elif code >= 400:
