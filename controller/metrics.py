@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -10,7 +11,7 @@ import numpy as np
 from .cutting import mean_force_per_rev
 
 if TYPE_CHECKING:
-    from .simulate import SimulationResult
+    from .scenario import Scenario
 
 SMOOTH_S = 0.01  # the smoothed force for overshoot and settling: a further 10 ms centred mean
 
@@ -23,14 +24,14 @@ def _smooth(x: np.ndarray, n: int) -> np.ndarray:
     return np.convolve(pad, k, mode="valid")
 
 
-def reachable_band(result: SimulationResult, every: int = 25) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(index, min_n, max_n): steady force range over the travel, from the force model, every N-th
-    sample (the workpiece, operating point and travel as they were at that sample)."""
-    sc = result.scenario
+def reachable_band(sc: Scenario, d: Mapping[str, np.ndarray],
+                   every: int = 25) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    """(index, min_n, max_n): steady force range over the travel of scenario ``sc``, from the force model,
+    every N-th sample of the per-sample arrays ``d`` (the workpiece, operating point and travel as they
+    were at that sample: ``nominal_ae_mm``, ``ap_mm``, ``fz_mm``, ``k_scale``)."""
     cut = sc.machine.cutting
     travel = sc.tuning.travel_um
-    d = result.data
-    idx = np.arange(0, len(result), every)
+    idx = np.arange(0, len(d["t_s"]), every)
     lo = np.empty(len(idx))
     hi = np.empty(len(idx))
     ys = np.linspace(-travel, travel, 9) * 1e-3
@@ -41,11 +42,11 @@ def reachable_band(result: SimulationResult, every: int = 25) -> tuple[np.ndarra
     return idx, lo, hi
 
 
-def compute_metrics(result: SimulationResult) -> dict[str, Any]:
-    """RMS error after the transient (and after the step), step peak deviation %, overshoot %, 2 % and
-    5 % settling time of the smoothed force, fraction of time saturated, mean force, reachability."""
-    d = result.data
-    sc = result.scenario
+def compute_metrics(sc: Scenario, d: Mapping[str, np.ndarray], *, controller: str,
+                    seed: int) -> dict[str, Any]:  # fmt: skip
+    """Figures of merit of the per-sample arrays ``d`` of a run of scenario ``sc``: RMS error after the
+    transient (and after the step), step peak deviation %, overshoot %, 2 % and 5 % settling time of the
+    smoothed force, fraction of time saturated, mean force, reachability."""
     t = d["t_s"]
     f = d["force_n"]
     ref = d["reference_n"]
@@ -55,8 +56,8 @@ def compute_metrics(result: SimulationResult) -> dict[str, Any]:
     finite = np.isfinite(f)
     out: dict[str, Any] = {
         "scenario": sc.name,
-        "controller": result.mode,
-        "seed": result.seed,
+        "controller": controller,
+        "seed": seed,
         "duration_s": float(t[-1]) if len(t) else 0.0,
         "rms_error_n": _rms(err[after & finite]),
         "mean_force_n": float(np.mean(f[after & finite])) if np.any(after & finite) else math.nan,
@@ -95,7 +96,7 @@ def compute_metrics(result: SimulationResult) -> dict[str, Any]:
         out["overshoot_pct"] = None
     for pct in (2, 5):
         out[f"settling_{pct}pct_s"] = _settling(t[seg], fs[seg], ref[seg], pct / 100.0)
-    idx, lo, hi = reachable_band(result)
+    idx, lo, hi = reachable_band(sc, d)
     refs = ref[idx]
     ok = (refs >= lo) & (refs <= hi)
     consider = t[idx] >= sc.metrics.transient_s

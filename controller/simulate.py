@@ -35,7 +35,17 @@ class SimulationResult:
         raise AttributeError(name)
 
     def metrics(self) -> dict[str, Any]:
-        return compute_metrics(self)
+        return compute_metrics(self.scenario, self.data, controller=self.mode, seed=self.seed)
+
+    def to_frame(self) -> Any:
+        """The per-sample arrays as a pandas DataFrame, one column per channel (needs pandas:
+        ``pip install 'millforce[frame]'``)."""
+        try:
+            import pandas as pd
+        except ImportError as exc:
+            msg = "SimulationResult.to_frame needs pandas: pip install 'millforce[frame]'"
+            raise ImportError(msg) from exc
+        return pd.DataFrame(self.data)
 
     def __len__(self) -> int:
         return len(self.data["t_s"])

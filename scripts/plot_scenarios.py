@@ -28,7 +28,7 @@ def plot_scenario(name: str, out: Path, seed: int) -> Path:
     for j, mode in enumerate(MODES):
         r = simulate(sc, controller=mode, seed=seed, duration_s=duration)
         m = r.metrics()
-        idx, lo, hi = reachable_band(r)
+        idx, lo, hi = reachable_band(sc, r.data)
         ax = axes[0][j]
         ax.fill_between(r.t_s[idx], lo, hi, color="tab:green", alpha=0.12, label="reachable")
         ax.plot(r.t_s, r.force_n, lw=0.8, label="F mean/rev")

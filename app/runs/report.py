@@ -72,7 +72,7 @@ def reach_band(run: RecordedRun) -> tuple[np.ndarray, np.ndarray, np.ndarray] | 
     if not all(k in d for k in needed) or not len(run):
         return None
     try:
-        from controller import SimulationResult, load_scenario, scenario_from_dict
+        from controller import load_scenario, scenario_from_dict
         from controller.metrics import reachable_band
 
         c = run.config
@@ -80,9 +80,8 @@ def reach_band(run: RecordedRun) -> tuple[np.ndarray, np.ndarray, np.ndarray] | 
         sc = scenario_from_dict(sd, name=c.get("scenario")) if sd else load_scenario(c["scenario"])
         if isinstance(c.get("tuning"), dict):
             sc = sc.with_tuning(**{k: v for k, v in c["tuning"].items() if k in sc.tuning.as_dict()})
-        res = SimulationResult(sc, str(c.get("controller", "robust")), int(c.get("seed") or 0), d)
         every = max(25, len(run) // 2000)
-        idx, lo, hi = reachable_band(res, every=every)
+        idx, lo, hi = reachable_band(sc, d, every=every)
         return d["t_s"][idx], lo, hi
     except Exception:  # an unknown or changed scenario just means no band on the plot
         return None

@@ -70,7 +70,7 @@ class SessionReport:
 def samples_from_result(result: SimulationResult) -> Samples:
     """Samples of a headless run; the reachable band from the force model every 25th sample."""
     d = result.data
-    idx, lo, hi = reachable_band(result)
+    idx, lo, hi = reachable_band(result.scenario, d)
     return Samples(
         t_s=d["t_s"], force_n=d["force_n"], reference_n=d["reference_n"],
         saturated=d["saturated"].astype(bool),

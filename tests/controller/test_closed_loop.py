@@ -45,3 +45,14 @@ def test_frozen_loop_matches_designed_transfer_function(theta, d, wn, xi):
     _, y = signal.dlsim((num, den, TS), ref)
     assert np.max(np.abs(force - y[:, 0])) <= 1e-9 * max(1.0, np.max(np.abs(y)))
     assert force[2400] == pytest.approx(2.0, rel=1e-3)  # unity DC gain
+
+
+def test_result_as_a_data_frame_has_every_channel() -> None:
+    pd = pytest.importorskip("pandas")
+    from controller import FIELDS, simulate
+
+    res = simulate("demo", controller="robust", duration_s=0.01)
+    frame = res.to_frame()
+    assert isinstance(frame, pd.DataFrame) and tuple(frame.columns) == FIELDS and len(frame) == len(res)
+    for f in FIELDS:
+        np.testing.assert_array_equal(frame[f].to_numpy(), res.data[f])

@@ -42,7 +42,7 @@ def test_force_figure_holds_force_reference_and_band(runs):
         assert np.array_equal(ref.get_ydata(), res.reference_n)
         [band] = by_gid(ax, "reachable")
         # the band's top edge is the model's reachable maximum (independently from controller.metrics)
-        _, _, hi = reachable_band(res)
+        _, _, hi = reachable_band(res.scenario, res.data)
         ys = band.get_paths()[0].vertices[:, 1]
         assert ys.max() == pytest.approx(hi.max(), rel=1e-9)
         assert res.scenario.name in ax.get_title() and res.mode in ax.get_title()

@@ -56,15 +56,36 @@ def imported_modules(*packages: str) -> dict[str, str]:
     return found
 
 
+def top_level_imports(*packages: str) -> set[str]:
+    """Third-party modules imported at module level (not inside a function) in ``packages``."""
+    found: set[str] = set()
+    for pkg in packages:
+        for f in sorted((ROOT / pkg).rglob("*.py")):
+            for node in ast.parse(f.read_text(encoding="utf-8")).body:
+                if isinstance(node, ast.Import):
+                    found |= {a.name.split(".")[0] for a in node.names}
+                elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                    found.add(node.module.split(".")[0])
+    return found
+
+
 def test_every_import_of_the_package_comes_with_a_plain_install():
-    deps = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
-    available = installed_by(deps)
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    available = installed_by(project["dependencies"])
+    # an optional feature (an extra other than test) may import its library inside the function only
+    features = [r for name, reqs in project["optional-dependencies"].items() if name != "test" for r in reqs]
+    optional = installed_by(features)
     providers = md.packages_distributions()
     modules = imported_modules("app", "controller")
     assert {"numpy", "fastapi", "viser"} <= set(modules)  # the scan sees imports at all
+    eager = top_level_imports("app", "controller")
+
+    def provided(m: str, by: set[str]) -> bool:
+        return any(canonicalize_name(d) in by for d in providers.get(m, []))
+
     missing = {
         m: where for m, where in modules.items()
-        if not any(canonicalize_name(d) in available for d in providers.get(m, []))
+        if not provided(m, available) and (m in eager or not provided(m, optional))
     }  # fmt: skip
     assert not missing, f"imported but not brought in by [project].dependencies: {missing}"
 
