@@ -92,17 +92,8 @@ def cmd_record(args: argparse.Namespace) -> int:
 
 
 # -- runs ------------------------------------------------------------------------------------------
-def _fmt(v: Any, nd: int = 4) -> str:
-    if v is None:
-        return "-"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if isinstance(v, float):
-        return f"{v:.{nd}g}"
-    return str(v)
-
-
 def cmd_runs(args: argparse.Namespace) -> int:
+    from app.runs.report import format_value
     from app.runs.store import RunStore
 
     store = RunStore(args.runs_dir)
@@ -118,7 +109,7 @@ def cmd_runs(args: argparse.Namespace) -> int:
     rows = [[r.id, r.kind, r.scenario, r.controller, r.seed, r.started_at[:19], r.duration_s, r.status,
              r.verdict, r.metrics.get("rms_error_n"), r.metrics.get("saturated_fraction"),
              r.metrics.get("reachable")] for r in runs]  # fmt: skip
-    cells = [cols, *[[_fmt(v) for v in row] for row in rows]]
+    cells = [cols, *[[format_value(v, missing="-") for v in row] for row in rows]]
     widths = [max(len(c[i]) for c in cells) for i in range(len(cols))]
     for c in cells:
         print("  ".join(s.ljust(w) for s, w in zip(c, widths, strict=True)).rstrip())

@@ -87,6 +87,13 @@ def reach_band(run: RecordedRun) -> tuple[np.ndarray, np.ndarray, np.ndarray] | 
         return None
 
 
+def _column(ax: Any, run: RecordedRun, which: str = "major") -> None:
+    """Title, time axis and grid of one run's axes."""
+    ax.set_title(run_title(run), fontsize=9)
+    ax.set_xlabel("t (s)")
+    ax.grid(alpha=0.3, which=which)
+
+
 def _grid(n_runs: int, rows: int, title: str) -> tuple[Figure, np.ndarray]:
     fig, axes = plt.subplots(rows, n_runs, figsize=(COLUMN_W_IN * n_runs, ROW_H_IN * rows + 0.6),
                              sharex="col", sharey="row", squeeze=False, layout="constrained")  # fmt: skip
@@ -109,9 +116,7 @@ def force_figure(runs: Sequence[RecordedRun]) -> Figure:
         ax.plot(d["t_s"][::k], d["force_n"][::k], color="tab:blue", lw=0.8, label="force F", gid="force")
         ax.plot(d["t_s"][::k], d["reference_n"][::k], color="k", ls="--", lw=1.0, label="reference",
                 gid="reference")  # fmt: skip
-        ax.set_title(run_title(run), fontsize=9)
-        ax.set_xlabel("t (s)")
-        ax.grid(alpha=0.3)
+        _column(ax, run)
     axes[0][0].set_ylabel("force (N)")
     axes[0][0].legend(fontsize=7, loc="lower right")
     return fig
@@ -129,9 +134,7 @@ def slide_figure(runs: Sequence[RecordedRun]) -> Figure:
         travel = float((run.config.get("tuning") or {}).get("travel_um", 200.0))
         for sgn in (1, -1):
             ax.axhline(sgn * travel, color="tab:red", ls=":", lw=1.0, gid="travel")
-        ax.set_title(run_title(run), fontsize=9)
-        ax.set_xlabel("t (s)")
-        ax.grid(alpha=0.3)
+        _column(ax, run)
     axes[0][0].set_ylabel("slide (µm)")
     axes[0][0].legend(fontsize=7, loc="lower right")
     return fig
@@ -176,9 +179,7 @@ def trace_p_figure(runs: Sequence[RecordedRun]) -> Figure:
             ax.semilogy(d["t_s"][::k], tr[::k], color="tab:brown", lw=0.8, gid="trace_p")
         else:
             _no_estimator(ax, run)
-        ax.set_title(run_title(run), fontsize=9)
-        ax.set_xlabel("t (s)")
-        ax.grid(alpha=0.3, which="both")
+        _column(ax, run, which="both")
     axes[0][0].set_ylabel("trace P")
     return fig
 
@@ -197,9 +198,10 @@ def metrics_table(runs: Sequence[RecordedRun]) -> tuple[list[str], list[list[Any
     return header, rows
 
 
-def _fmt(v: Any) -> str:
+def format_value(v: Any, missing: str = "–") -> str:
+    """A metric for a table: 4 significant digits, yes/no for flags, ``missing`` for None."""
     if v is None:
-        return "–"
+        return missing
     if isinstance(v, bool):
         return "yes" if v else "no"
     if isinstance(v, float):
@@ -228,12 +230,13 @@ def write_report(runs: Sequence[RecordedRun], out: str | Path) -> list[Path]:
         w.writerows([[("" if v is None else v) for v in row] for row in rows])
     written.append(p)
     md = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    md += ["| " + " | ".join(_fmt(v) for v in row) + " |" for row in rows]
+    md += ["| " + " | ".join(format_value(v) for v in row) + " |" for row in rows]
     p = outdir / "metrics.md"
     p.write_text("\n".join(md) + "\n", encoding="utf-8")
     written.append(p)
     th = "".join(f"<th>{html.escape(h)}</th>" for h in header)
-    trs = "".join("<tr>" + "".join(f"<td>{html.escape(_fmt(v))}</td>" for v in row) + "</tr>" for row in rows)
+    cell = "<td>{}</td>".format
+    trs = "".join("<tr>" + "".join(cell(html.escape(format_value(v))) for v in row) + "</tr>" for row in rows)
     imgs = "".join(f'<h2>{n}</h2><img src="{n}.png" alt="{n}">' for n in FIGURES)
     p = outdir / "metrics.html"
     p.write_text(f"<!doctype html><meta charset='utf-8'><title>millforce report</title>"
