@@ -61,17 +61,21 @@ class _Closer:
 
 def _openapi(app: FastAPI, *, guarded: bool) -> dict[str, Any]:
     """The OpenAPI document with the access token declared as a bearer scheme (the Authorize button of
-    /docs); with a token set, every write operation requires it."""
+    /docs; with a token set, every write operation requires it), and the JSON bodies of JSONText
+    routes documented as JSON (their declared shape, or any JSON value)."""
     if app.openapi_schema is None:
         schema = get_openapi(title=app.title, version=app.version, summary=app.summary, routes=app.routes)
         bearer = {"type": "http", "scheme": "bearer",
                   "description": "the access token of `millforce serve --token` (writes, the WebSocket)"}
         schema.setdefault("components", {})["securitySchemes"] = {"bearerToken": bearer}
-        if guarded:
-            for ops in schema["paths"].values():
-                for method, op in ops.items():
-                    if method.upper() not in SAFE_METHODS:
-                        op["security"] = [{"bearerToken": []}]
+        for ops in schema["paths"].values():
+            for method, op in ops.items():
+                if guarded and method.upper() not in SAFE_METHODS:
+                    op["security"] = [{"bearerToken": []}]
+                for resp in op.get("responses", {}).values():
+                    body = resp.get("content", {}).get("application/json", {}).get("schema")
+                    if body is not None and body.get("type") == "string":  # a JSONText body is JSON
+                        del body["type"]
         app.openapi_schema = schema
     return app.openapi_schema
 

@@ -6,7 +6,7 @@ import json
 from typing import Annotated, Any
 
 from fastapi import Depends, Request, WebSocket
-from fastapi.responses import JSONResponse
+from fastapi.responses import Response
 
 from app.live.loop import LiveLoop
 
@@ -29,10 +29,12 @@ def dumps(obj: Any) -> str:
     return json.dumps(obj, separators=(",", ":"), allow_nan=False, ensure_ascii=False)
 
 
-class JSONText(JSONResponse):
+class JSONText(Response):
     """A JSON response encoded with :func:`json.dumps` directly: FastAPI's ``jsonable_encoder`` walks
-    every element in Python and is far too slow for columns of thousands of samples. A JSONResponse,
-    so the OpenAPI schema documents its body as JSON (the shapes routes declare in ``responses``)."""
+    every element in Python and is far too slow for columns of thousands of samples. (FastAPI
+    documents a non-JSONResponse body as a string; app.main's OpenAPI document corrects that.)"""
+
+    media_type = "application/json"
 
     def render(self, content: Any) -> bytes:
         return dumps(content).encode("utf-8")
