@@ -9,7 +9,7 @@ overruns during the run, the WebSocket frame rate and the REST latency p50/p99/m
 
     python benchmarks/bench_server.py [--seconds 20] [--rps 50] [--speed 1] [--json]
 
-Targets (issue 3): real-time factor 1.00 ± 0.01, zero overruns, REST p99 ≤ 10 ms.
+Targets: real-time factor 1.00 ± 0.01, zero overruns, REST p99 ≤ 10 ms.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ def start_server(speed: str, extra: list[str] | None = None) -> tuple[subprocess
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     # -P: the installed millforce (with its compiled core), not the checkout's plain-Python sources
-    cmd = [sys.executable, "-P", "-m", "app.cli", "serve", "--port", str(port), "--speed", speed]
+    cmd = [sys.executable, "-P", "-m", "app.cli.main", "serve", "--port", str(port), "--speed", speed]
     cmd += extra or []
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

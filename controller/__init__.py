@@ -4,6 +4,7 @@ Pure numerics (numpy, scipy, the standard library): no clocks, threads, web or v
 """
 
 from . import simulator as _simulator
+from .channels import CHANNELS, NO_ESTIMATOR, Channel
 from .design import DesignError, RSTDesign, pole_placement
 from .poles import am_at_one, desired_poles
 from .rls import RLS
@@ -15,12 +16,12 @@ from .tuning import MODES, Tuning, TuningError
 
 def native_core() -> bool:
     """True when the per-sample modules run compiled by mypyc (setup.py), False when they run as the
-    plain Python they are written in. Both give bit-identical results (tests/test_native.py)."""
+    plain Python they are written in. Both give bit-identical results (tests/system/test_native.py)."""
     return not (_simulator.__file__ or "").endswith(".py")
 
 
 __all__ = [
-    "FIELDS", "MODES", "RLS", "DesignError", "RSTDesign", "Scenario", "ScenarioError",
-    "SimulationResult", "Simulator", "Tuning", "TuningError", "am_at_one", "builtin_names",
+    "CHANNELS", "FIELDS", "MODES", "NO_ESTIMATOR", "RLS", "Channel", "DesignError", "RSTDesign", "Scenario",
+    "ScenarioError", "SimulationResult", "Simulator", "Tuning", "TuningError", "am_at_one", "builtin_names",
     "desired_poles", "load_scenario", "native_core", "pole_placement", "scenario_from_dict", "simulate",
 ]  # fmt: skip
