@@ -904,6 +904,7 @@ class LiveLoop:
         snap["seq"] = self.ring.written
         snap["run_id"] = self.run_id
         snap["t_s"] = sim.t_s
+        snap["ts_s"] = sim.ts_s
         snap["duration_s"] = sim.scenario.duration_s
         snap["run"] = self.run_state  # in the snapshot, so that run and the values agree
         self._snapshot = jsonable(snap)

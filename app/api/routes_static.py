@@ -7,12 +7,17 @@ uPlot comes from the ``uplot-python`` package, where pip put it.
 
 from __future__ import annotations
 
+import mimetypes
 from importlib import resources
 from pathlib import Path
 
 from fastapi import APIRouter, HTTPException
 from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
+
+# the dashboard is ES modules, which browsers run only when served with a JavaScript type (a host's
+# mimetypes table may map .js to something else, e.g. text/plain from a Windows registry)
+mimetypes.add_type("text/javascript", ".js")
 
 router = APIRouter(tags=["static"], include_in_schema=False)
 
@@ -40,5 +45,5 @@ def uplot_file(name: str) -> FileResponse:
 
 
 def static_files() -> StaticFiles:
-    """The dashboard at ``/`` (index.html for the directory)."""
+    """The dashboard at ``/`` (index.html for the directory, its modules under ``/js/``)."""
     return StaticFiles(directory=package_dir("static"), html=True)

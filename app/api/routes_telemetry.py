@@ -15,7 +15,7 @@ from fastapi.responses import Response
 from controller.tuning import TuningError
 
 from ..loop import LiveLoop
-from ..ring import FIELDS, column_list
+from ..ring import BOOL_FIELDS, FIELDS, INT_FIELDS, column_list
 from .deps import JSONText, LoopDep, LoopWsDep, dumps
 
 router = APIRouter(tags=["telemetry"])
@@ -48,6 +48,34 @@ def columns(loop: LiveLoop, since: int, every: int, fields: tuple[str, ...], lim
     last = int(seq[-1]) if len(seq) else max(since, loop.ring.oldest - 1)
     out["more"] = newest - last >= every
     return out
+
+
+# unit of each telemetry field by its name's suffix ("" for flags, indices and the dimensionless θ, P)
+UNIT_SUFFIXES = {"_s": "s", "_mm": "mm", "_um": "µm", "_n": "N"}
+CHANNEL_LABELS = {
+    "t_s": "machine time", "x_mm": "path position", "reference_n": "reference force",
+    "force_n": "mean force per revolution", "ff_n": "feed force", "ffn_n": "feed-normal force",
+    "command_um": "slide command", "slide_um": "slide position", "saturated": "slide at a travel limit",
+    "active": "active estimator", "trace_p": "trace P (active)", "trace_p0": "trace P (E0)",
+    "trace_p1": "trace P (E1)", "reach_min_n": "reachable force, min", "reach_max_n": "reachable force, max",
+    "run_id": "run",
+}  # fmt: skip
+
+
+def channel(name: str) -> dict[str, Any]:
+    """One telemetry field: name, unit, JSON type, the value standing for "none", a label."""
+    unit = next((u for suffix, u in UNIT_SUFFIXES.items() if name.endswith(suffix)), "")
+    dtype = "bool" if name in BOOL_FIELDS else "int" if name in INT_FIELDS else "float"
+    est, _, par = name.removeprefix("theta").partition("_")
+    label = CHANNEL_LABELS.get(name) or f"θ {par} ({'E' + est if est else 'active'})"
+    return {"name": name, "unit": unit, "dtype": dtype, "no_value": None, "label": label}
+
+
+@router.get("/api/channels", response_class=JSONText, summary="The telemetry channels and the sample time")
+def get_channels(loop: LoopDep) -> JSONText:
+    """{"ts_s": controller sample time (s), "channels": [{name, unit, dtype, no_value, label}, …]} for
+    every field of /api/telemetry, in its order; no_value: null (a missing value is sent as null)."""
+    return JSONText({"ts_s": loop.scenario.machine.ts_s, "channels": [channel(f) for f in FIELDS]})
 
 
 @router.get("/api/telemetry", response_class=JSONText, summary="Columnar samples after a sequence number")

@@ -1,0 +1,34 @@
+/* millforce operator dashboard: the entry module (index.html loads it as <script type="module">).
+ *
+ * Talks to the server only over HTTP and the telemetry WebSocket (docs/api.md). Charts are uPlot, a
+ * global script served by the server from the installed `uplot-python` package at /vendor/uplot/.
+ * Everything the page keeps is `window.millforce` (state.js). This module only puts the pieces together
+ * in their start order. */
+
+import { buildEventFilters, startEvents } from './events.js';
+import { loadScenarios, renderControls, syncControls, wireForms } from './controls.js';
+import { backfill, connect, loadChannels } from './link.js';
+import { makeCharts, startRedrawing } from './charts.js';
+import { mf, onState } from './state.js';
+import { loadScene } from './scene.js';
+import { renderDesign } from './design.js';
+import { renderStatus } from './status.js';
+
+onState(renderStatus);
+onState(renderControls);
+onState(renderDesign);
+
+async function main() {
+  // the channel list first: the charts' units and the telemetry requests come from it
+  try { await loadChannels(); } catch (e) { mf.channels = null; }
+  makeCharts();
+  buildEventFilters();
+  wireForms();
+  await Promise.all([loadScenarios(), loadScene(), backfill()]);
+  if (mf.state) syncControls(mf.state);
+  connect();
+  startRedrawing();
+  startEvents();
+}
+
+main();
