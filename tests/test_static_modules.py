@@ -70,13 +70,21 @@ def test_every_module_is_reached_from_the_entry_and_every_import_resolves() -> N
 
 
 def test_package_data_ships_every_dashboard_file() -> None:
-    """setuptools expands each package-data pattern with glob in the package's directory."""
+    """Each file under static/ belongs to the deepest listed package holding it, and one of that package's
+    package-data patterns matches it (setuptools expands them with glob in the package's directory)."""
     conf = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
-    assert "static" in conf["packages"]
-    shipped = {p for pattern in conf["package-data"]["static"] for p in STATIC.glob(pattern) if p.is_file()}
-    wanted = {p for p in STATIC.rglob("*") if p.is_file() and "__pycache__" not in p.parts
-              and p.name != "__init__.py"}  # fmt: skip
-    assert wanted - shipped == set(), sorted(str(p.relative_to(STATIC)) for p in wanted - shipped)
+    packages = {ROOT.joinpath(*name.split(".")): name for name in conf["packages"]}
+    missing = []
+    for path in STATIC.rglob("*"):
+        if not path.is_file() or "__pycache__" in path.parts or path.name == "__init__.py":
+            continue
+        owner = max((d for d in packages if path.is_relative_to(d)), key=lambda d: len(d.parts), default=None)
+        assert owner is not None and owner.is_relative_to(STATIC), f"{path}: in no listed package"
+        if path.parent != owner:  # setuptools ships a sub-folder only as a deprecated fallback
+            missing.append(f"{path.relative_to(ROOT)}: its folder is not in [tool.setuptools] packages")
+        elif not any(path in set(owner.glob(p)) for p in conf["package-data"].get(packages[owner], [])):
+            missing.append(f"{path.relative_to(ROOT)}: no package-data pattern of {packages[owner]}")
+    assert missing == [], "\n".join(missing)
 
 
 def test_channels_list_the_telemetry_fields_and_the_sample_time(client: TestClient) -> None:
