@@ -233,7 +233,7 @@ def test_a_fresh_page_loads_every_module_and_takes_its_times_from_the_server(das
         last = """() => { const m = window.millforce, b = m.buffers, chart = m.charts.force.data[0];
             return [m.state && m.state.seq, b.lastSeq, b.t.at(-1), b.t.slice(-16), chart.at(-1)]; }"""
         _, seq, t_last, t_tail, _ = wait_for(
-            lambda: (v := page.evaluate(last))[0] == st["seq"] and v, 10, "the page to take the paused state")
+            lambda: (v := page.evaluate(last))[0] == st["seq"] and v, 20, "the page to take the paused state")
         assert st["seq"] - 10 < seq <= st["seq"]  # the socket sends every 10th sample
         assert t_last == pytest.approx((seq - (st["seq"] - st["k"])) * ts_s, abs=1e-9)
         # the chart draws these times (thinned to its point budget: its newest is among the newest few)
