@@ -175,76 +175,6 @@ def test_charts_receive_live_data(dash: Dash) -> None:
     assert lim == pytest.approx(st["tuning"]["travel_um"])
 
 
-def test_a_fresh_page_loads_every_module_and_takes_its_times_from_the_server(dash: Dash) -> None:
-    """A new page: every ES module under static/js is served (JavaScript type, no 4xx/5xx in the network
-    log, no console error), its backfill spans the chart window in the server's samples (ts_s), the
-    hints that are times are the server's step counts times ts_s, and the time axis is the server's
-    clock: the newest sample at seq is at (seq − (state.seq − state.k)) · ts_s."""
-    responses: list[Any] = []
-    errors: list[str] = []
-    sockets: list[str] = []
-    page = dash.browser.new_page(viewport={"width": 1280, "height": 800})
-    page.on("response", responses.append)
-    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-    page.on("pageerror", lambda e: errors.append(f"uncaught: {e}"))
-    page.on("websocket", lambda ws: sockets.append(ws.url))
-    paused = False
-    try:
-        page.goto(dash.url + "/?scene=off", timeout=60_000)
-        wait_for(lambda: page.evaluate("() => window.millforce.conn") == "live", 20, "the websocket")
-        wait_for(lambda: page.evaluate("() => window.millforce.charts.force.data[0].length") > 10, 10,
-                 "samples in the force chart")  # fmt: skip
-        failed = [(r.status, r.url) for r in responses if r.status >= 400]
-        assert failed == [], failed
-        modules = {r.url.rsplit("/", 1)[-1]: r for r in responses if "/js/" in r.url}
-        on_disk = {p.name for p in (Path(__file__).parent.parent / "static" / "js").glob("*.js")}
-        assert set(modules) == on_disk, (sorted(modules), sorted(on_disk))  # all imported, all found
-        for name, r in modules.items():
-            mime = r.headers["content-type"].split(";")[0]
-            assert mime in {"text/javascript", "application/javascript"}, (name, mime)
-
-        status, chans = http_json(dash.url + "/api/channels")
-        assert status == 200
-        ts_s = chans["ts_s"]
-        assert page.evaluate("() => window.millforce.tsS") == ts_s
-        # the backfill asked for the chart window (the page's default, from its select) before the state's seq
-        st0 = next(r for r in responses if r.url.endswith("/api/state")).json()
-        assert st0["ts_s"] == ts_s
-        tel = next(r for r in responses if "/api/telemetry?" in r.url)
-        query = dict(p.split("=", 1) for p in tel.url.split("?", 1)[1].split("&"))
-        window_s = float(page.input_value("#in-window"))
-        assert int(query["since"]) == max(0, st0["seq"] - round(window_s / ts_s)), (query, st0["seq"])
-        # only channels the server lists are asked for, on the socket as over REST
-        names = {c["name"] for c in chans["channels"]}
-        for url in (tel.url, sockets[0]):
-            asked = urllib.parse.unquote(url.split("fields=", 1)[1].split("&", 1)[0]).split(",")
-            assert "t_s" in asked and set(asked) <= names, url
-        # hints that are times: step counts × ts_s
-        st = dash.state()
-        want_step = f"1 step = {ts_s * 1e3:g} ms"
-        assert want_step in (page.text_content("#rg-steps") or ""), page.text_content("#rg-steps")
-        want_reset = f"every {st['tuning']['reset_steps'] * ts_s * 1e3:.1f} ms"
-        assert want_reset in (page.text_content("#reset-ms") or ""), page.text_content("#reset-ms")
-
-        # the time axis: with the loop paused the newest charted sample stands still
-        assert http_json(dash.url + "/api/run", "POST", {"action": "pause"})[0] == 200
-        paused = True
-        st = wait_for(lambda: (s := dash.state())["run"] == "paused" and s, 5, "the loop to pause")
-        last = """() => { const m = window.millforce, b = m.buffers, chart = m.charts.force.data[0];
-            return [m.state && m.state.seq, b.lastSeq, b.t.at(-1), b.t.slice(-16), chart.at(-1)]; }"""
-        _, seq, t_last, t_tail, _ = wait_for(
-            lambda: (v := page.evaluate(last))[0] == st["seq"] and v, 20, "the page to take the paused state")
-        assert st["seq"] - 10 < seq <= st["seq"]  # the socket sends every 10th sample
-        assert t_last == pytest.approx((seq - (st["seq"] - st["k"])) * ts_s, abs=1e-9)
-        # the chart draws these times (thinned to its point budget: its newest is among the newest few)
-        wait_for(lambda: page.evaluate(last)[4] in t_tail, 5, "the chart to draw the newest samples")
-        assert errors == [], errors
-    finally:
-        if paused:
-            http_json(dash.url + "/api/run", "POST", {"action": "resume"})
-        page.close()
-
-
 def test_changing_wn_in_the_form_changes_the_server(dash: Dash) -> None:
     page = dash.page
     before = dash.state()["tuning"]["wn_rad_s"]
@@ -468,3 +398,76 @@ def test_the_step_form_allows_what_the_server_allows(dash: Dash) -> None:
     page.evaluate("() => document.querySelector('#in-steps').form.requestSubmit()")
     wait_for(lambda: str(MAX_STEP) in (page.text_content("#err-run") or ""), 3, "the page's range message")
     page.fill("#in-steps", "50")
+
+
+def test_a_fresh_page_loads_every_module_and_takes_its_times_from_the_server(dash: Dash) -> None:
+    """Last in the file: a second page costs the shared one CPU, and on a busy machine a page that falls
+    behind works through a backlog of socket frames. A new page: every ES module under static/js is
+    served (JavaScript type, no 4xx/5xx in the network log, no console error), its backfill spans the
+    chart window in the server's samples (ts_s), the hints that are times are the server's step counts
+    times ts_s, and the time axis is the server's clock: the newest sample at seq is at
+    (seq − (state.seq − state.k)) · ts_s."""
+    responses: list[Any] = []
+    errors: list[str] = []
+    sockets: list[str] = []
+    page = dash.browser.new_page(viewport={"width": 1280, "height": 800})
+    page.on("response", responses.append)
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda e: errors.append(f"uncaught: {e}"))
+    page.on("websocket", lambda ws: sockets.append(ws.url))
+    paused = False
+    try:
+        page.goto(dash.url + "/?scene=off", timeout=60_000)
+        wait_for(lambda: page.evaluate("() => window.millforce.conn") == "live", 20, "the websocket")
+        wait_for(lambda: page.evaluate("() => window.millforce.charts.force.data[0].length") > 10, 10,
+                 "samples in the force chart")  # fmt: skip
+        failed = [(r.status, r.url) for r in responses if r.status >= 400]
+        assert failed == [], failed
+        modules = {r.url.rsplit("/", 1)[-1]: r for r in responses if "/js/" in r.url}
+        on_disk = {p.name for p in (Path(__file__).parent.parent / "static" / "js").glob("*.js")}
+        assert set(modules) == on_disk, (sorted(modules), sorted(on_disk))  # all imported, all found
+        for name, r in modules.items():
+            mime = r.headers["content-type"].split(";")[0]
+            assert mime in {"text/javascript", "application/javascript"}, (name, mime)
+
+        status, chans = http_json(dash.url + "/api/channels")
+        assert status == 200
+        ts_s = chans["ts_s"]
+        assert page.evaluate("() => window.millforce.tsS") == ts_s
+        # the backfill asked for the chart window (the page's default, from its select) before the state's seq
+        st0 = next(r for r in responses if r.url.endswith("/api/state")).json()
+        assert st0["ts_s"] == ts_s
+        tel = next(r for r in responses if "/api/telemetry?" in r.url)
+        query = dict(p.split("=", 1) for p in tel.url.split("?", 1)[1].split("&"))
+        window_s = float(page.input_value("#in-window"))
+        assert int(query["since"]) == max(0, st0["seq"] - round(window_s / ts_s)), (query, st0["seq"])
+        # only channels the server lists are asked for, on the socket as over REST
+        names = {c["name"] for c in chans["channels"]}
+        for url in (tel.url, sockets[0]):
+            asked = urllib.parse.unquote(url.split("fields=", 1)[1].split("&", 1)[0]).split(",")
+            assert "t_s" in asked and set(asked) <= names, url
+        # hints that are times: step counts × ts_s
+        st = dash.state()
+        want_step = f"1 step = {ts_s * 1e3:g} ms"
+        assert want_step in (page.text_content("#rg-steps") or ""), page.text_content("#rg-steps")
+        want_reset = f"every {st['tuning']['reset_steps'] * ts_s * 1e3:.1f} ms"
+        assert want_reset in (page.text_content("#reset-ms") or ""), page.text_content("#reset-ms")
+
+        # the time axis: with the loop paused (or its finite scenario finished) the newest sample stands still
+        if dash.state()["run"] == "running":
+            assert http_json(dash.url + "/api/run", "POST", {"action": "pause"})[0] == 200
+            paused = True
+        st = wait_for(lambda: (s := dash.state())["run"] in {"paused", "finished"} and s, 5, "a standstill")
+        last = """() => { const m = window.millforce, b = m.buffers, chart = m.charts.force.data[0];
+            return [m.state && m.state.seq, b.lastSeq, b.t.at(-1), b.t.slice(-16), chart.at(-1)]; }"""
+        _, seq, t_last, t_tail, _ = wait_for(
+            lambda: (v := page.evaluate(last))[0] == st["seq"] and v, 20, "the page to take the paused state")
+        assert st["seq"] - 10 < seq <= st["seq"]  # the socket sends every 10th sample
+        assert t_last == pytest.approx((seq - (st["seq"] - st["k"])) * ts_s, abs=1e-9)
+        # the chart draws these times (thinned to its point budget: its newest is among the newest few)
+        wait_for(lambda: page.evaluate(last)[4] in t_tail, 5, "the chart to draw the newest samples")
+        assert errors == [], errors
+    finally:
+        if paused:
+            http_json(dash.url + "/api/run", "POST", {"action": "resume"})
+        page.close()
