@@ -8,6 +8,7 @@ uPlot comes from the ``uplot-python`` package, Swagger UI from ``swagger-ui-bund
 
 from __future__ import annotations
 
+import mimetypes
 from importlib import resources
 from pathlib import Path
 
@@ -15,6 +16,10 @@ from fastapi import APIRouter, HTTPException, Request
 from fastapi.openapi.docs import get_swagger_ui_html
 from fastapi.responses import FileResponse, HTMLResponse
 from fastapi.staticfiles import StaticFiles
+
+# the dashboard is ES modules, which browsers run only when served with a JavaScript type (a host's
+# mimetypes table may map .js to something else, e.g. text/plain from a Windows registry)
+mimetypes.add_type("text/javascript", ".js")
 
 router = APIRouter(tags=["static"], include_in_schema=False)
 
@@ -68,5 +73,5 @@ def docs(request: Request) -> HTMLResponse:
 
 
 def static_files() -> StaticFiles:
-    """The dashboard at ``/`` (index.html for the directory)."""
+    """The dashboard at ``/`` (index.html for the directory, its modules under ``/js/``)."""
     return StaticFiles(directory=package_dir("static"), html=True)
