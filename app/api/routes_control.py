@@ -34,7 +34,8 @@ def put_scenario(body: ScenarioIn, loop: LoopDep) -> JSONText:
     assert spec is not None  # the schema requires one of them
     sc, explicit_tuning, explicit_mode = resolve_scenario(spec)
     return JSONText(
-        loop.set_scenario(sc, explicit_tuning=explicit_tuning, explicit_mode=explicit_mode, seed=body.seed)
+        loop.set_scenario(sc, explicit_tuning=explicit_tuning, explicit_mode=explicit_mode, seed=body.seed,
+                          source=spec)
     )
 
 

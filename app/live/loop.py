@@ -177,6 +177,9 @@ class LiveLoop:
         self.run_id = 0
         self.run_state = RUNNING if running else PAUSED
         self._fault_left = 0
+        # what the scenario was made from (a built-in name, a TOML path or an inline table; None: a
+        # Scenario object), stored with a live recording so its metrics can be recomputed later
+        self.scenario_source: str | Mapping[str, Any] | None = scenario if isinstance(scenario, str) else None
         self._install(Simulator(sc, mode=mode or sc.mode, seed=seed), log=False)
         self._anchor(time.perf_counter())
         self._publish()
@@ -325,11 +328,12 @@ class LiveLoop:
         explicit_tuning: Collection[str] | None = None,
         explicit_mode: bool = True,
         seed: int | None = None,
+        source: str | Mapping[str, Any] | None = None,
     ) -> dict[str, Any]:
         """Switch to another scenario: a new simulator from t = 0. The user's tuning is kept except for
         the keys the scenario sets (``explicit_tuning``; None: take all of the scenario's tuning); the
         user's mode is kept unless the scenario sets one (``explicit_mode``). The run state is kept
-        (``finished`` and ``fault`` become ``paused``)."""
+        (``finished`` and ``fault`` become ``paused``). ``source``: what the scenario was made from."""
         if seed is not None and not (isinstance(seed, int) and seed >= 0):
             raise TuningError("seed", seed, "a whole number ≥ 0")
 
@@ -337,6 +341,7 @@ class LiveLoop:
             tuning = merge_tuning(self.sim.tuning, scenario.tuning, explicit_tuning)
             mode = scenario.mode if explicit_mode else self.sim.mode
             sim = Simulator(scenario, mode=mode, seed=self.sim.seed if seed is None else seed, tuning=tuning)
+            self.scenario_source = source
             self._install(sim, log=True)
             self._clear_fault()
             if self.run_state in (FINISHED, FAULT):

@@ -1,16 +1,17 @@
 """The live recorder: every sample of the loop's ring buffer (not the decimated UI stream) copied to a
-run folder by a polling thread, with figures of merit accumulated as it goes."""
+run folder by a polling thread; its figures of merit are computed from the recorded samples when it
+stops, by the definition headless runs use (:mod:`app.runs.metrics`)."""
 
 from __future__ import annotations
 
-import math
 import os
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from app.runs.store import runs_dir
+from app.runs.metrics import recorded_metrics, scenario_of
+from app.runs.store import read_csv_columns, runs_dir
 from app.runs.writer import RunRecorder
 from controller.channels import FIELDS
 
@@ -24,61 +25,6 @@ LIVE_COLUMNS = ("seq", *FIELDS, "reach_min_n", "reach_max_n", "run_id")
 
 
 LIVE_POLL_S = 0.05  # the ring keeps 60 s of machine time: even at 30× real time this loses nothing
-
-
-class LiveStats:
-    """Figures of merit of a live recording, accumulated batch by batch (O(1) memory, any length):
-    force error RMS and max, mean force, saturated fraction, reachability over the sampled band."""
-
-    def __init__(self) -> None:
-        self.n = 0
-        self.n_finite = 0
-        self.sum_sq = 0.0
-        self.max_abs_err = 0.0
-        self.sum_f = 0.0
-        self.n_sat = 0
-        self.n_reach_ok = 0
-        self.max_abs_cmd = 0.0
-        self.t0: float | None = None
-        self.t1: float | None = None
-
-    def add(self, batch: Mapping[str, np.ndarray]) -> None:
-        f = np.asarray(batch["force_n"], dtype=float)
-        if len(f) == 0:
-            return
-        ref = np.asarray(batch["reference_n"], dtype=float)
-        fin = np.isfinite(f)
-        err = (f - ref)[fin]
-        self.n += len(f)
-        self.n_finite += int(np.sum(fin))
-        self.sum_sq += float(np.sum(err * err))
-        if len(err):
-            self.max_abs_err = max(self.max_abs_err, float(np.max(np.abs(err))))
-        self.sum_f += float(np.sum(f[fin]))
-        self.n_sat += int(np.sum(np.asarray(batch["saturated"]) != 0))
-        lo, hi = np.asarray(batch["reach_min_n"]), np.asarray(batch["reach_max_n"])
-        self.n_reach_ok += int(np.sum((ref >= lo) & (ref <= hi)))
-        self.max_abs_cmd = max(self.max_abs_cmd, float(np.max(np.abs(batch["command_um"]))))
-        t = np.asarray(batch["t_s"], dtype=float)
-        self.t0 = float(t[0]) if self.t0 is None else self.t0
-        self.t1 = float(t[-1])
-
-    def metrics(self) -> dict[str, Any]:
-        if self.n == 0:
-            return {"n_samples": 0}
-        nf = self.n_finite
-        return {
-            "n_samples": self.n,
-            "duration_s": (self.t1 or 0.0) - (self.t0 or 0.0),
-            "rms_error_n": math.sqrt(self.sum_sq / nf) if nf else None,
-            "max_abs_error_n": self.max_abs_err if nf else None,
-            "mean_force_n": self.sum_f / nf if nf else None,
-            "saturated_fraction": self.n_sat / self.n,
-            "max_abs_command_um": self.max_abs_cmd,
-            "nonfinite_force_samples": self.n - nf,
-            "reachable": self.n_reach_ok == self.n,
-            "reachable_fraction": self.n_reach_ok / self.n,
-        }
 
 
 class LiveRecorder:
@@ -97,9 +43,12 @@ class LiveRecorder:
         self._since = self.start_seq
         self._event_since = int(loop.event_ids[1])
         self.lost_samples = 0
-        self.stats = LiveStats()
+        source = getattr(loop, "scenario_source", None)
+        if scenario_dict is None and isinstance(source, Mapping):
+            scenario_dict = source
         sdict = dict(scenario_dict) if scenario_dict else None
-        cfg = {"scenario": st.get("scenario"), "scenario_dict": sdict,
+        name = source if isinstance(source, str) else st.get("scenario")
+        cfg = {"scenario": name, "scenario_dict": sdict,
                "controller": st.get("mode"), "tuning": st.get("tuning"), "seed": st.get("seed"),
                "label": label, "start_seq": self.start_seq, "start_t_s": st.get("t_s"),
                "speed": (st.get("health") or {}).get("speed")}  # fmt: skip
@@ -133,7 +82,6 @@ class LiveRecorder:
                 batch["seq"] = seq
                 batch["run_id"] = np.where(np.isfinite(batch["run_id"]), batch["run_id"], 0.0)
                 self.rec.append(batch)
-                self.stats.add(batch)
                 self._since = int(seq[-1])
             evs = self.loop.events(self._event_since)
             if evs:
@@ -150,7 +98,7 @@ class LiveRecorder:
                 "duration_s": self.rec.last_t_s, "lost_samples": self.lost_samples}  # fmt: skip
 
     def stop(self) -> str:
-        """Take the last samples, write metrics, close; returns the run id."""
+        """Take the last samples, compute the metrics from the recorded data, close; returns the run id."""
         self._stop.set()
         if self._thread.is_alive():
             self._thread.join(2.0)
@@ -158,6 +106,7 @@ class LiveRecorder:
         with self._lock:
             if self.rec.closed:
                 return self.id
-            m = self.stats.metrics()
+            data = read_csv_columns((self.rec.path / "data.csv").read_text(encoding="utf-8"))
+            m = recorded_metrics(data, self.rec.config, scenario_of(self.rec.config) or self.loop.scenario)
             m["lost_samples"] = self.lost_samples
             return self.rec.close(m)

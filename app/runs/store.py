@@ -1,7 +1,8 @@
 """The runs directory and its SQLite index: one folder per run, listed and queried through the index,
 read back as :class:`RecordedRun`.
 
-Layout of a runs directory (default ``./runs``, else ``$MILLFORCE_RUNS_DIR`` or an explicit path)::
+The runs directory is ``--runs-dir`` (an explicit path), else ``$MILLFORCE_RUNS``, else ``runs`` in the
+working directory; always resolved to an absolute path when a store or recorder opens it. Layout::
 
     runs/
       index.sqlite                 one row per run (id, kind, scenario, controller, seed, started_at, ...)
@@ -9,7 +10,15 @@ Layout of a runs directory (default ``./runs``, else ``$MILLFORCE_RUNS_DIR`` or 
         config.json                scenario (name, source dict), controller mode, tuning, seed, version
         data.csv                   one row per sample; header = the recorded channels (controller.CHANNELS)
         events.csv                 t_s,kind,detail
-        metrics.json               figures of merit (written when the run ends)
+        metrics.json               figures of merit (written when the run ends, or on recovery)
+        verdict.json               {"verdict": "pass" | "fail", "outcomes": [...]} of a session's run
+        .writer.lock               held (flock) by the process writing the run while it records
+
+A run is referred to by its full id, a unique prefix of it, or ``latest`` (the newest run):
+:meth:`RunStore.resolve`. Opening a store recovers runs whose writer died (``kill -9``, power loss):
+their index row still says ``recording`` but nobody holds the writer lock, so they are marked
+``interrupted`` with sample count, duration and metrics recomputed from their data
+(:mod:`app.runs.recovery`).
 
 ``RunStore.reindex`` rebuilds the index from the folders. Numbers are written in the shortest form that
 reads back to the same float (:func:`app.runs.writer.csv_lines`), so reading a run back returns
@@ -40,10 +49,25 @@ if TYPE_CHECKING:
     pass
 
 
-RUNS_ENV = "MILLFORCE_RUNS_DIR"
+RUNS_ENV = "MILLFORCE_RUNS"
+
+
+DEFAULT_RUNS_DIR = "runs"  # relative to the working directory, resolved to an absolute path
 
 
 INDEX_NAME = "index.sqlite"
+
+
+LOCK_NAME = ".writer.lock"
+
+
+VERDICT_NAME = "verdict.json"
+
+
+LATEST = "latest"
+
+
+STATUSES = ("recording", "complete", "interrupted")
 
 
 KINDS = ("headless", "session", "live")
@@ -86,12 +110,27 @@ _COLUMNS = ("id", "kind", "scenario", "controller", "seed", "started_at", "durat
 
 
 class RunNotFoundError(KeyError):
-    """No run with that id in the runs directory."""
+    """No run with that id (or prefix) in the runs directory."""
+
+    def __str__(self) -> str:
+        return str(self.args[0]) if self.args else ""
+
+
+class AmbiguousRunError(RunNotFoundError):
+    """A run-id prefix that several runs share; ``candidates`` are their ids, newest first."""
+
+    def __init__(self, prefix: str, candidates: list[str]) -> None:
+        super().__init__(prefix)
+        self.prefix = prefix
+        self.candidates = candidates
+
+    def __str__(self) -> str:
+        return f"{self.prefix!r} matches {len(self.candidates)} runs: {', '.join(self.candidates)}"
 
 
 def runs_dir(explicit: str | os.PathLike[str] | None = None) -> Path:
-    """The runs directory: ``explicit``, else ``$MILLFORCE_RUNS_DIR``, else ``./runs``."""
-    return Path(explicit or os.environ.get(RUNS_ENV) or "runs")
+    """The runs directory, absolute: ``explicit``, else ``$MILLFORCE_RUNS``, else ``./runs``."""
+    return Path(explicit or os.environ.get(RUNS_ENV) or DEFAULT_RUNS_DIR).expanduser().resolve()
 
 
 def connect_index(root: Path) -> sqlite3.Connection:
@@ -116,7 +155,7 @@ class RunInfo:
     started_at: str
     duration_s: float | None
     n_samples: int
-    status: str  # "recording" | "complete"
+    status: str  # one of STATUSES
     metrics: dict[str, Any] = field(default_factory=dict)
     verdict: str | None = None
     label: str | None = None
@@ -192,8 +231,13 @@ def _read_events(path: Path) -> list[tuple[float, str, str]]:
 class RunStore:
     """Query and read the runs of one runs directory."""
 
-    def __init__(self, root: str | os.PathLike[str] | None = None) -> None:
+    def __init__(self, root: str | os.PathLike[str] | None = None, *, recover: bool = True) -> None:
         self.root = runs_dir(root)
+        self.recovered: list[str] = []
+        if recover and (self.root / INDEX_NAME).is_file():
+            from app.runs.recovery import recover_interrupted
+
+            self.recovered = recover_interrupted(self)
 
     def _con(self) -> sqlite3.Connection:
         self.root.mkdir(parents=True, exist_ok=True)
@@ -225,9 +269,46 @@ class RunStore:
             raise RunNotFoundError(run_id)
         return RunInfo.from_row(row)
 
+    def resolve(self, ref: str) -> str:
+        """The full id of the run ``ref`` names: a full id, a unique prefix, or ``latest`` (the newest
+        run). RunNotFoundError when none matches, AmbiguousRunError (listing them) when several do."""
+        with contextlib.closing(self._con()) as con:
+            if ref == LATEST:
+                row = con.execute("SELECT id FROM runs ORDER BY started_at DESC, id DESC LIMIT 1").fetchone()
+                if row is None:
+                    raise RunNotFoundError(f"no runs in {self.root}")
+                return str(row[0])
+            if con.execute("SELECT 1 FROM runs WHERE id = ?", (ref,)).fetchone():
+                return ref
+            rows = con.execute("SELECT id FROM runs WHERE substr(id, 1, ?) = ?"
+                               " ORDER BY started_at DESC, id DESC", (len(ref), ref)).fetchall()  # fmt: skip
+        ids = [str(r[0]) for r in rows]
+        if not ids:
+            if (self.root / ref / "config.json").is_file() and self._safe(ref):  # a folder the index lost
+                return ref
+            raise RunNotFoundError(f"no run {ref!r} in {self.root}")
+        if len(ids) > 1:
+            raise AmbiguousRunError(ref, ids)
+        return ids[0]
+
+    @staticmethod
+    def _safe(run_id: str) -> bool:
+        return bool(re.fullmatch(r"[A-Za-z0-9_.-]+", run_id)) and not run_id.startswith(".")
+
+    def set_verdict(self, ref: str, verdict: str, outcomes: list[dict[str, Any]] | None = None) -> RunInfo:
+        """Store a session's verdict (``pass`` | ``fail``) with the run: ``verdict.json`` in its folder and
+        the index row. Returns the updated row."""
+        if verdict not in VERDICTS:
+            raise ValueError(f"verdict must be one of {', '.join(VERDICTS)}, got {verdict!r}")
+        run_id = self.resolve(ref)
+        write_verdict(self.path(run_id), verdict, outcomes)
+        with contextlib.closing(self._con()) as con, con:
+            con.execute("UPDATE runs SET verdict = ? WHERE id = ?", (verdict, run_id))
+        return self.get(run_id)
+
     def path(self, run_id: str) -> Path:
         """The folder of a run (checked: ids never escape the runs directory)."""
-        if not re.fullmatch(r"[A-Za-z0-9_.-]+", run_id) or run_id.startswith("."):
+        if not self._safe(run_id):
             raise RunNotFoundError(run_id)
         p = self.root / run_id
         if not (p / "config.json").is_file():
@@ -269,6 +350,29 @@ class RunStore:
         return iter(self.list())
 
 
+VERDICTS = ("pass", "fail")
+
+
+def write_verdict(p: Path, verdict: str, outcomes: list[dict[str, Any]] | None = None) -> None:
+    from app.runs.writer import write_json_atomic
+
+    write_json_atomic(p / VERDICT_NAME, {"verdict": verdict, "outcomes": outcomes})
+
+
+def read_verdict(p: Path) -> str | None:
+    f = p / VERDICT_NAME
+    if not f.is_file():
+        return None
+    v = json.loads(f.read_text(encoding="utf-8")).get("verdict")
+    return v if v in VERDICTS else None
+
+
+def _folder_status(p: Path, metrics: dict[str, Any]) -> str:
+    if not (p / "metrics.json").is_file():
+        return "recording"
+    return "interrupted" if metrics.get("interrupted") else "complete"
+
+
 def _info_from_folder(p: Path) -> RunInfo:
     cfg = json.loads((p / "config.json").read_text(encoding="utf-8"))
     metrics = {}
@@ -281,8 +385,8 @@ def _info_from_folder(p: Path) -> RunInfo:
         id=p.name, kind=cfg.get("kind", "headless"), scenario=cfg.get("scenario"),
         controller=cfg.get("controller"), seed=cfg.get("seed"), started_at=cfg.get("started_at", ""),
         duration_s=float(t[-1]) if t is not None and len(t) else None, n_samples=0 if t is None else len(t),
-        status="complete" if (p / "metrics.json").is_file() else "recording",
-        metrics={k: metrics.get(k) for k in INDEX_METRICS}, verdict=None, label=cfg.get("label"),
+        status=_folder_status(p, metrics),
+        metrics={k: metrics.get(k) for k in INDEX_METRICS}, verdict=read_verdict(p), label=cfg.get("label"),
     )  # fmt: skip
 
 

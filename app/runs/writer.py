@@ -2,14 +2,17 @@
 
 Crash safety: ``config.json`` and the index row are written when the run *starts* (status
 ``recording``); sample rows are appended and flushed batch by batch, so whatever was recorded before a
-crash is on disk and a reader drops at most one torn last line. JSON files are written atomically
-(temporary file + ``os.replace``).
+crash is on disk and a reader drops at most one torn last line. While it records, the writer holds an
+exclusive ``flock`` on the run's ``.writer.lock``: the kernel releases it when the process dies however
+it dies, which is how :mod:`app.runs.recovery` tells a run still being written from an interrupted one.
+JSON files are written atomically (temporary file + ``os.replace``).
 """
 
 from __future__ import annotations
 
 import contextlib
 import csv
+import fcntl
 import json
 import os
 import re
@@ -24,7 +27,16 @@ import numpy as np
 
 from app import version
 from app.jsonvalues import jsonable
-from app.runs.store import BOOL_FIELDS, INDEX_METRICS, INT_FIELDS, KINDS, connect_index, runs_dir
+from app.runs.store import (
+    BOOL_FIELDS,
+    INDEX_METRICS,
+    INT_FIELDS,
+    KINDS,
+    LOCK_NAME,
+    connect_index,
+    runs_dir,
+    write_verdict,
+)
 from controller.channels import FIELDS
 
 if TYPE_CHECKING:
@@ -68,6 +80,15 @@ def csv_lines(cols: Sequence[str], batch: Mapping[str, Any]) -> list[str]:
     return [",".join(row) + "\n" for row in zip(*strs, strict=True)]
 
 
+def index_metrics(metrics: Mapping[str, Any]) -> dict[str, Any]:
+    """The index columns of a metrics dict (flags as 0/1)."""
+    out: dict[str, Any] = {}
+    for k in INDEX_METRICS:
+        v = metrics.get(k)
+        out[k] = int(v) if isinstance(v, bool) else v
+    return out
+
+
 class RunRecorder:
     """Writes one run incrementally. Use as a context manager or call :meth:`close`.
 
@@ -95,6 +116,8 @@ class RunRecorder:
                 break
             except FileExistsError:
                 continue
+        self._lock = open(self.path / LOCK_NAME, "w")  # noqa: SIM115  # held until close()
+        fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
         self.config = {"id": self.id, "kind": kind, **dict(config), "millforce_version": version(),
                        "started_at": self.started_at,
                        "columns": list(self.columns)}  # fmt: skip
@@ -148,8 +171,10 @@ class RunRecorder:
         with contextlib.closing(connect_index(self.root)) as con, con:
             con.execute(f"UPDATE runs SET {sets} WHERE id = ?", (*cols.values(), self.id))
 
-    def close(self, metrics: Mapping[str, Any] | None = None, *, verdict: str | None = None) -> str:
-        """Finish the run: write ``metrics.json``, mark the index row complete; returns the run id."""
+    def close(self, metrics: Mapping[str, Any] | None = None, *, verdict: str | None = None,
+              outcomes: list[dict[str, Any]] | None = None) -> str:  # fmt: skip
+        """Finish the run: write ``metrics.json`` (and ``verdict.json`` with a verdict), mark the index row
+        complete, release the writer lock; returns the run id."""
         if self.closed:
             return self.id
         self.closed = True
@@ -157,11 +182,12 @@ class RunRecorder:
         self._events.close()
         m = jsonable(dict(metrics or {}))
         write_json_atomic(self.path / "metrics.json", m)
-        extra: dict[str, Any] = {"status": "complete", "verdict": verdict}
-        for k in INDEX_METRICS:
-            v = m.get(k)
-            extra[k] = int(v) if isinstance(v, bool) else v
-        self._update_index(**extra)
+        if verdict is not None:
+            write_verdict(self.path, verdict, outcomes)
+        self._update_index(**index_metrics(m), status="complete", verdict=verdict)
+        self._lock.close()  # releases the flock
+        with contextlib.suppress(OSError):
+            (self.path / LOCK_NAME).unlink()
         return self.id
 
     def __enter__(self) -> RunRecorder:

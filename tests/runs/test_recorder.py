@@ -126,7 +126,7 @@ def test_live_recorder_records_every_ring_sample(tmp_path):
     assert run.data["saturated"].tolist() == (truth["saturated"] != 0).tolist()
     assert run.data["active"].tolist() == [-1] * 4000  # fixed: no estimator
     assert any(k == "command" and "reference_n 11" in d for _, k, d in run.events)
-    ref = truth["reference_n"]
-    err = truth["force_n"] - ref
+    after = truth["t_s"] >= load_scenario("paper-fig7").metrics.transient_s  # the headless transient rule
+    err = (truth["force_n"] - truth["reference_n"])[after]
     assert run.metrics["rms_error_n"] == pytest.approx(float(np.sqrt(np.mean(err**2))), rel=1e-12)
     assert run.metrics["n_samples"] == 4000

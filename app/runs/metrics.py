@@ -1,0 +1,54 @@
+"""Figures of merit of a recorded run, by the one definition the headless runs use
+(:func:`controller.metrics.compute_metrics`, transient rule included), from the recorded samples."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from controller import Scenario
+
+
+def scenario_of(config: Mapping[str, Any]) -> Scenario | None:
+    """The scenario a run's ``config.json`` names, with the tuning it records: its inline table
+    (``scenario_dict``) if stored, else a built-in name or TOML path; None when neither resolves."""
+    from controller import ScenarioError, TuningError, load_scenario, scenario_from_dict
+
+    sd = config.get("scenario_dict")
+    name = config.get("scenario")
+    tuning = config.get("tuning")
+    try:
+        if isinstance(sd, Mapping):
+            sc = scenario_from_dict(sd, name=name)
+        elif name:
+            sc = load_scenario(str(name))
+        else:
+            return None
+        return sc.with_tuning(**tuning) if isinstance(tuning, Mapping) else sc
+    except (ScenarioError, TuningError, OSError, TypeError, ValueError, KeyError):
+        return None
+
+
+def recorded_metrics(data: Mapping[str, np.ndarray], config: Mapping[str, Any],
+                     scenario: Scenario | None = None) -> dict[str, Any]:  # fmt: skip
+    """:func:`controller.metrics.compute_metrics` of the recorded columns ``data`` of a run of
+    ``scenario`` (None: :func:`scenario_of` its ``config``), plus ``n_samples``. Without samples, or
+    when the scenario cannot be resolved, only ``n_samples`` (and ``duration_s``) are known."""
+    from controller.metrics import compute_metrics
+
+    t = data.get("t_s")
+    n = 0 if t is None else len(t)
+    out: dict[str, Any] = {"n_samples": n}
+    if n == 0:
+        return out
+    sc = scenario if scenario is not None else scenario_of(config)
+    if sc is None:
+        out["duration_s"] = float(t[-1])  # type: ignore[index]
+        return out
+    seed = config.get("seed")
+    m = compute_metrics(sc, data, controller=str(config.get("controller") or sc.mode),
+                        seed=int(seed) if seed is not None else 0)  # fmt: skip
+    return {**m, **out}
