@@ -241,6 +241,12 @@ class MillforceClient:
         """Recorded runs, newest first (filters: kind, scenario, controller, limit)."""
         return self._json("GET", "/api/runs", params=filters)["runs"]
 
+    def set_verdict(self, run_id: str, verdict: Literal["pass", "fail"],
+                    outcomes: list[dict[str, Any]] | None = None) -> dict[str, Any]:  # fmt: skip
+        """Store a session's verdict with a recorded run (``PUT /api/runs/{id}/verdict``); the run's row."""
+        body = {"verdict": verdict, "outcomes": outcomes}
+        return self._json("PUT", f"/api/runs/{run_id}/verdict", json_body=body)["run"]
+
     def run_info(self, run_id: str) -> dict[str, Any]:
         """One run: index row, config, metrics, events."""
         return self._json("GET", f"/api/runs/{run_id}")

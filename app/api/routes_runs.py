@@ -3,6 +3,11 @@
 - ``GET /api/runs?kind=&scenario=&controller=&limit=`` — ``{"runs": [index rows, newest first]}``
 - ``GET /api/runs/{id}`` — ``{"run": row, "config": {...}, "metrics": {...}, "events": [...]}``
 - ``GET /api/runs/{id}/data.csv`` (and ``events.csv``) — the files as recorded
+- ``PUT /api/runs/{id}/verdict`` ``{"verdict": "pass" | "fail", "outcomes": [...]}`` — a session's verdict,
+  stored with the run
+
+``{id}`` is a full run id, a unique prefix of one, or ``latest``: 404 when no run matches, 422 on
+``run_id`` listing the candidates when a prefix is ambiguous.
 - ``GET /api/recording`` — ``{"recording": bool, "run_id": ..., "n_samples": ..., ...}``
 - ``POST /api/recording`` ``{"action": "start" | "stop", "label": "optional"}`` — start/stop recording
   the live run: every sample from the loop's ring buffer (not the decimated UI stream) goes to the runs
@@ -22,15 +27,23 @@ from typing import Any, Literal
 
 from fastapi import APIRouter, HTTPException, Query, Request
 from fastapi.responses import FileResponse
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, ConfigDict, Field
 
 from app.runs.live_recorder import LiveRecorder
-from app.runs.store import RunNotFoundError, RunStore, runs_dir
+from app.runs.store import AmbiguousRunError, RunNotFoundError, RunStore, runs_dir
+from controller.tuning import TuningError
 
 
 class RecordingCommand(BaseModel):
     action: Literal["start", "stop"] = Field(description="start or stop recording the live run")
     label: str | None = Field(default=None, max_length=200, description="a free label stored with the run")
+
+
+class VerdictIn(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    verdict: Literal["pass", "fail"] = Field(description="whether every expectation of the session held")
+    outcomes: list[dict[str, Any]] | None = Field(default=None, max_length=1000,
+                                                 description="the expectations and what was measured")
 
 
 class RunsService:
@@ -67,16 +80,24 @@ class RunsService:
 
 
 def make_router(loop: Any = None, root: str | os.PathLike[str] | None = None) -> APIRouter:
-    """The runs/recording router; ``root`` defaults to ``$MILLFORCE_RUNS_DIR`` or ``./runs``."""
+    """The runs/recording router; ``root`` defaults to ``$MILLFORCE_RUNS`` or ``./runs`` (absolute)."""
     svc = RunsService(loop, root)
     router = APIRouter(tags=["runs"])
     router.service = svc  # type: ignore[attr-defined]  # for the composition root's shutdown
 
-    def _path(run_id: str) -> Path:
+    def _resolve(ref: str) -> str:
         try:
-            return svc.store.path(run_id)
+            run_id = svc.store.resolve(ref)
+            svc.store.path(run_id)
+        except AmbiguousRunError as exc:
+            allowed = "a unique prefix of one of " + ", ".join(exc.candidates)
+            raise TuningError("run_id", ref, allowed) from None
         except RunNotFoundError:
-            raise HTTPException(404, f"no run '{run_id}' in {svc.root}") from None
+            raise HTTPException(404, f"no run '{ref}' in {svc.root}") from None
+        return run_id
+
+    def _path(ref: str) -> Path:
+        return svc.store.path(_resolve(ref))
 
     @router.get("/api/runs")
     def list_runs(kind: Literal["headless", "session", "live"] | None = None, scenario: str | None = None,
@@ -89,20 +110,25 @@ def make_router(loop: Any = None, root: str | os.PathLike[str] | None = None) ->
     def get_run(run_id: str) -> dict[str, Any]:
         from app.jsonvalues import jsonable
 
-        _path(run_id)
-        r = svc.store.read(run_id)
+        r = svc.store.read(_resolve(run_id))
         return jsonable({"run": r.info.as_dict(), "config": r.config, "metrics": r.metrics,
                          "events": [{"t_s": t, "kind": k, "detail": d} for t, k, d in r.events],
                          "n_samples": len(r)})  # fmt: skip
 
     @router.get("/api/runs/{run_id}/data.csv")
     def get_run_data(run_id: str) -> FileResponse:
-        return FileResponse(_path(run_id) / "data.csv", media_type="text/csv", filename=f"{run_id}.csv")
+        p = _path(run_id)
+        return FileResponse(p / "data.csv", media_type="text/csv", filename=f"{p.name}.csv")
 
     @router.get("/api/runs/{run_id}/events.csv")
     def get_run_events(run_id: str) -> FileResponse:
-        return FileResponse(_path(run_id) / "events.csv", media_type="text/csv",
-                            filename=f"{run_id}-events.csv")  # fmt: skip
+        p = _path(run_id)
+        return FileResponse(p / "events.csv", media_type="text/csv", filename=f"{p.name}-events.csv")
+
+    @router.put("/api/runs/{run_id}/verdict")
+    def put_verdict(run_id: str, body: VerdictIn) -> dict[str, Any]:
+        info = svc.store.set_verdict(_resolve(run_id), body.verdict, body.outcomes)
+        return {"run": info.as_dict()}
 
     @router.get("/api/recording")
     def recording_status() -> dict[str, Any]:
@@ -126,4 +152,4 @@ def make_router(loop: Any = None, root: str | os.PathLike[str] | None = None) ->
     return router
 
 
-__all__ = ["RecordingCommand", "RunsService", "make_router"]
+__all__ = ["RecordingCommand", "RunsService", "VerdictIn", "make_router"]

@@ -9,7 +9,7 @@ import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
@@ -102,6 +102,17 @@ def run_headless(session: Session, controller: str, *, seed: int | None = None) 
                     duration_s=session.duration_s)  # fmt: skip
 
 
+def verdict_of(outcomes: list[Outcome]) -> Literal["pass", "fail"]:
+    """``pass`` when every expectation holds."""
+    return "pass" if all(o.passed for o in outcomes) else "fail"
+
+
+def outcome_records(outcomes: list[Outcome]) -> list[dict[str, Any]]:
+    """The outcomes as stored with a run: expectation, passed, measured, message."""
+    return [{"expectation": o.expectation.label(), "passed": o.passed, "measured": o.measured,
+             "message": o.message} for o in outcomes]  # fmt: skip
+
+
 def run_session(session: Session, *, seed: int | None = None, live: str | MillforceClient | None = None,
                 runs_root: str | Path | None = None, record: bool = True) -> SessionReport:  # fmt: skip
     """Run every controller of ``session`` headless (default) or on the live server at ``live``;
@@ -118,8 +129,10 @@ def run_session(session: Session, *, seed: int | None = None, live: str | Millfo
         for c in session.controllers:
             t0 = time.perf_counter()
             samples, run_id = run_live(client, session, c, seed=seed, record=record)
-            runs.append(ControllerRun(c, evaluate(samples, session.expectations, c), samples, run_id,
-                                      time.perf_counter() - t0))  # fmt: skip
+            outcomes = evaluate(samples, session.expectations, c)
+            if run_id is not None:
+                client.set_verdict(run_id, verdict_of(outcomes), outcome_records(outcomes))
+            runs.append(ControllerRun(c, outcomes, samples, run_id, time.perf_counter() - t0))
         return SessionReport(session, runs, client.base_url)
     for c in session.controllers:
         t0 = time.perf_counter()
@@ -131,12 +144,9 @@ def run_session(session: Session, *, seed: int | None = None, live: str | Millfo
         if record:
             run_id = record_result(
                 result, runs_root, kind="session", scenario_dict=session.scenario_with_steps(),
-                verdict="pass" if all(o.passed for o in outcomes) else "fail",
-                label=session.name, session=session.name,
+                verdict=verdict_of(outcomes), label=session.name, session=session.name,
                 session_file=str(session.path) if session.path else None,
-                scenario_source=session.scenario_source,
-                outcomes=[{"expectation": o.expectation.label(), "passed": o.passed, "measured": o.measured,
-                           "message": o.message} for o in outcomes],
+                scenario_source=session.scenario_source, outcomes=outcome_records(outcomes),
             )  # fmt: skip
         runs.append(ControllerRun(c, outcomes, samples, run_id, wall))
     return SessionReport(session, runs, "headless")

@@ -3,6 +3,7 @@ recording, and the same session judged headless and live."""
 
 from __future__ import annotations
 
+import json
 import textwrap
 
 import httpx
@@ -163,7 +164,7 @@ def test_same_session_same_verdict_headless_and_live(tmp_path, server):
     p = tmp_path / "s.toml"
     p.write_text(textwrap.dedent(SESSION))
     sess = load_session(p)
-    head = run_session(sess, record=False)
+    head = run_session(sess, record=True, runs_root=tmp_path / "head-runs")
     live = run_session(sess, live=server[0], record=True)
     verdicts = [(o.controller, o.expectation.label(), o.passed) for o in head.outcomes]
     assert verdicts == [(o.controller, o.expectation.label(), o.passed) for o in live.outcomes]
@@ -175,6 +176,15 @@ def test_same_session_same_verdict_headless_and_live(tmp_path, server):
         assert np.allclose(h.samples.force_n, lv.samples.force_n, rtol=0, atol=1e-9)
         assert lv.run_id is not None
     assert {r.controller for r in RunStore(server[1]).list(kind="live")} >= {"fixed", "off"}
+    # each live run carries its session's verdict, and its metrics are the headless run's
+    server_store, head_store = RunStore(server[1]), RunStore(tmp_path / "head-runs")
+    for h, lv in zip(head.runs, live.runs, strict=True):
+        hrun, lrun = head_store.get(h.run_id), server_store.get(lv.run_id)
+        assert lrun.verdict == hrun.verdict == ("pass" if lv.controller == "fixed" else "fail")
+        assert lrun.status == "complete" and lrun.n_samples == hrun.n_samples
+        assert lrun.metrics["rms_error_n"] == pytest.approx(hrun.metrics["rms_error_n"], rel=1e-9)
+        stored = json.loads((server_store.path(lv.run_id) / "verdict.json").read_text())
+        assert [o["passed"] for o in stored["outcomes"]] == [o.passed for o in lv.outcomes]
 
 
 def test_cli_session_live(tmp_path, server, capsys):
