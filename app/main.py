@@ -2,9 +2,9 @@
 3D scene, the error handlers, the security layer and the static files.
 
 ``create_app()`` alone is what ``millforce serve`` serves (``uvicorn --factory app.main:create_app``): a
-loop on the ``demo`` scenario run for the app's lifetime, the runs API on ``$MILLFORCE_RUNS_DIR`` (or
-``./runs``) and the viser scene on port 8080 (viser moves to the next free one). Callers that start and
-stop a loop themselves pass it; tests switch off what they do not need (``runs=False``,
+loop on the ``demo`` scenario run for the app's lifetime, the runs API on ``$MILLFORCE_RUNS`` (or
+``./runs``, absolute) and the viser scene on port 8080 (viser moves to the next free one). Callers that
+start and stop a loop themselves pass it; tests switch off what they do not need (``runs=False``,
 ``scene=False``). ``extra_routers`` are mounted before the static files; ``services`` (objects with
 ``start()`` and ``stop()``) are started after the loop and stopped before it.
 """
@@ -94,7 +94,7 @@ def create_app(
 ) -> FastAPI:
     """The FastAPI app around ``loop`` (None: a loop on ``demo``, started and stopped with the app).
 
-    ``runs``: serve the recorded runs in ``runs_root`` (default ``$MILLFORCE_RUNS_DIR`` or ``./runs``)
+    ``runs``: serve the recorded runs in ``runs_root`` (default ``$MILLFORCE_RUNS`` or ``./runs``, absolute)
     and record the live loop on request. ``scene``: the viser 3D scene on ``viser_port``, loopback only.
     ``manage_loop``: start/stop the loop with the app (default: only when the app made the loop
     itself). ``token``: access token for writes and the WebSocket (app/api/security.py; None: open, for
@@ -116,6 +116,8 @@ def create_app(
         routers.append(runs_router)
         all_services.append(_Closer(runs_service.shutdown))  # close a live recording cleanly on exit
         urls.append(f"runs       {runs_service.root}")
+        urls += [f"           run {r} was cut short: marked interrupted"
+                 for r in runs_service.store.recovered]  # fmt: skip
     if scene:
         from app.scene.viser_scene import SlideScene, builtin_scenario
 

@@ -46,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--settle", type=float, default=3.0, help="seconds of live data before the shot")
     args = ap.parse_args(argv)
 
-    os.environ.setdefault("MILLFORCE_RUNS_DIR", tempfile.mkdtemp(prefix="millforce-shot-runs-"))
+    os.environ.setdefault("MILLFORCE_RUNS", tempfile.mkdtemp(prefix="millforce-shot-runs-"))
     loop = LiveLoop(args.scenario, speed=1.0, running=True)
     # composed exactly as `millforce serve` composes it: the runs API and the viser scene included
     app = create_app(loop, viser_port=free_port(), manage_loop=True)

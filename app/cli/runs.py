@@ -1,20 +1,23 @@
 """CLI commands for scripted sessions, recorded runs, reports and sweeps (plugged into :mod:`app.cli.main`).
 
-    millforce session FILE [--live URL] [--seed N] [--out DIR] [--junit FILE]
+    millforce session FILE [--live URL] [--seed N] [--runs-dir DIR] [--junit FILE]
     millforce record SCENARIO [--controller C] [--seed N] [--duration S] [--set NAME=VALUE ...]
     millforce runs [--runs-dir D] [--json] [--kind K] [--scenario S] [--controller C] [--limit N]
     millforce report RUN [RUN ...] --out DIR
     millforce sweep SCENARIO --grid NAME=V1,V2 [--grid ...] [--seeds N] [--jobs N] [--out DIR]
 
-Exit codes: 0 success (a session: every expectation holds), 1 a session expectation failed, 2 bad
-flags or input (one line naming the flag or key), 3 the work could not be done (server unreachable,
-a run missing).
+The runs directory is ``--runs-dir``, else ``$MILLFORCE_RUNS``, else ``./runs``, always printed as an
+absolute path; ``--out`` is always an output folder. A RUN is a full run id, a unique prefix of one,
+``latest``, or the path of a run folder. Exit codes: 0 success (a session: every expectation holds), 1 a
+session expectation failed, 2 bad flags or input (one line naming the flag or key; an ambiguous run
+prefix lists the candidates), 3 the work could not be done (server unreachable, a run missing).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -29,9 +32,20 @@ from app.cli.options import (
 from controller import MODES
 
 
-def _runs_dir_arg(p: argparse.ArgumentParser) -> None:
+def add_runs_dir_flag(p: argparse.ArgumentParser) -> None:
+    """The ``--runs-dir`` flag of every command that reads or writes recorded runs."""
     p.add_argument("--runs-dir", metavar="DIR", default=None,
-                   help="runs directory (default: $MILLFORCE_RUNS_DIR, else ./runs)")  # fmt: skip
+                   help="runs directory (default: $MILLFORCE_RUNS, else ./runs in the working directory)")
+
+
+def open_store(args: argparse.Namespace) -> Any:
+    """The runs store of ``--runs-dir``; runs whose writer died are marked interrupted (said on stderr)."""
+    from app.runs.store import RunStore
+
+    store = RunStore(args.runs_dir)
+    for run_id in store.recovered:
+        print(f"millforce: run {run_id} was cut short; marked interrupted", file=sys.stderr)
+    return store
 
 
 # -- session ---------------------------------------------------------------------------------------
@@ -44,7 +58,7 @@ def cmd_session(args: argparse.Namespace) -> int:
         session = load_session(resolve_session_path(args.file))
     except SessionError as exc:
         return fail("session", str(exc))
-    root = args.out or args.runs_dir
+    root = None if args.no_record or args.live else open_store(args).root
     try:
         if args.live:
             from app.client import MillforceClient
@@ -68,6 +82,8 @@ def cmd_session(args: argparse.Namespace) -> int:
     verdict = "PASSED" if report.passed else "FAILED"
     seed = session.seed if args.seed is None else args.seed
     tail = f"; runs {runs}" if runs else ""
+    if runs and root is not None:
+        tail += f" in {root}"
     print(f"session {session.name} {verdict}: {n - bad}/{n} expectations hold ({where}, seed {seed}){tail}")
     return EXIT_OK if report.passed else EXIT_FAILED
 
@@ -84,19 +100,20 @@ def cmd_record(args: argparse.Namespace) -> int:
         res = simulate(sc, controller=args.controller, seed=args.seed, duration_s=args.duration)
     except (ScenarioError, TuningError, ValueError) as exc:
         return fail("record", str(exc))
-    run_id = record_result(res, args.runs_dir, kind="headless", label=args.label)
+    root = open_store(args).root
+    run_id = record_result(res, root, kind="headless", label=args.label)
     m = res.metrics()
     print(f"{run_id}  rms_error_n={m['rms_error_n']:.4g}  "
           f"saturated_fraction={m['saturated_fraction']:.3g}")
+    print(f"recorded in {root}")
     return EXIT_OK
 
 
 # -- runs ------------------------------------------------------------------------------------------
 def cmd_runs(args: argparse.Namespace) -> int:
     from app.runs.report import format_value
-    from app.runs.store import RunStore
 
-    store = RunStore(args.runs_dir)
+    store = open_store(args)
     if not (store.root / "index.sqlite").is_file() and not args.json:
         print(f"no runs in {store.root}")
         return EXIT_OK
@@ -120,13 +137,16 @@ def cmd_runs(args: argparse.Namespace) -> int:
 # -- report ----------------------------------------------------------------------------------------
 def cmd_report(args: argparse.Namespace) -> int:
     from app.runs.report import load_runs, write_report
-    from app.runs.store import RunNotFoundError
+    from app.runs.store import AmbiguousRunError, RunNotFoundError
 
+    store = open_store(args)
     try:
-        runs = load_runs(args.runs, args.runs_dir)
+        runs = load_runs(args.runs, store.root)
+    except AmbiguousRunError as exc:
+        return fail("report", f"RUN {exc}; give more of the id")
     except RunNotFoundError as exc:
-        hint = "give a run id from 'millforce runs' or a run folder"
-        return fail("report", f"no run {exc} ({hint})", EXIT_ERROR)
+        hint = "give a run id or prefix from 'millforce runs', 'latest', or a run folder"
+        return fail("report", f"RUN: {exc} ({hint})", EXIT_ERROR)
     for p in write_report(runs, args.out):
         print(p)
     return EXIT_OK
@@ -185,51 +205,65 @@ def add_parser(subparsers: Any) -> None:
     """Register session, record, runs, report and sweep on the ``millforce`` command."""
     p = subparsers.add_parser("session", help="run a scripted test session (TOML; see docs/sessions.md)",
                               description="Run a session headless (default) or against a live server; exit 0 "
-                              "only when every expectation holds.")  # fmt: skip
+                              "only when every expectation holds. Each controller's run is recorded with "
+                              "its verdict (headless: in --runs-dir; live: in the server's runs "
+                              "directory).")  # fmt: skip
     p.add_argument("file", metavar="FILE", help="session file, or the name of a shipped example (paper-fig7)")
     p.add_argument("--live", metavar="URL", help="run on the server at URL (e.g. http://127.0.0.1:8000)")
     p.add_argument("--token", metavar="TOKEN", help="API token for --live")
     p.add_argument("--seed", type=int, metavar="N", help="noise seed (default: the session's)")
-    p.add_argument("--out", metavar="DIR", help="runs directory to record into (same as --runs-dir)")
-    _runs_dir_arg(p)
+    add_runs_dir_flag(p)
     p.add_argument("--no-record", action="store_true", help="do not record the runs")
     p.add_argument("--junit", metavar="FILE", help="write JUnit XML (one testcase per expectation)")
     p.add_argument("-q", "--quiet", action="store_true", help="print failed expectations only")
     p.set_defaults(func=cmd_session)
 
-    p = subparsers.add_parser("record", help="simulate a scenario headless and record the run")
+    p = subparsers.add_parser("record", help="simulate a scenario headless and record the run",
+                              description="Simulate a scenario headless and record it as a run of kind "
+                              "'headless' in the runs directory; prints the run id and its "
+                              "metrics.")  # fmt: skip
     p.add_argument("scenario", metavar="SCENARIO", help="built-in scenario name or TOML path")
     p.add_argument("--controller", choices=MODES, help="controller mode (default: the scenario's)")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="noise seed (default 0)")
     p.add_argument("--duration", type=float, metavar="S", help="machine time to simulate (s)")
     add_set_flag(p)
     p.add_argument("--label", help="free label stored with the run")
-    _runs_dir_arg(p)
+    add_runs_dir_flag(p)
     p.set_defaults(func=cmd_record)
 
-    p = subparsers.add_parser("runs", help="list recorded runs")
-    _runs_dir_arg(p)
+    p = subparsers.add_parser("runs", help="list recorded runs",
+                              description="List the recorded runs of the runs directory, newest first: "
+                              "kind, scenario, controller, status (recording, complete, interrupted), "
+                              "a session's verdict and the metrics.")  # fmt: skip
+    add_runs_dir_flag(p)
     p.add_argument("--json", action="store_true", help="JSON instead of a table")
-    p.add_argument("--kind", choices=("headless", "session", "live"))
-    p.add_argument("--scenario")
-    p.add_argument("--controller", choices=MODES)
-    p.add_argument("--limit", type=int, metavar="N")
+    p.add_argument("--kind", choices=("headless", "session", "live"), help="only runs of this kind")
+    p.add_argument("--scenario", metavar="NAME", help="only runs of this scenario")
+    p.add_argument("--controller", choices=MODES, help="only runs of this controller mode")
+    p.add_argument("--limit", type=int, metavar="N", help="at most N runs (the newest)")
     p.set_defaults(func=cmd_runs)
 
-    p = subparsers.add_parser("report", help="PNG plots and a metrics table of recorded runs, side by side")
-    p.add_argument("runs", nargs="+", metavar="RUN", help="run id (see 'millforce runs') or run folder")
-    p.add_argument("--out", required=True, metavar="DIR", help="directory for the PNGs and tables")
-    _runs_dir_arg(p)
+    p = subparsers.add_parser("report", help="PNG plots and a metrics table of recorded runs, side by side",
+                              description="Plot recorded runs side by side (force, slide, estimates, "
+                              "covariance) and tabulate their metrics, into the output folder "
+                              "--out.")  # fmt: skip
+    p.add_argument("runs", nargs="+", metavar="RUN",
+                   help="run id, unique id prefix or 'latest' (see 'millforce runs'), or a run folder")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder for the PNGs and tables")
+    add_runs_dir_flag(p)
     p.set_defaults(func=cmd_report)
 
-    p = subparsers.add_parser("sweep", help="a grid of tunables × seeds in parallel worker processes")
+    p = subparsers.add_parser("sweep", help="a grid of tunables × seeds in parallel worker processes",
+                              description="Simulate every point of a grid of tunables for several seeds in "
+                              "worker processes; write sweep.csv, points.csv and a heatmap into the "
+                              "output folder --out.")  # fmt: skip
     p.add_argument("scenario", metavar="SCENARIO", help="built-in scenario name or TOML path")
     p.add_argument("--grid", action="append", metavar="NAME=V1,V2,...", help="a grid axis (repeat)")
     p.add_argument("--seeds", type=int, default=5, metavar="N", help="seeds 0..N-1 per point (default 5)")
     p.add_argument("--jobs", type=int, metavar="N", help="worker processes (default: CPU count)")
     p.add_argument("--controller", choices=MODES, help="controller mode (default: the scenario's)")
     p.add_argument("--duration", type=float, metavar="S", help="machine time per run (s)")
-    p.add_argument("--out", default="sweep-out", metavar="DIR", help="output directory (default sweep-out)")
+    p.add_argument("--out", default="sweep-out", metavar="DIR", help="output folder (default sweep-out)")
     p.add_argument("--metric", help="heatmap metric (default: post-step RMS error when there is a step)")
     p.add_argument("--x", metavar="AXIS", help="heatmap x axis (default: the first grid axis)")
     p.add_argument("--y", metavar="AXIS", help="heatmap y axis (default: the second grid axis)")

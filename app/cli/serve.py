@@ -2,7 +2,7 @@
 :func:`app.main.create_app` wires them.
 
     millforce serve [--host 127.0.0.1] [--port 8000] [--viser-port 8080] [--no-scene] [--scenario demo]
-                    [--speed 1] [--controller MODE] [--token TOKEN] [--log-level warning]
+                    [--speed 1] [--controller MODE] [--token TOKEN] [--runs-dir DIR] [--log-level warning]
 """
 
 from __future__ import annotations
@@ -34,7 +34,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
         return fail("serve", f"--scenario: {exc}")
     except TuningError as exc:
         return fail("serve", f"--controller: {exc}")
-    app = create_app(loop, scene=not args.no_scene, viser_port=args.viser_port, manage_loop=True, token=token)
+    app = create_app(loop, scene=not args.no_scene, viser_port=args.viser_port, manage_loop=True, token=token,
+                     runs_root=args.runs_dir)  # fmt: skip
     try:
         server = Server(app, args.host, args.port, log_level=args.log_level)
     except OSError as exc:
@@ -67,8 +68,11 @@ def cmd_serve(args: argparse.Namespace) -> int:
 
 def add_parser(subparsers: Any) -> None:
     """Register serve."""
+    from app.cli.runs import add_runs_dir_flag
+
     p = subparsers.add_parser("serve", help="run the live machine, the API and the dashboard",
-                              description="Start the live loop, the REST/WebSocket API and the dashboard.")
+                              description="Start the live loop, the REST/WebSocket API, the dashboard and "
+                              "the 3D scene; live recordings go to the runs directory.")  # fmt: skip
     p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
     p.add_argument("--port", type=parse_port, default=8000, help="HTTP port (default 8000; 0: any free one)")
     p.add_argument("--viser-port", type=parse_port, default=8080,
@@ -82,6 +86,7 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--token", default=None, metavar="TOKEN",
                    help="access token for writes and the WebSocket (default: $MILLFORCE_TOKEN); "
                         "required when --host is not loopback")  # fmt: skip
+    add_runs_dir_flag(p)
     p.add_argument("--log-level", default="warning", help="uvicorn log level (default warning)",
                    choices=("critical", "error", "warning", "info", "debug"))
     p.set_defaults(func=cmd_serve)

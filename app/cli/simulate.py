@@ -104,15 +104,19 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 
 def add_parser(subparsers: Any) -> None:
     """Register simulate and scenarios."""
-    p = subparsers.add_parser("simulate", help="run a scenario headless and print its metrics")
+    p = subparsers.add_parser("simulate", help="run a scenario headless and print its metrics",
+                              description="Simulate a scenario headless and print its metrics; with --out, "
+                              "also write its samples, metrics and events into an output folder (not a "
+                              "recorded run: 'millforce record' records one).")  # fmt: skip
     p.add_argument("scenario", metavar="SCENARIO", help="built-in scenario name or TOML path")
     p.add_argument("--controller", choices=MODES, default=None, help="controller mode (default robust)")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="noise seed (default 0)")
     p.add_argument("--duration", type=float, metavar="S", help="machine time (s; default: the scenario's)")
     add_set_flag(p)
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
-    p.add_argument("--out", metavar="DIR", help="write data.csv, metrics.json and events.csv here")
+    p.add_argument("--out", metavar="DIR", help="output folder for data.csv, metrics.json and events.csv")
     p.set_defaults(func=cmd_simulate)
 
-    p = subparsers.add_parser("scenarios", help="list the built-in scenarios")
+    p = subparsers.add_parser("scenarios", help="list the built-in scenarios",
+                              description="List the built-in scenarios with a line describing each.")
     p.set_defaults(func=cmd_scenarios)

@@ -41,7 +41,7 @@ TABLE_METRICS = ("scenario", "controller", "seed", "duration_s", "rms_error_n", 
 
 
 def load_runs(refs: Sequence[str], runs_root: str | Path | None = None) -> list[RecordedRun]:
-    """Runs by id (in the runs directory) or by path to a run folder."""
+    """Runs by id, unique id prefix or ``latest`` (in the runs directory), or by path to a run folder."""
     store = RunStore(runs_root)
     out = []
     for r in refs:
@@ -49,7 +49,7 @@ def load_runs(refs: Sequence[str], runs_root: str | Path | None = None) -> list[
         if (p / "config.json").is_file():
             out.append(read_run_folder(p))
         else:
-            out.append(store.read(r))
+            out.append(store.read(store.resolve(r)))
     return out
 
 

@@ -198,7 +198,7 @@ def test_serve_wires_the_scene_and_the_runs_api(tmp_path):
     from conftest import free_port
 
     port, vport = free_port(), free_port()
-    env = dict(os.environ, MILLFORCE_RUNS_DIR=str(tmp_path / "runs"))
+    env = dict(os.environ, MILLFORCE_RUNS=str(tmp_path / "runs"))
     proc = subprocess.Popen(
         [sys.executable, "-m", "app.cli", "serve", "--port", str(port), "--viser-port", str(vport)],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,

@@ -68,7 +68,7 @@ def session_text(truth, *, rms_limit: float) -> str:
 
 def test_passing_session_exit_0_and_records(tmp_path, truth, capsys):
     p = write(tmp_path, session_text(truth, rms_limit=truth["rms"] * 1.01))
-    code = main(["session", str(p), "--out", str(tmp_path / "runs"), "--junit", str(tmp_path / "j.xml")])
+    code = main(["session", str(p), "--runs-dir", str(tmp_path / "runs"), "--junit", str(tmp_path / "j.xml")])
     out = capsys.readouterr().out
     assert code == 0, out
     assert out.count("PASS ") == 5 and "FAIL" not in out

@@ -92,7 +92,7 @@ class Dash:
 def dash() -> Iterator[Dash]:
     loop = LiveLoop("demo", speed=1.0, running=True, ring_capacity=50_000)
     # composed as `millforce serve` composes it: the runs API and the viser scene on a free port
-    os.environ.setdefault("MILLFORCE_RUNS_DIR", tempfile.mkdtemp(prefix="millforce-dash-runs-"))
+    os.environ.setdefault("MILLFORCE_RUNS", tempfile.mkdtemp(prefix="millforce-dash-runs-"))
     app = create_app(loop, viser_port=free_port(), manage_loop=True)
     server = Server(app, "127.0.0.1", 0).start()
     try:

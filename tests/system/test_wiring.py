@@ -15,7 +15,7 @@ from controller import simulate
 
 
 def test_create_app_alone_serves_runs_and_scene(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setenv("MILLFORCE_RUNS_DIR", str(tmp_path))
+    monkeypatch.setenv("MILLFORCE_RUNS", str(tmp_path))
     run_id = record_result(simulate("demo", duration_s=0.01), tmp_path)
     app = create_app()
     with TestClient(app) as c:  # the lifespan starts the loop, the scene and the health watch
