@@ -107,7 +107,7 @@ def test_run_ids_by_prefix_and_latest(tmp_path: Path, capsys: pytest.CaptureFixt
     store = RunStore(runs)
     newest, older = (r.id for r in store.list())
     assert store.get(newest).seed == 2
-    common = os.path.commonprefix([newest, older])
+    common = newest[: next(i for i, (a, b) in enumerate(zip(newest, older, strict=True)) if a != b)]
     # an ambiguous prefix is an error naming the candidates
     assert main(["report", common, "--out", str(tmp_path / "r0"), "--runs-dir", runs]) == 2
     err = capsys.readouterr().err
