@@ -12,6 +12,11 @@ if TYPE_CHECKING:
     from controller import Scenario
 
 
+# the per-sample columns compute_metrics reads (the force model's inputs for the reachable band among them)
+METRIC_COLUMNS = ("t_s", "force_n", "reference_n", "saturated", "command_um", "x_mm", "nominal_ae_mm",
+                  "ap_mm", "fz_mm", "k_scale")  # fmt: skip
+
+
 def scenario_of(config: Mapping[str, Any]) -> Scenario | None:
     """The scenario a run's ``config.json`` names, with the tuning it records: its inline table
     (``scenario_dict``) if stored, else a built-in name or TOML path; None when neither resolves."""
@@ -35,8 +40,9 @@ def scenario_of(config: Mapping[str, Any]) -> Scenario | None:
 def recorded_metrics(data: Mapping[str, np.ndarray], config: Mapping[str, Any],
                      scenario: Scenario | None = None) -> dict[str, Any]:  # fmt: skip
     """:func:`controller.metrics.compute_metrics` of the recorded columns ``data`` of a run of
-    ``scenario`` (None: :func:`scenario_of` its ``config``), plus ``n_samples``. Without samples, or
-    when the scenario cannot be resolved, only ``n_samples`` (and ``duration_s``) are known."""
+    ``scenario`` (None: :func:`scenario_of` its ``config``), plus ``n_samples``. Without samples, without
+    the :data:`METRIC_COLUMNS`, or when the scenario cannot be resolved, only ``n_samples`` (and
+    ``duration_s``) are known."""
     from controller.metrics import compute_metrics
 
     t = data.get("t_s")
@@ -45,7 +51,7 @@ def recorded_metrics(data: Mapping[str, np.ndarray], config: Mapping[str, Any],
     if n == 0:
         return out
     sc = scenario if scenario is not None else scenario_of(config)
-    if sc is None:
+    if sc is None or any(c not in data for c in METRIC_COLUMNS):
         out["duration_s"] = float(t[-1])  # type: ignore[index]
         return out
     seed = config.get("seed")
