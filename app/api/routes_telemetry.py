@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import io
 import time
 from typing import Annotated, Any
 
+import numpy as np
 from fastapi import APIRouter, Query, WebSocket, WebSocketDisconnect
 from fastapi.responses import Response
 
@@ -64,25 +64,58 @@ def get_telemetry(
     return JSONText(columns(loop, since, every, parse_fields(fields), limit))
 
 
-@router.get("/api/export.csv", summary="The last N seconds of samples as CSV", response_class=Response)
-def export_csv(
-    loop: LoopDep,
-    seconds: Annotated[float, Query(gt=0, le=60, allow_inf_nan=False, description="window (s)")] = 10.0,
-) -> Response:
-    """Samples of the present run (run_id) only; header row with the field names (units in them)."""
-    ts = loop.scenario.machine.ts_s
-    n = max(1, round(seconds / ts))
+EXPORT_EVERY_MAX = 1000  # every N-th sample: 1 (all, 5 kHz) to 1000 (5 Hz)
+ExportSeconds = Annotated[float, Query(gt=0, le=60, allow_inf_nan=False, description="window (s)")]
+ExportEvery = Annotated[int, Query(description=f"every N-th sample (seq % N == 0), 1 … {EXPORT_EVERY_MAX}")]
+
+
+EXPORT_COLUMNS = ("seq", *FIELDS)
+SIZE_SAMPLE_ROWS = 2000  # rows formatted to size a larger export (its bytes then within about 1 %)
+
+
+def export_batch(loop: LiveLoop, seconds: float, every: int) -> tuple[dict[str, np.ndarray], int]:
+    """The columns of the export of the last ``seconds`` of the present run, every ``every``-th sample
+    (aligned to seq, as telemetry decimates), and the present run_id."""
+    if not 1 <= every <= EXPORT_EVERY_MAX:
+        raise TuningError("every", every, f"a whole number in [1, {EXPORT_EVERY_MAX}]")
+    n = max(1, round(seconds / loop.scenario.machine.ts_s))
     since = max(0, loop.ring.written - n)
-    seq, cols = loop.ring.read(since, fields=FIELDS, limit=n)
+    seq, cols = loop.ring.read(since, every=every, fields=FIELDS)
     run_id = loop.state()["run_id"]
     keep = cols["run_id"] == run_id
-    batch = {"seq": seq[keep], **{f: cols[f][keep] for f in FIELDS}}
-    buf = io.StringIO()
-    buf.write(",".join(("seq", *FIELDS)) + "\n")
-    buf.writelines(csv_lines(("seq", *FIELDS), batch))
+    return {"seq": seq[keep], **{f: cols[f][keep] for f in FIELDS}}, run_id
+
+
+def _header() -> str:
+    return ",".join(EXPORT_COLUMNS) + "\n"
+
+
+@router.get("/api/export.csv", summary="The last N seconds of samples as CSV", response_class=Response)
+def export_csv(loop: LoopDep, seconds: ExportSeconds = 10.0, every: ExportEvery = 1) -> Response:
+    """Samples of the present run (run_id) only, every N-th of them; header row with the field names
+    (units in them)."""
+    batch, run_id = export_batch(loop, seconds, every)
     name = f"millforce-{loop.scenario.name}-run{run_id}.csv"
-    return Response(buf.getvalue(), media_type="text/csv",
+    body = _header() + "".join(csv_lines(EXPORT_COLUMNS, batch))
+    return Response(body, media_type="text/csv",
                     headers={"Content-Disposition": f'attachment; filename="{name}"'})  # fmt: skip
+
+
+@router.get("/api/export.csv/size", summary="What /api/export.csv would send now: bytes and rows")
+def export_size(loop: LoopDep, seconds: ExportSeconds = 10.0, every: ExportEvery = 1) -> dict[str, Any]:
+    """``{"rows": …, "bytes": …, "exact": …}`` of the export with the same query at this moment. Up to
+    SIZE_SAMPLE_ROWS rows the bytes are exact; beyond, they are estimated from that many evenly spaced
+    rows (``exact`` false), so that sizing a large export costs little of the loop's time."""
+    batch, _ = export_batch(loop, seconds, every)
+    rows = len(batch["seq"])
+    exact = rows <= SIZE_SAMPLE_ROWS
+    if exact:
+        body = sum(len(ln) for ln in csv_lines(EXPORT_COLUMNS, batch))
+    else:
+        pick = np.linspace(0, rows - 1, SIZE_SAMPLE_ROWS).round().astype(np.int64)
+        sample = csv_lines(EXPORT_COLUMNS, {c: v[pick] for c, v in batch.items()})
+        body = round(sum(len(ln) for ln in sample) * rows / len(pick))
+    return {"rows": rows, "bytes": len(_header()) + body, "exact": exact}
 
 
 @router.websocket("/ws/telemetry")
