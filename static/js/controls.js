@@ -157,11 +157,33 @@ async function submitWith(form, out, build, send, okText) {
   }
 }
 
-async function exportCsv(out) {
-  let s;
-  try { s = readNumber($('in-export'), 'export', ownRange($('in-export'))); } catch (e) { showResult(out, e); return; }
+/** The export's query (window, every N-th sample), checked against the inputs' own ranges. */
+function exportQuery() {
+  const s = readNumber($('in-export'), 'export', ownRange($('in-export')));
+  const every = readNumber($('in-export-every'), 'every', ownRange($('in-export-every')));
+  return { s, q: `seconds=${encodeURIComponent(s)}&every=${encodeURIComponent(every)}` };
+}
+
+let sizeAsked = 0;
+
+/** What the export would weigh now, shown before downloading it (GET /api/export.csv/size); only the
+ * answer to the latest question is shown (an earlier, slower one must not overwrite it). */
+async function showExportSize() {
+  const el = $('export-size');
+  const asked = ++sizeAsked;
   try {
-    const r = await fetch('/api/export.csv?seconds=' + encodeURIComponent(s));
+    const r = await api('GET', '/api/export.csv/size?' + exportQuery().q);
+    if (asked !== sizeAsked) return;
+    const mb = r.bytes / 1e6;
+    el.textContent = `${r.exact ? '' : '≈ '}${mb >= 1 ? sig(mb, 3) + ' MB' : sig(r.bytes / 1e3, 3) + ' kB'}, ${r.rows} rows`;
+  } catch (e) { if (asked === sizeAsked) el.textContent = ''; }
+}
+
+async function exportCsv(out) {
+  let s, q;
+  try { ({ s, q } = exportQuery()); } catch (e) { showResult(out, e); return; }
+  try {
+    const r = await fetch('/api/export.csv?' + q);
     if (!r.ok) throw refusal(r.status, await r.text());
     const blob = await r.blob();
     const a = document.createElement('a');
@@ -249,6 +271,10 @@ export function wireForms() {
   });
 
   $('f-export').addEventListener('submit', (ev) => { ev.preventDefault(); exportCsv($('err-export')); });
+  // sized when the operator sets the export up or reaches for its button (not polled: sizing costs the
+  // server a little formatting each time)
+  for (const id of ['in-export', 'in-export-every']) $(id).addEventListener('change', showExportSize);
+  for (const ev of ['pointerenter', 'focus']) $('f-export').querySelector('button').addEventListener(ev, showExportSize);
 
   $('in-window').addEventListener('change', () => { mf.windowS = Number($('in-window').value); redraw(); });
   $('btn-freeze').addEventListener('click', () => {
