@@ -83,6 +83,7 @@ def test_a_killed_live_recording_is_marked_interrupted_on_the_next_start(tmp_pat
     proc, text = _serve(runs, port2)  # the next start of the service finds it
     try:
         assert f"run {run_id} was cut short: marked interrupted" in text, text
+        assert f"runs       {runs}\n" in text  # the runs folder, absolute
         _wait_up(f"http://127.0.0.1:{port2}")
         info = httpx.get(f"http://127.0.0.1:{port2}/api/runs/latest", timeout=5).json()["run"]
     finally:
