@@ -32,6 +32,7 @@ EXIT_OK, EXIT_USAGE = 0, 2
 COMMAND_MODULES: list[str] = [
     "app.cli",  # serve, simulate, scenarios (this module)
     "app.cli_sessions",  # session, record, runs, report, sweep
+    "app.integrations.cli",  # serve --opcua/--metrics, sweep --scheduler, runs export (after the above)
 ]
 
 
@@ -85,6 +86,7 @@ def serve_extras(loop: Any, args: argparse.Namespace) -> tuple[list[Any], list[A
     ``args.viser_port``; read its port back after start, viser moves to a free one) and other
     extensions: append to the lists here."""
     from .api import routes_runs, routes_scene
+    from .integrations import cli as integrations
 
     runs = routes_runs.make_router(loop)
     routers: list[Any] = [runs]
@@ -103,6 +105,7 @@ def serve_extras(loop: Any, args: argparse.Namespace) -> tuple[list[Any], list[A
         routers.append(routes_scene.make_router(scene))
         services.append(scene)
         urls.append(f"3D scene   {scene.url}/ (loopback only)")
+    integrations.extend_serve(loop, args, routers, services, urls)  # OPC UA, metrics (app/integrations)
     return routers, services, urls
 
 
@@ -122,6 +125,7 @@ class _Closer:
 def cmd_serve(args: argparse.Namespace) -> int:
     from controller import ScenarioError, TuningError
 
+    from .integrations import cli as integrations
     from .loop import LiveLoop
     from .main import create_app
     from .security import SecurityError, check_bind, resolve_token
@@ -140,6 +144,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
         return fail("serve", f"--controller: {exc}")
     routers, services, urls = serve_extras(loop, args)
     app = create_app(loop, extra_routers=routers, services=services, manage_loop=True, token=token)
+    integrations.install_app(app, args)  # the metrics' WebSocket count (app/integrations)
     try:
         server = Server(app, args.host, args.port, log_level=args.log_level)
     except OSError as exc:

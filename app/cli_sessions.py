@@ -158,6 +158,7 @@ def cmd_report(args: argparse.Namespace) -> int:
 def cmd_sweep(args: argparse.Namespace) -> int:
     from controller import ScenarioError
 
+    from .integrations import cli as integrations
     from .sweep import (
         SWEEP_METRICS,
         Progress,
@@ -190,8 +191,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             raise SweepError(f"--duration must lie in (0, 3600] s, got {args.duration}")
         total = len(grid_points(grid)) * args.seeds
         prog = Progress(total) if not args.quiet else None
-        res = run_sweep(args.scenario, grid, seeds=args.seeds, jobs=args.jobs, controller=args.controller,
-                        duration_s=args.duration, progress=prog.update if prog else None)  # fmt: skip
+        runner = integrations.sweep_runner(args, run_sweep)  # --scheduler: on a Dask cluster
+        res = runner(args.scenario, grid, seeds=args.seeds, jobs=args.jobs, controller=args.controller,
+                     duration_s=args.duration, progress=prog.update if prog else None)  # fmt: skip
     except (SweepError, ScenarioError) as exc:
         return _err("sweep", str(exc))
     out = Path(args.out)

@@ -1,0 +1,177 @@
+"""The integrations' flags on the ``millforce`` command (a module of ``app.cli.COMMAND_MODULES``).
+
+Adds to existing subcommands rather than new ones:
+
+- ``serve --opcua [PORT] [--opcua-host HOST]``: the OPC UA server (extra ``opcua``; default port 4840,
+  host 127.0.0.1; any other host needs the access token, as for ``--host``)
+- ``serve --metrics``: Prometheus metrics at ``GET /metrics`` (extra ``metrics``)
+- ``sweep ... --scheduler ADDRESS``: the runs on an existing Dask cluster (extra ``cluster``)
+- ``runs export RUN --format parquet|csv [--out FILE]``: a recorded run in the export schema
+  (Parquet needs the extra ``parquet``)
+
+A flag whose extra is not installed stops at parse time with one line naming the extra to install.
+``serve`` uses two hooks of app/cli.py: :func:`extend_serve` (routers, services, URL lines) and
+:func:`install_app` (what must wrap the finished app: the WebSocket count of the metrics).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from .extras import MissingExtraError, require
+
+EXIT_OK, EXIT_USAGE, EXIT_ERROR = 0, 2, 3
+OPCUA_DEFAULT_PORT = 4840
+
+
+class _ExtraFlag(argparse.Action):
+    """Stores the flag's value, after checking that its extra is installed (else a usage error)."""
+
+    def __init__(self, *args: Any, extra: str, **kwargs: Any) -> None:
+        self.extra = extra
+        super().__init__(*args, **kwargs)
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace, values: Any,
+                 option_string: str | None = None) -> None:  # fmt: skip
+        try:
+            require(self.extra, option_string or self.dest)
+        except MissingExtraError as exc:
+            parser.error(str(exc))
+        setattr(namespace, self.dest, self.const if values is None else values)
+
+
+class _ExtraSwitch(_ExtraFlag):
+    """A switch (no value) that needs an extra."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, nargs=0, const=True, default=False, **kwargs)
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace, values: Any,
+                 option_string: str | None = None) -> None:  # fmt: skip
+        super().__call__(parser, namespace, None, option_string)
+
+
+def _fail(cmd: str, message: str, code: int = EXIT_USAGE) -> int:
+    print(f"millforce {cmd}: error: {message}", file=sys.stderr)
+    return code
+
+
+# -- serve -----------------------------------------------------------------------------------------
+def _check_serve(args: argparse.Namespace) -> str | None:
+    """The problem with the integration flags of ``serve`` (None: fine)."""
+    from ..security import SecurityError, check_bind, resolve_token
+
+    if args.opcua is not None:
+        try:
+            check_bind(args.opcua_host, resolve_token(args.token))
+        except SecurityError as exc:
+            return f"--opcua-host: {exc}"
+    return None
+
+
+def _cmd_serve(args: argparse.Namespace) -> int:
+    from .. import cli
+
+    problem = _check_serve(args)
+    if problem is not None:
+        return _fail("serve", problem)
+    return cli.cmd_serve(args)
+
+
+def extend_serve(loop: Any, args: argparse.Namespace, routers: list[Any], services: list[Any],
+                 urls: list[str]) -> None:  # fmt: skip
+    """Append the integrations ``serve`` was asked for (hook in ``app.cli.serve_extras``)."""
+    from ..security import resolve_token
+
+    if getattr(args, "metrics", False):
+        from .metrics import MetricsService
+
+        svc = MetricsService(loop)
+        routers.append(svc.router)
+        args.integration_app_hooks = [*getattr(args, "integration_app_hooks", []), svc.install]
+        urls.append("metrics    /metrics (Prometheus)")
+    if getattr(args, "opcua", None) is not None:
+        from .opcua_server import OpcuaService
+
+        opc = OpcuaService(loop, host=args.opcua_host, port=args.opcua, token=resolve_token(args.token))
+        services.append(opc)
+        urls.append(f"OPC UA     {opc.endpoint}")
+
+
+def install_app(app: Any, args: argparse.Namespace) -> None:
+    """Apply what :func:`extend_serve` needs on the finished app (hook in ``app.cli.cmd_serve``)."""
+    for hook in getattr(args, "integration_app_hooks", []):
+        hook(app)
+
+
+# -- sweep -----------------------------------------------------------------------------------------
+def sweep_runner(args: argparse.Namespace, local: Callable[..., Any]) -> Callable[..., Any]:
+    """``local`` (app.sweep.run_sweep), or its Dask counterpart when ``--scheduler`` is given (hook in
+    ``app.cli_sessions.cmd_sweep``)."""
+    address = getattr(args, "scheduler", None)
+    if address is None:
+        return local
+    from .dask_sweep import dask_runner
+
+    return dask_runner(address)
+
+
+# -- runs export -----------------------------------------------------------------------------------
+def cmd_export(args: argparse.Namespace) -> int:
+    from ..recorder import RunNotFoundError
+    from ..report import load_runs
+    from .export import export_run
+
+    if args.format == "parquet":
+        try:
+            require("parquet", "--format parquet")
+        except MissingExtraError as exc:
+            return _fail("runs export", str(exc))
+    try:
+        (run,) = load_runs([args.run], args.runs_dir)
+    except RunNotFoundError as exc:
+        hint = "give a run id from 'millforce runs' or a run folder"
+        return _fail("runs export", f"RUN: no run {exc} ({hint})", EXIT_ERROR)
+    try:
+        path = export_run(run, args.format, args.out)
+    except OSError as exc:
+        return _fail("runs export", f"--out: cannot write {args.out}: {exc.strerror or exc}", EXIT_ERROR)
+    print(path)
+    return EXIT_OK
+
+
+# -- registration ----------------------------------------------------------------------------------
+def add_parser(subparsers: Any) -> None:
+    """Add the flags to ``serve`` and ``sweep`` and ``export`` to ``runs`` (registered before)."""
+    from ..cli import parse_port
+
+    serve = subparsers.choices["serve"]
+    serve.add_argument("--opcua", nargs="?", const=OPCUA_DEFAULT_PORT, default=None, type=parse_port,
+                       metavar="PORT", action=_ExtraFlag, extra="opcua",
+                       help=f"also serve OPC UA on PORT (default {OPCUA_DEFAULT_PORT}; extra 'opcua')")
+    serve.add_argument("--opcua-host", default="127.0.0.1", metavar="HOST",
+                       help="OPC UA address (default 127.0.0.1; another needs the token)")  # fmt: skip
+    serve.add_argument("--metrics", action=_ExtraSwitch, extra="metrics",
+                       help="Prometheus metrics at GET /metrics (extra 'metrics')")  # fmt: skip
+    serve.set_defaults(func=_cmd_serve)
+
+    sweep = subparsers.choices["sweep"]
+    sweep.add_argument("--scheduler", metavar="ADDRESS", default=None, action=_ExtraFlag, extra="cluster",
+                       help="run on the Dask cluster at ADDRESS, e.g. tcp://host:8786 (extra 'cluster')")
+
+    runs = subparsers.choices["runs"]
+    sub = runs.add_subparsers(dest="runs_command", required=False, metavar="{export}")
+    p = sub.add_parser("export", help="write a recorded run as Parquet or CSV (one schema for all runs)")
+    p.add_argument("run", metavar="RUN", help="run id (see 'millforce runs') or run folder")
+    p.add_argument("--format", choices=("parquet", "csv"), default="parquet",
+                   help="parquet (extra 'parquet') or csv (default parquet)")  # fmt: skip
+    p.add_argument("--out", metavar="FILE", help="output file (default: RUN.FORMAT here)")
+    p.add_argument("--runs-dir", metavar="DIR", default=argparse.SUPPRESS,
+                   help="runs directory (default: $MILLFORCE_RUNS_DIR, else ./runs)")  # fmt: skip
+    p.set_defaults(func=cmd_export)
+
+
+__all__: Sequence[str] = ("add_parser", "extend_serve", "install_app", "sweep_runner")
