@@ -1,0 +1,448 @@
+"""An OPC UA server of the live machine (extra ``opcua``): ``millforce serve --opcua [PORT]``.
+
+Address space, in the spirit of the OPC UA for Machine Tools companion specification (namespace
+``urn:millforce``), under ``Objects/Millforce``:
+
+- ``Identification``: Manufacturer, Model, SoftwareRevision, ProductInstanceUri (properties)
+- ``Monitoring``: ``ForceChannel`` (force, raw dynamometer forces, reachable range, saturation),
+  ``Slide`` (commanded and actual position, travel), ``Axis`` (path position, feed rate, and every
+  numeric ``y_…``/``axis_…`` value of the state: the Y-axis offset of the hybrid axis when the machine
+  has one), ``Spindle`` (speed, depth and width of cut), ``Loop`` (run state, controller mode, machine
+  time, real-time factor, overruns). Read-only; a value the machine cannot give now (the force during a
+  sensor dropout) reads with status ``BadNoData``.
+- ``Parameters``: the reference force and every scalar tunable (the names of the REST API), writable,
+  each with ``EURange`` (the allowed range) and ``EngineeringUnits`` (UNECE codes) properties. A write
+  goes through :meth:`LiveLoop.set_tuning`, the validation of ``PATCH /api/tuning``: a value outside the
+  range (or NaN) is refused with ``BadOutOfRange`` and changes nothing; a value of the wrong type gets
+  ``BadTypeMismatch``.
+- Methods ``Start``, ``Pause``, ``Reset`` and ``Acknowledge`` (every alarm, as ``POST /api/alarms/ack``);
+  a command that does not fit the run state returns ``BadInvalidState``.
+- Alarms are events of ``AlarmConditionType`` emitted by the machine object: one when an alarm appears
+  (ActiveState true, AckedState false) and one whenever it is acknowledged or cleared. The standard
+  ``Acknowledge`` method (``AcknowledgeableConditionType``, i=9111) with an alarm event's EventId also
+  acknowledges (the loop acknowledges all alarms at once); an unknown EventId gets ``BadEventIdUnknown``.
+
+The server reads :meth:`LiveLoop.state` at ``PUBLISH_HZ`` (30 Hz, the scene's rate), never per sample,
+in its own thread with its own event loop.
+
+Access: without a token (loopback only, as for the REST API) every client may read, write and call.
+With a token (required for any host that is not loopback) anonymous clients may only read and browse:
+writes and method calls need the user name/password identity with the token as password (any user
+name). On the NoSecurity endpoint the password travels unencrypted: beyond a trusted network, give the
+server a certificate (``certificate``, ``private_key``) so that clients can use the encrypted
+Basic256Sha256 endpoints.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import math
+import threading
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from controller.tuning import RANGES, TuningError
+
+from ..loop import LiveLoop, LoopConflictError, LoopError, LoopUnavailableError
+from ..security import check_bind
+from .extras import require
+
+require("opcua", "--opcua")
+
+from asyncua import Node, Server, ua  # noqa: E402
+from asyncua.crypto.permission_rules import User, UserRole  # noqa: E402
+from asyncua.server.address_space import NodeData  # noqa: E402
+
+log = logging.getLogger("millforce.opcua")
+
+NAMESPACE = "urn:millforce"
+PUBLISH_HZ = 30.0
+START_TIMEOUT_S = 10.0
+UNECE_URI = "http://www.opcfoundation.org/UA/units/un/cefact"
+ACKNOWLEDGE_METHOD = ua.NodeId(ua.ObjectIds.AcknowledgeableConditionType_Acknowledge)
+INTEGER_TUNABLES = frozenset({"reset_steps", "d"})
+SEVERITY = {"retract": 900, "feed_hold": 700, "message": 500}  # by the alarm's reaction
+
+
+# -- units ------------------------------------------------------------------------------------------
+# name suffix -> (UNECE code, display name); the longest matching suffix wins. ki_um_per_ns has no
+# UNECE code (UnitId −1, the display name says what it is).
+_UNITS: tuple[tuple[str, str, str], ...] = (
+    ("_um_per_ns", "", "µm/(N·s)"),
+    ("_rad_s", "2A", "rad/s"),
+    ("_mm_s", "C16", "mm/s"),
+    ("_rpm", "RPM", "r/min"),
+    ("_n", "NEW", "N"),
+    ("_um", "4H", "µm"),
+    ("_mm", "MMT", "mm"),
+    ("_s", "SEC", "s"),
+)
+
+
+def unece_unit_id(code: str) -> int:
+    """The OPC UA UnitId of a UNECE code (OPC 10000-8: the code's ASCII bytes, big-endian); −1 for none."""
+    if not code:
+        return -1
+    uid = 0
+    for c in code:
+        uid = (uid << 8) | ord(c)
+    return uid
+
+
+def engineering_units(name: str) -> ua.EUInformation:
+    """EUInformation from the unit in a field name (``force_n`` → newton); dimensionless: display '1'."""
+    code, display = next(((c, d) for suffix, c, d in _UNITS if name.endswith(suffix)), ("C62", "1"))
+    text = ua.LocalizedText(display)
+    uid = unece_unit_id(code)
+    return ua.EUInformation(NamespaceUri=UNECE_URI, UnitId=uid, DisplayName=text, Description=text)
+
+
+# -- the address space --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Item:
+    """A monitored value: ``path`` into the state (dotted), its browse name and variant type."""
+
+    path: str
+    name: str
+    vtype: ua.VariantType = ua.VariantType.Double
+
+
+MONITORING: dict[str, tuple[Item, ...]] = {
+    "ForceChannel": (Item("force_n", "Force"), Item("reference_n", "Reference"), Item("ff_n", "FeedForce"),
+                     Item("ffn_n", "FeedNormalForce"), Item("reachable.min_n", "ReachableMin"),
+                     Item("reachable.max_n", "ReachableMax"),
+                     Item("reachable.ok", "ReferenceReachable", ua.VariantType.Boolean),
+                     Item("saturated", "Saturated", ua.VariantType.Boolean)),
+    "Slide": (Item("command_um", "CommandPosition"), Item("slide_um", "ActualPosition"),
+              Item("travel_um", "Travel"), Item("air_gap_um", "AirGap")),
+    "Axis": (Item("x_mm", "PathPosition"), Item("feed_mm_s", "FeedRate")),
+    "Spindle": (Item("spindle_rpm", "Speed"), Item("ap_mm", "DepthOfCut"), Item("ae_mm", "WidthOfCut")),
+    "Loop": (Item("run", "RunState", ua.VariantType.String),
+             Item("mode", "ControllerMode", ua.VariantType.String),
+             Item("scenario", "Scenario", ua.VariantType.String), Item("t_s", "MachineTime"),
+             Item("health.rtf", "RealTimeFactor"), Item("health.overruns", "Overruns", ua.VariantType.Int64),
+             Item("feed_hold", "FeedHold", ua.VariantType.Boolean),
+             Item("retracted", "Retracted", ua.VariantType.Boolean)),
+}  # fmt: skip
+AXIS_PREFIXES = ("y_", "axis_")  # state keys of the coarse axis, exposed when the state has them
+
+
+def axis_items(state: Mapping[str, Any]) -> tuple[Item, ...]:
+    """Numeric state values of the coarse (Y) axis, e.g. its offset: whatever the state carries."""
+    def numeric(v: Any) -> bool:
+        return isinstance(v, int | float) and not isinstance(v, bool)
+
+    return tuple(Item(k, k) for k, v in state.items() if k.startswith(AXIS_PREFIXES) and numeric(v))
+
+
+_ZERO: dict[ua.VariantType, Any] = {ua.VariantType.Double: 0.0, ua.VariantType.Boolean: False,
+                                   ua.VariantType.String: ""}  # fmt: skip
+
+
+def lookup(state: Mapping[str, Any], path: str) -> Any:
+    v: Any = state
+    for part in path.split("."):
+        if not isinstance(v, Mapping):
+            return None
+        v = v.get(part)
+    return v
+
+
+def data_value(v: Any, vtype: ua.VariantType) -> ua.DataValue:
+    """A DataValue of ``v`` (BadNoData for a value the state does not have now: None or NaN)."""
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        no_data = ua.StatusCode(ua.StatusCodes.BadNoData)
+        return ua.DataValue(ua.Variant(None, ua.VariantType.Null), StatusCode=no_data)
+    if vtype == ua.VariantType.Double:
+        v = float(v)
+    elif vtype in (ua.VariantType.Int32, ua.VariantType.Int64):
+        v = int(v)
+    elif vtype == ua.VariantType.Boolean:
+        v = bool(v)
+    else:
+        v = str(v)
+    return ua.DataValue(ua.Variant(v, vtype))
+
+
+class _Rules:
+    """Permissions: a user with a valid identity does everything a client may; an anonymous one only
+    reads and browses when the server has a token (else everything)."""
+
+    _WRITES = frozenset({ua.NodeId(ua.ObjectIds.WriteRequest_Encoding_DefaultBinary),
+                         ua.NodeId(ua.ObjectIds.CallRequest_Encoding_DefaultBinary),
+                         ua.NodeId(ua.ObjectIds.HistoryUpdateRequest_Encoding_DefaultBinary)})  # fmt: skip
+
+    def __init__(self, protected: bool) -> None:
+        from asyncua.crypto.permission_rules import USER_TYPES
+
+        self.protected = protected
+        self._user = frozenset(ua.NodeId(t) for t in USER_TYPES)
+
+    def check_validity(self, user: User, action_type_id: ua.NodeId, body: Any) -> bool:
+        if action_type_id not in self._user:
+            return False
+        return not (self.protected and user.role == UserRole.Anonymous and action_type_id in self._WRITES)
+
+
+class _Users:
+    """Identities: anonymous, or a user name with the token as password (a wrong one is refused)."""
+
+    def __init__(self, token: str | None) -> None:
+        self.token = token
+
+    def get_user(self, iserver: Any, username: str | None = None, password: str | None = None,
+                 certificate: Any = None) -> User | None:  # fmt: skip
+        import hmac
+
+        if certificate is not None:
+            return User(role=UserRole.User, name="certificate")  # the secure channel verified it
+        if username is None and password is None:
+            return User(role=UserRole.Anonymous)
+        if self.token is None:
+            return User(role=UserRole.User, name=username)
+        pw = password.decode("utf-8", "replace") if isinstance(password, bytes) else str(password or "")
+        if hmac.compare_digest(pw.encode(), self.token.encode()):
+            return User(role=UserRole.User, name=username)
+        return None
+
+
+class OpcuaService:
+    """The OPC UA server beside the loop (a service: :meth:`start`, :meth:`stop`).
+
+    ``host``/``port``: where to listen (port 0: any free one, see :attr:`port` after start); ``token``:
+    required beyond loopback (``SecurityError`` otherwise); with a token, anonymous clients are read-only.
+    ``certificate``/``private_key``: PEM or DER files for the encrypted endpoints."""
+
+    def __init__(self, loop: LiveLoop, *, host: str = "127.0.0.1", port: int = 4840, token: str | None = None,
+                 certificate: str | Path | None = None, private_key: str | Path | None = None,
+                 publish_hz: float = PUBLISH_HZ) -> None:  # fmt: skip
+        check_bind(host, token)
+        self.loop = loop
+        self.host = host
+        self.port = port
+        self.token = token
+        self.certificate = certificate
+        self.private_key = private_key
+        self.period_s = 1.0 / publish_hz
+        self.protected = token is not None
+        self._thread: threading.Thread | None = None
+        self._aio: asyncio.AbstractEventLoop | None = None
+        self._stop: asyncio.Event | None = None
+        self._ready = threading.Event()
+        self._error: BaseException | None = None
+        self._internal = False  # True while the server itself refreshes a writable value
+        self._nodes: list[tuple[Node, str, ua.VariantType, Any]] = []  # node, path, type, last value
+        self._alarm_seen: dict[Any, tuple[bool, bool]] = {}  # alarm key -> (acknowledged, active)
+        self._event_alarms: dict[bytes, Any] = {}  # EventId -> alarm key
+        self.refreshes = 0  # state reads so far (the rate is PUBLISH_HZ at most)
+
+    @property
+    def endpoint(self) -> str:
+        host = f"[{self.host}]" if ":" in self.host else self.host
+        return f"opc.tcp://{host}:{self.port}/millforce"
+
+    # -- lifecycle ------------------------------------------------------------------------------
+    def start(self) -> None:
+        """Start the server thread; returns once the server listens (raises what kept it from starting)."""
+        if self._thread is not None and self._thread.is_alive():
+            return
+        self._ready.clear()
+        self._error = None
+        self._thread = threading.Thread(target=self._run, name="millforce-opcua", daemon=True)
+        self._thread.start()
+        if not self._ready.wait(START_TIMEOUT_S):
+            raise TimeoutError("the OPC UA server did not start")
+        if self._error is not None:
+            raise self._error
+
+    def stop(self) -> None:
+        aio, stop = self._aio, self._stop
+        if aio is not None and stop is not None and not aio.is_closed():
+            with contextlib.suppress(RuntimeError):
+                aio.call_soon_threadsafe(stop.set)
+        if self._thread is not None:
+            self._thread.join(5.0)
+
+    def _run(self) -> None:
+        try:
+            asyncio.run(self._main())
+        except BaseException as exc:  # reported to start(), or logged when it happens later
+            if not self._ready.is_set():
+                self._error = exc
+                self._ready.set()
+            else:
+                log.exception("the OPC UA server stopped")
+
+    async def _main(self) -> None:
+        self._aio = asyncio.get_running_loop()
+        self._stop = asyncio.Event()
+        server = Server(user_manager=_Users(self.token))  # type: ignore[arg-type]
+        await server.init()
+        server.set_endpoint(self.endpoint)
+        server.set_server_name("millforce")
+        await self._security(server)
+        idx = await server.register_namespace(NAMESPACE)
+        await self._build(server, idx)
+        async with server:
+            assert server.bserver is not None
+            self.port = server.bserver.port  # the port chosen when 0 was asked for
+            self._ready.set()
+            while not self._stop.is_set():
+                await self._refresh()
+                with contextlib.suppress(TimeoutError):
+                    await asyncio.wait_for(self._stop.wait(), self.period_s)
+
+    async def _security(self, server: Server) -> None:
+        policies = [ua.SecurityPolicyType.NoSecurity]
+        if self.certificate is not None and self.private_key is not None:
+            await server.load_certificate(str(self.certificate))
+            await server.load_private_key(str(self.private_key))
+            policies += [ua.SecurityPolicyType.Basic256Sha256_SignAndEncrypt,
+                         ua.SecurityPolicyType.Basic256Sha256_Sign]  # fmt: skip
+        server.set_security_policy(policies, permission_ruleset=_Rules(self.protected))  # type: ignore[arg-type]
+        tokens = [ua.AnonymousIdentityToken, ua.UserNameIdentityToken, ua.X509IdentityToken]
+        server.set_identity_tokens(tokens)
+
+    # -- building -------------------------------------------------------------------------------
+    async def _build(self, server: Server, idx: int) -> None:
+        from ..recorder import millforce_version
+
+        st = self.loop.state()
+        machine = await server.nodes.objects.add_object(idx, "Millforce")
+        self.machine = machine
+        ident = await machine.add_object(idx, "Identification")
+        for name, value in (("Manufacturer", "millforce (simulated machine)"),
+                            ("Model", "milling machine with hybrid axis, adaptive force control"),
+                            ("SoftwareRevision", millforce_version()),
+                            ("ProductInstanceUri", f"{NAMESPACE}:{self.host}:{self.port}")):  # fmt: skip
+            await ident.add_property(idx, name, ua.Variant(value, ua.VariantType.String))
+        monitoring = await machine.add_object(idx, "Monitoring")
+        for group, items in MONITORING.items():
+            obj = await monitoring.add_object(idx, group)
+            extra = axis_items(st) if group == "Axis" else ()
+            for it in (*items, *extra):
+                await self._variable(obj, idx, it, st)
+        params = await machine.add_object(idx, "Parameters")
+        for name, (lo, hi) in RANGES.items():
+            vtype = ua.VariantType.Int32 if name in INTEGER_TUNABLES else ua.VariantType.Double
+            node = await self._variable(params, idx, Item(f"tuning.{name}", name, vtype), st)
+            eu_range = ua.Variant(ua.Range(float(lo), float(hi)), ua.VariantType.ExtensionObject)
+            await node.add_property(0, "EURange", eu_range)
+            await node.set_writable()
+            server.set_attribute_value_setter(node.nodeid, self._setter(name))  # type: ignore[arg-type]
+        for name, action in (("Start", "start"), ("Pause", "pause"), ("Reset", "reset")):
+            await machine.add_method(idx, name, self._run_method(action), [], [])
+        await machine.add_method(idx, "Acknowledge", self._ack_method, [], [])
+        self._events = await server.get_event_generator(ua.ObjectIds.AlarmConditionType, machine)
+        server.link_method(server.get_node(ACKNOWLEDGE_METHOD), self._ack_condition)
+        for a in st.get("alarms") or []:  # alarms before the server started are not news
+            self._alarm_seen[self._alarm_key(a)] = (bool(a.get("acknowledged")), self._active(a))
+
+    async def _variable(self, parent: Node, idx: int, item: Item, st: Mapping[str, Any]) -> Node:
+        dv = data_value(lookup(st, item.path), item.vtype)
+        zero = _ZERO.get(item.vtype, 0)  # the type's first value (a Variant of it cannot be None)
+        node = await parent.add_variable(idx, item.name, ua.Variant(zero, item.vtype), varianttype=item.vtype)
+        await node.write_value(dv)
+        if item.vtype in (ua.VariantType.Double, ua.VariantType.Int32, ua.VariantType.Int64):
+            units = engineering_units(item.path.rsplit(".", 1)[-1])
+            await node.add_property(0, "EngineeringUnits", ua.Variant(units, ua.VariantType.ExtensionObject))
+        self._nodes.append((node, item.path, item.vtype, dv.Value.Value if dv.Value else None))
+        return node
+
+    # -- writes and methods ---------------------------------------------------------------------
+    def _setter(self, name: str) -> Callable[[NodeData, ua.AttributeIds, ua.DataValue], None]:
+        def setter(node: NodeData, attr: ua.AttributeIds, dv: ua.DataValue) -> None:
+            if not self._internal:
+                value = dv.Value.Value if dv.Value is not None else None
+                try:
+                    if name == "reference_n":
+                        self.loop.set_reference(value)  # type: ignore[arg-type]
+                    else:
+                        self.loop.set_tuning(**{name: value})
+                except TuningError:
+                    raise ua.UaStatusCodeError(ua.StatusCodes.BadOutOfRange) from None
+                except LoopConflictError:
+                    raise ua.UaStatusCodeError(ua.StatusCodes.BadInvalidState) from None
+                except LoopUnavailableError:
+                    raise ua.UaStatusCodeError(ua.StatusCodes.BadResourceUnavailable) from None
+            node.attributes[attr].value = dv
+
+        return setter
+
+    def _command(self, fn: Callable[[], Any]) -> list[ua.Variant] | ua.StatusCode:
+        try:
+            fn()
+        except LoopConflictError:
+            return ua.StatusCode(ua.StatusCodes.BadInvalidState)
+        except LoopError:
+            return ua.StatusCode(ua.StatusCodes.BadResourceUnavailable)
+        return []
+
+    def _run_method(self, action: str) -> Callable[[ua.NodeId], list[ua.Variant] | ua.StatusCode]:
+        def method(parent: ua.NodeId) -> list[ua.Variant] | ua.StatusCode:
+            return self._command(lambda: self.loop.run(action))
+
+        return method
+
+    def _ack_method(self, parent: ua.NodeId) -> list[ua.Variant] | ua.StatusCode:
+        return self._command(self.loop.acknowledge_alarms)
+
+    def _ack_condition(self, parent: ua.NodeId, event_id: Any = None, comment: Any = None
+                       ) -> list[ua.Variant] | ua.StatusCode:  # fmt: skip
+        """The standard Acknowledge(EventId, Comment) of an alarm event (acknowledges every alarm)."""
+        eid = event_id.Value if isinstance(event_id, ua.Variant) else event_id
+        if not isinstance(eid, bytes) or eid not in self._event_alarms:
+            return ua.StatusCode(ua.StatusCodes.BadEventIdUnknown)
+        return self._command(self.loop.acknowledge_alarms)
+
+    # -- publishing -----------------------------------------------------------------------------
+    async def _refresh(self) -> None:
+        st = self.loop.state()
+        self.refreshes += 1
+        self._internal = True
+        try:
+            for i, (node, path, vtype, last) in enumerate(self._nodes):
+                dv = data_value(lookup(st, path), vtype)
+                v = dv.Value.Value if dv.Value is not None else None
+                if v != last or (v is None) != (last is None):
+                    await node.write_value(dv)
+                    self._nodes[i] = (node, path, vtype, v)
+        finally:
+            self._internal = False
+        await self._alarm_events(st.get("alarms") or [])
+
+    @staticmethod
+    def _alarm_key(a: Mapping[str, Any]) -> Any:
+        return ("loop", a["id"]) if a.get("source") == "loop" else (a.get("kind"), a.get("t_s"))
+
+    @staticmethod
+    def _active(a: Mapping[str, Any]) -> bool:
+        return bool(a.get("active", not a.get("acknowledged", False)))
+
+    async def _alarm_events(self, alarms: list[Mapping[str, Any]]) -> None:
+        for a in alarms:
+            key = self._alarm_key(a)
+            now = (bool(a.get("acknowledged")), self._active(a))
+            if self._alarm_seen.get(key) == now:
+                continue
+            self._alarm_seen[key] = now
+            await self._emit(a, key, acked=now[0], active=now[1])
+
+    async def _emit(self, a: Mapping[str, Any], key: Any, *, acked: bool, active: bool) -> None:
+        ev = self._events.event
+        kind = str(a.get("kind"))
+        ev.Message = ua.LocalizedText(f"{kind}: {a.get('message', '')}")
+        ev.Severity = SEVERITY.get(str(a.get("reaction")), 500)
+        ev.SourceName = "Millforce"
+        ev.ConditionName = kind
+        ev.Retain = active or not acked
+        setattr(ev, "AckedState/Id", acked)
+        ev.AckedState = ua.LocalizedText("Acknowledged" if acked else "Unacknowledged")
+        setattr(ev, "ActiveState/Id", active)
+        ev.ActiveState = ua.LocalizedText("Active" if active else "Inactive")
+        await self._events.trigger()
+        self._event_alarms[bytes(ev.EventId.Value)] = key
