@@ -198,9 +198,9 @@ class _Users:
                  certificate: Any = None) -> User | None:  # fmt: skip
         import hmac
 
-        if certificate is not None:
-            return User(role=UserRole.User, name="certificate")  # the secure channel verified it
-        if username is None and password is None:
+        # ``certificate`` is the secure channel's peer certificate whatever the identity token, so it
+        # does not identify a user: only the user name/password identity does (X509 identities are off)
+        if username is None:
             return User(role=UserRole.Anonymous)
         if self.token is None:
             return User(role=UserRole.User, name=username)
@@ -235,7 +235,8 @@ class OpcuaService:
         self._ready = threading.Event()
         self._error: BaseException | None = None
         self._internal = False  # True while the server itself refreshes a writable value
-        self._nodes: list[tuple[Node, str, ua.VariantType, Any]] = []  # node, path, type, last value
+        self._nodes: list[tuple[Node, str, ua.VariantType]] = []  # node, state path, type
+        self._server: Server | None = None
         self._alarm_seen: dict[Any, tuple[bool, bool]] = {}  # alarm key -> (acknowledged, active)
         self._event_alarms: dict[bytes, Any] = {}  # EventId -> alarm key
         self.refreshes = 0  # state reads so far (the rate is PUBLISH_HZ at most)
@@ -281,6 +282,7 @@ class OpcuaService:
         self._aio = asyncio.get_running_loop()
         self._stop = asyncio.Event()
         server = Server(user_manager=_Users(self.token))  # type: ignore[arg-type]
+        self._server = server
         await server.init()
         server.set_endpoint(self.endpoint)
         server.set_server_name("millforce")
@@ -304,8 +306,7 @@ class OpcuaService:
             policies += [ua.SecurityPolicyType.Basic256Sha256_SignAndEncrypt,
                          ua.SecurityPolicyType.Basic256Sha256_Sign]  # fmt: skip
         server.set_security_policy(policies, permission_ruleset=_Rules(self.protected))  # type: ignore[arg-type]
-        tokens = [ua.AnonymousIdentityToken, ua.UserNameIdentityToken, ua.X509IdentityToken]
-        server.set_identity_tokens(tokens)
+        server.set_identity_tokens([ua.AnonymousIdentityToken, ua.UserNameIdentityToken])
 
     # -- building -------------------------------------------------------------------------------
     async def _build(self, server: Server, idx: int) -> None:
@@ -350,7 +351,7 @@ class OpcuaService:
         if item.vtype in (ua.VariantType.Double, ua.VariantType.Int32, ua.VariantType.Int64):
             units = engineering_units(item.path.rsplit(".", 1)[-1])
             await node.add_property(0, "EngineeringUnits", ua.Variant(units, ua.VariantType.ExtensionObject))
-        self._nodes.append((node, item.path, item.vtype, dv.Value.Value if dv.Value else None))
+        self._nodes.append((node, item.path, item.vtype))
         return node
 
     # -- writes and methods ---------------------------------------------------------------------
@@ -401,16 +402,17 @@ class OpcuaService:
 
     # -- publishing -----------------------------------------------------------------------------
     async def _refresh(self) -> None:
+        server = self._server
+        assert server is not None
         st = self.loop.state()
         self.refreshes += 1
         self._internal = True
         try:
-            for i, (node, path, vtype, last) in enumerate(self._nodes):
+            for node, path, vtype in self._nodes:
                 dv = data_value(lookup(st, path), vtype)
-                v = dv.Value.Value if dv.Value is not None else None
-                if v != last or (v is None) != (last is None):
-                    await node.write_value(dv)
-                    self._nodes[i] = (node, path, vtype, v)
+                held = server.read_attribute_value(node.nodeid)  # what clients read now
+                if held.Value != dv.Value or held.StatusCode != dv.StatusCode:
+                    await node.write_value(dv)  # only changes: a subscriber is notified of changes
         finally:
             self._internal = False
         await self._alarm_events(st.get("alarms") or [])
