@@ -56,12 +56,20 @@ def imported_modules(*packages: str) -> dict[str, str]:
     return found
 
 
+def optional_import(module: str, where: str) -> bool:
+    """An integration's own dependency (app/integrations, an optional extra: tests/integrations checks it)."""
+    from app.integrations.extras import EXTRAS
+
+    return where.startswith("app/integrations/") and any(module in mods for mods in EXTRAS.values())
+
+
 def test_every_import_of_the_package_comes_with_a_plain_install():
     deps = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
     available = installed_by(deps)
     providers = md.packages_distributions()
     modules = imported_modules("app", "controller")
     assert {"numpy", "fastapi", "viser"} <= set(modules)  # the scan sees imports at all
+    modules = {m: where for m, where in modules.items() if not optional_import(m, where)}
     missing = {
         m: where for m, where in modules.items()
         if not any(canonicalize_name(d) in available for d in providers.get(m, []))
