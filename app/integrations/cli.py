@@ -97,8 +97,22 @@ def extend_serve(loop: Any, args: argparse.Namespace, routers: list[Any], servic
         from .opcua_server import OpcuaService
 
         opc = OpcuaService(loop, host=args.opcua_host, port=args.opcua, token=resolve_token(args.token))
-        services.append(opc)
-        urls.append(f"OPC UA     {opc.endpoint}")
+        services.append(_Announced(opc, "OPC UA    "))  # its port is known once it listens (port 0)
+
+
+class _Announced:
+    """A service that prints its endpoint once started."""
+
+    def __init__(self, service: Any, label: str) -> None:
+        self.service = service
+        self.label = label
+
+    def start(self) -> None:
+        self.service.start()
+        print(f"  {self.label} {self.service.endpoint}", flush=True)
+
+    def stop(self) -> None:
+        self.service.stop()
 
 
 def install_app(app: Any, args: argparse.Namespace) -> None:

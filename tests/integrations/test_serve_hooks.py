@@ -1,0 +1,39 @@
+"""The hooks of ``millforce serve`` (app/integrations/cli.py): the flags give the metrics router, the
+WebSocket count and the OPC UA service, mounted in front of the dashboard's static files."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("prometheus_client")
+pytest.importorskip("asyncua")
+
+from fastapi.testclient import TestClient
+
+from app.cli import build_parser, serve_extras
+from app.integrations import cli as integrations
+from app.integrations.opcua_server import OpcuaService
+from app.loop import LiveLoop
+from app.main import create_app
+
+
+def test_serve_flags_add_metrics_and_opc_ua(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)  # the runs router's default directory
+    args = build_parser().parse_args(["serve", "--no-scene", "--metrics", "--opcua", "0"])
+    assert (args.metrics, args.opcua, args.opcua_host) == (True, 0, "127.0.0.1")
+    loop = LiveLoop("demo", running=False, ring_capacity=1000)
+    routers, services, urls = serve_extras(loop, args)
+    assert any(isinstance(getattr(s, "service", None), OpcuaService) for s in services)
+    assert any("/metrics" in u for u in urls)
+    app = create_app(loop, extra_routers=routers, manage_loop=False)
+    integrations.install_app(app, args)
+    with TestClient(app) as c:
+        r = c.get("/metrics")
+        assert r.status_code == 200 and "millforce_force_newtons" in r.text  # not the static files' 404
+        with c.websocket_connect("/ws/telemetry?hz=5") as ws:
+            ws.receive_text()
+            assert "millforce_websocket_clients 1.0" in c.get("/metrics").text
+    plain = build_parser().parse_args(["serve", "--no-scene"])
+    assert (plain.metrics, plain.opcua) == (False, None)
