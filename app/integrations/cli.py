@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 from .extras import MissingExtraError, require
@@ -69,6 +70,11 @@ def _check_serve(args: argparse.Namespace) -> str | None:
             check_bind(args.opcua_host, resolve_token(args.token))
         except SecurityError as exc:
             return f"--opcua-host: {exc}"
+        if (args.opcua_cert is None) != (args.opcua_key is None):
+            return "--opcua-cert and --opcua-key go together"
+        for flag, path in (("--opcua-cert", args.opcua_cert), ("--opcua-key", args.opcua_key)):
+            if path is not None and not Path(path).is_file():
+                return f"{flag}: no such file: {path}"
     return None
 
 
@@ -96,7 +102,8 @@ def extend_serve(loop: Any, args: argparse.Namespace, routers: list[Any], servic
     if getattr(args, "opcua", None) is not None:
         from .opcua_server import OpcuaService
 
-        opc = OpcuaService(loop, host=args.opcua_host, port=args.opcua, token=resolve_token(args.token))
+        opc = OpcuaService(loop, host=args.opcua_host, port=args.opcua, token=resolve_token(args.token),
+                           certificate=args.opcua_cert, private_key=args.opcua_key)  # fmt: skip
         services.append(_Announced(opc, "OPC UA    "))  # its port is known once it listens (port 0)
 
 
@@ -168,6 +175,9 @@ def add_parser(subparsers: Any) -> None:
                        help=f"also serve OPC UA on PORT (default {OPCUA_DEFAULT_PORT}; extra 'opcua')")
     serve.add_argument("--opcua-host", default="127.0.0.1", metavar="HOST",
                        help="OPC UA address (default 127.0.0.1; another needs the token)")  # fmt: skip
+    serve.add_argument("--opcua-cert", metavar="FILE", default=None,
+                       help="OPC UA server certificate (DER or PEM): encrypted endpoints")  # fmt: skip
+    serve.add_argument("--opcua-key", metavar="FILE", default=None, help="private key of --opcua-cert (PEM)")
     serve.add_argument("--metrics", action=_ExtraSwitch, extra="metrics",
                        help="Prometheus metrics at GET /metrics (extra 'metrics')")  # fmt: skip
     serve.set_defaults(func=_cmd_serve)

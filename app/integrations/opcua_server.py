@@ -28,9 +28,9 @@ in its own thread with its own event loop.
 Access: without a token (loopback only, as for the REST API) every client may read, write and call.
 With a token (required for any host that is not loopback) anonymous clients may only read and browse:
 writes and method calls need the user name/password identity with the token as password (any user
-name). On the NoSecurity endpoint the password travels unencrypted: beyond a trusted network, give the
-server a certificate (``certificate``, ``private_key``) so that clients can use the encrypted
-Basic256Sha256 endpoints.
+name). Without a server certificate the password travels unencrypted; with one (``certificate``,
+``private_key``, its URI ``APPLICATION_URI``) the server also offers the Basic256Sha256 Sign and
+SignAndEncrypt endpoints and clients encrypt the password with the server's key on every endpoint.
 """
 
 from __future__ import annotations
@@ -60,6 +60,7 @@ from asyncua.server.address_space import NodeData  # noqa: E402
 log = logging.getLogger("millforce.opcua")
 
 NAMESPACE = "urn:millforce"
+APPLICATION_URI = "urn:millforce:server"
 PUBLISH_HZ = 30.0
 START_TIMEOUT_S = 10.0
 UNECE_URI = "http://www.opcfoundation.org/UA/units/un/cefact"
@@ -286,6 +287,7 @@ class OpcuaService:
         await server.init()
         server.set_endpoint(self.endpoint)
         server.set_server_name("millforce")
+        await server.set_application_uri(APPLICATION_URI)  # a certificate names it as its URI
         await self._security(server)
         idx = await server.register_namespace(NAMESPACE)
         await self._build(server, idx)

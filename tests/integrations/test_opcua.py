@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import asyncio
 import math
+import socket
 import time
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -17,10 +19,13 @@ import pytest
 pytest.importorskip("asyncua")
 
 from asyncua import Client, Node, ua
+from asyncua.crypto.cert_gen import setup_self_signed_certificate
 from asyncua.crypto.permission_rules import User, UserRole
+from cryptography.x509.oid import ExtendedKeyUsageOID
 
 from app.integrations.opcua_server import (
     ACKNOWLEDGE_METHOD,
+    APPLICATION_URI,
     NAMESPACE,
     PUBLISH_HZ,
     OpcuaService,
@@ -34,13 +39,30 @@ from controller.tuning import RANGES
 
 TOKEN = "opc-test-token"
 HOST = "127.0.0.2"
+CLIENT_URI = "urn:millforce:test-client"
 
 
 @pytest.fixture(scope="module")
-def served() -> Iterator[tuple[LiveLoop, OpcuaService]]:
+def certs(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Self-signed certificates of the server and of a client (asyncua's generator)."""
+    d = tmp_path_factory.mktemp("certs")
+
+    async def make() -> None:
+        for who, uri, use in (("server", APPLICATION_URI, ExtendedKeyUsageOID.SERVER_AUTH),
+                              ("client", CLIENT_URI, ExtendedKeyUsageOID.CLIENT_AUTH)):  # fmt: skip
+            await setup_self_signed_certificate(d / f"{who}-key.pem", d / f"{who}-cert.der", uri,
+                                                socket.gethostname(), [use], {"commonName": who})  # fmt: skip
+
+    asyncio.run(make())
+    return d
+
+
+@pytest.fixture(scope="module")
+def served(certs: Path) -> Iterator[tuple[LiveLoop, OpcuaService]]:
     loop = LiveLoop("demo", speed=1.0, running=True, ring_capacity=TEST_RING)
     loop.start()
-    svc = OpcuaService(loop, host=HOST, port=0, token=TOKEN)
+    svc = OpcuaService(loop, host=HOST, port=0, token=TOKEN, certificate=certs / "server-cert.der",
+                       private_key=certs / "server-key.pem")  # fmt: skip
     svc.start()
     yield loop, svc
     svc.stop()
@@ -276,3 +298,34 @@ def test_the_access_policy() -> None:
     assert _Rules(protected=True).check_validity(user, write, None)
     # the UnitId of OPC 10000-8's own example: degree Celsius, code CEL
     assert unece_unit_id("CEL") == 4408652
+
+
+def test_with_a_certificate_the_operator_can_use_an_encrypted_channel(
+    served: tuple[LiveLoop, OpcuaService], certs: Path
+) -> None:
+    loop, svc = served
+    before = loop.state()["reference_n"]
+
+    async def secure() -> tuple[list[Any], str, float]:
+        endpoints = await Client(svc.endpoint, timeout=10).connect_and_get_server_endpoints()
+        c = client(svc, login=True)
+        c.application_uri = CLIENT_URI
+        await c.set_security_string(f"Basic256Sha256,SignAndEncrypt,{certs / 'client-cert.der'},"
+                                    f"{certs / 'client-key.pem'}")  # fmt: skip
+        async with c:
+            idx, m = await machine(c)
+            ref = await child(m, idx, "Parameters", "reference_n")
+            await ref.write_value(ua.Variant(9.5, ua.VariantType.Double))
+            return endpoints, c.security_policy.URI, loop.state()["reference_n"]
+
+    try:
+        endpoints, policy, ref = asyncio.run(secure())
+    finally:
+        loop.set_reference(before)
+    assert policy.endswith("#Basic256Sha256") and ref == 9.5
+    modes = {(e.SecurityPolicyUri.rsplit("#", 1)[-1], e.SecurityMode) for e in endpoints}
+    assert ("Basic256Sha256", ua.MessageSecurityMode.SignAndEncrypt) in modes
+    # on the unencrypted endpoint too, the password is encrypted with the server's key
+    plain = next(e for e in endpoints if e.SecurityMode == ua.MessageSecurityMode.None_)
+    user_token = next(t for t in plain.UserIdentityTokens if t.TokenType == ua.UserTokenType.UserName)
+    assert user_token.SecurityPolicyUri.endswith("#Basic256Sha256")

@@ -37,3 +37,17 @@ def test_serve_flags_add_metrics_and_opc_ua(tmp_path: Path, monkeypatch: pytest.
             assert "millforce_websocket_clients 1.0" in c.get("/metrics").text
     plain = build_parser().parse_args(["serve", "--no-scene"])
     assert (plain.metrics, plain.opcua) == (False, None)
+
+
+def test_opc_ua_flags_are_checked_before_anything_starts(
+    capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from app.cli import main
+
+    monkeypatch.delenv("MILLFORCE_TOKEN", raising=False)
+    assert main(["serve", "--no-scene", "--opcua", "0", "--opcua-cert", "cert.der"]) == 2
+    assert "--opcua-cert and --opcua-key go together" in capsys.readouterr().err
+    assert main(["serve", "--no-scene", "--opcua", "0", "--opcua-cert", "x.der", "--opcua-key", "x.pem"]) == 2
+    assert "--opcua-cert: no such file: x.der" in capsys.readouterr().err
+    assert main(["serve", "--no-scene", "--opcua", "0", "--opcua-host", "127.0.0.2"]) == 2
+    assert "--opcua-host: refusing to listen on 127.0.0.2 without an access token" in capsys.readouterr().err
