@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import gc
 import logging
 import math
 import threading
@@ -62,7 +63,7 @@ log = logging.getLogger("millforce.opcua")
 NAMESPACE = "urn:millforce"
 APPLICATION_URI = "urn:millforce:server"
 PUBLISH_HZ = 30.0
-START_TIMEOUT_S = 10.0
+START_TIMEOUT_S = 60.0  # asyncua builds its standard address space first: seconds, more on a loaded host
 UNECE_URI = "http://www.opcfoundation.org/UA/units/un/cefact"
 ACKNOWLEDGE_METHOD = ua.NodeId(ua.ObjectIds.AcknowledgeableConditionType_Acknowledge)
 INTEGER_TUNABLES = frozenset({"reset_steps", "d"})
@@ -153,9 +154,17 @@ def lookup(state: Mapping[str, Any], path: str) -> Any:
     return v
 
 
+_UNSET = object()
+
+
+def finite_or_none(v: Any) -> Any:
+    """``v``, with a non-finite float as None (no value now)."""
+    return None if isinstance(v, float) and not math.isfinite(v) else v
+
+
 def data_value(v: Any, vtype: ua.VariantType) -> ua.DataValue:
     """A DataValue of ``v`` (BadNoData for a value the state does not have now: None or NaN)."""
-    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+    if finite_or_none(v) is None:
         no_data = ua.StatusCode(ua.StatusCodes.BadNoData)
         return ua.DataValue(ua.Variant(None, ua.VariantType.Null), StatusCode=no_data)
     if vtype == ua.VariantType.Double:
@@ -237,7 +246,7 @@ class OpcuaService:
         self._error: BaseException | None = None
         self._internal = False  # True while the server itself refreshes a writable value
         self._nodes: list[tuple[Node, str, ua.VariantType]] = []  # node, state path, type
-        self._server: Server | None = None
+        self._shown: dict[ua.NodeId, Any] = {}  # node -> the value it holds (as from the state)
         self._alarm_seen: dict[Any, tuple[bool, bool]] = {}  # alarm key -> (acknowledged, active)
         self._event_alarms: dict[bytes, Any] = {}  # EventId -> alarm key
         self.refreshes = 0  # state reads so far (the rate is PUBLISH_HZ at most)
@@ -283,14 +292,24 @@ class OpcuaService:
         self._aio = asyncio.get_running_loop()
         self._stop = asyncio.Event()
         server = Server(user_manager=_Users(self.token))  # type: ignore[arg-type]
-        self._server = server
-        await server.init()
-        server.set_endpoint(self.endpoint)
-        server.set_server_name("millforce")
-        await server.set_application_uri(APPLICATION_URI)  # a certificate names it as its URI
-        await self._security(server)
-        idx = await server.register_namespace(NAMESPACE)
-        await self._build(server, idx)
+        # The standard address space is tens of thousands of objects: built with the cyclic collector
+        # running, its full collections pause every thread (the loop's too) for tens of ms, again and
+        # again. Build it with the collector off, then freeze it out of the collector's reach (as
+        # ``millforce serve`` does with what it builds before the loop starts).
+        collecting = gc.isenabled()
+        gc.disable()
+        try:
+            await server.init()
+            server.set_endpoint(self.endpoint)
+            server.set_server_name("millforce")
+            await server.set_application_uri(APPLICATION_URI)  # a certificate names it as its URI
+            await self._security(server)
+            idx = await server.register_namespace(NAMESPACE)
+            await self._build(server, idx)
+        finally:
+            gc.freeze()
+            if collecting:
+                gc.enable()
         async with server:
             assert server.bserver is not None
             self.port = server.bserver.port  # the port chosen when 0 was asked for
@@ -346,10 +365,12 @@ class OpcuaService:
             self._alarm_seen[self._alarm_key(a)] = (bool(a.get("acknowledged")), self._active(a))
 
     async def _variable(self, parent: Node, idx: int, item: Item, st: Mapping[str, Any]) -> Node:
-        dv = data_value(lookup(st, item.path), item.vtype)
+        v = finite_or_none(lookup(st, item.path))
+        dv = data_value(v, item.vtype)
         zero = _ZERO.get(item.vtype, 0)  # the type's first value (a Variant of it cannot be None)
         node = await parent.add_variable(idx, item.name, ua.Variant(zero, item.vtype), varianttype=item.vtype)
         await node.write_value(dv)
+        self._shown[node.nodeid] = v
         if item.vtype in (ua.VariantType.Double, ua.VariantType.Int32, ua.VariantType.Int64):
             units = engineering_units(item.path.rsplit(".", 1)[-1])
             await node.add_property(0, "EngineeringUnits", ua.Variant(units, ua.VariantType.ExtensionObject))
@@ -373,6 +394,7 @@ class OpcuaService:
                 except LoopUnavailableError:
                     raise ua.UaStatusCodeError(ua.StatusCodes.BadResourceUnavailable) from None
             node.attributes[attr].value = dv
+            self._shown[node.nodeid] = finite_or_none(dv.Value.Value if dv.Value is not None else None)
 
         return setter
 
@@ -404,17 +426,15 @@ class OpcuaService:
 
     # -- publishing -----------------------------------------------------------------------------
     async def _refresh(self) -> None:
-        server = self._server
-        assert server is not None
         st = self.loop.state()
         self.refreshes += 1
         self._internal = True
         try:
             for node, path, vtype in self._nodes:
-                dv = data_value(lookup(st, path), vtype)
-                held = server.read_attribute_value(node.nodeid)  # what clients read now
-                if held.Value != dv.Value or held.StatusCode != dv.StatusCode:
-                    await node.write_value(dv)  # only changes: a subscriber is notified of changes
+                v = finite_or_none(lookup(st, path))
+                if v != self._shown.get(node.nodeid, _UNSET):  # only changes: subscribers hear of changes
+                    await node.write_value(data_value(v, vtype))
+                    self._shown[node.nodeid] = v
         finally:
             self._internal = False
         await self._alarm_events(st.get("alarms") or [])
