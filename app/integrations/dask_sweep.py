@@ -88,8 +88,11 @@ def run_sweep_dask(scenario: str, grid: Mapping[str, Sequence[float]], *, schedu
                 res.runs[(i, s)] = r["metrics"]
                 res.pids.add(r["pid"])
             else:
-                exc = fut.exception()
-                err = f"{type(exc).__name__}: {exc}"
+                if fut.status == "cancelled":  # by someone else on the cluster: no exception to show
+                    err = "cancelled on the cluster"
+                else:
+                    exc = fut.exception()
+                    err = f"{type(exc).__name__}: {exc}"
                 res.failures.append({"point": dict(points[i]), "seed": s, "error": err})
                 res.runs[(i, s)] = dict.fromkeys(SWEEP_METRICS, math.nan)
                 print(f"millforce sweep: run failed ({_describe(points[i], s)}): {err}", file=out, flush=True)
