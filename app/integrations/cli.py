@@ -104,19 +104,25 @@ def extend_serve(loop: Any, args: argparse.Namespace, routers: list[Any], servic
 
         opc = OpcuaService(loop, host=args.opcua_host, port=args.opcua, token=resolve_token(args.token),
                            certificate=args.opcua_cert, private_key=args.opcua_key)  # fmt: skip
-        services.append(_Announced(opc, "OPC UA    "))  # its port is known once it listens (port 0)
+        # Started here, before the loop thread runs: asyncua builds its standard address space (seconds of
+        # pure Python in this process), which would otherwise compete with the paced loop for the GIL.
+        try:
+            opc.start()
+        except OSError as exc:
+            reason = exc.strerror or exc
+            raise SystemExit(_fail("serve", f"--opcua: cannot listen on {opc.endpoint}: {reason}")) from None
+        services.append(_Started(opc))
+        urls.append(f"OPC UA     {opc.endpoint}")
 
 
-class _Announced:
-    """A service that prints its endpoint once started."""
+class _Started:
+    """A service started already (its start() does nothing), stopped with the app."""
 
-    def __init__(self, service: Any, label: str) -> None:
+    def __init__(self, service: Any) -> None:
         self.service = service
-        self.label = label
 
     def start(self) -> None:
-        self.service.start()
-        print(f"  {self.label} {self.service.endpoint}", flush=True)
+        pass
 
     def stop(self) -> None:
         self.service.stop()

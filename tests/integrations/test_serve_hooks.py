@@ -24,10 +24,11 @@ def test_serve_flags_add_metrics_and_opc_ua(tmp_path: Path, monkeypatch: pytest.
     args = build_parser().parse_args(["serve", "--no-scene", "--metrics", "--opcua", "0"])
     assert (args.metrics, args.opcua, args.opcua_host) == (True, 0, "127.0.0.1")
     loop = LiveLoop("demo", running=False, ring_capacity=1000)
-    routers, services, urls = serve_extras(loop, args)
-    assert any(isinstance(getattr(s, "service", None), OpcuaService) for s in services)
+    routers, services, urls = serve_extras(loop, args)  # starts the OPC UA server before the loop
+    (opc,) = [s.service for s in services if isinstance(getattr(s, "service", None), OpcuaService)]
+    assert opc.port != 0 and f"OPC UA     {opc.endpoint}" in urls and not loop.alive
     assert any("/metrics" in u for u in urls)
-    app = create_app(loop, extra_routers=routers, manage_loop=False)
+    app = create_app(loop, extra_routers=routers, services=services, manage_loop=False)
     integrations.install_app(app, args)
     with TestClient(app) as c:
         r = c.get("/metrics")
@@ -35,6 +36,7 @@ def test_serve_flags_add_metrics_and_opc_ua(tmp_path: Path, monkeypatch: pytest.
         with c.websocket_connect("/ws/telemetry?hz=5") as ws:
             ws.receive_text()
             assert "millforce_websocket_clients 1.0" in c.get("/metrics").text
+    assert not opc.alive  # stopped with the app
     plain = build_parser().parse_args(["serve", "--no-scene"])
     assert (plain.metrics, plain.opcua) == (False, None)
 
