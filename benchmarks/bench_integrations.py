@@ -76,7 +76,7 @@ def main() -> None:
     svc = OpcuaService(loop, port=0)
     t0 = time.perf_counter()
     svc.start()
-    print(f"OPC UA server start:  {time.perf_counter() - t0:5.2f} s (asyncua loads its standard nodes)   "
+    print(f"OPC UA start, loop running: {time.perf_counter() - t0:5.2f} s (asyncua builds its nodes)  "
           f"({health(loop)})")  # fmt: skip
     child = subprocess.Popen([sys.executable, "-c", CLIENT, svc.endpoint, NAMESPACE, str(args.seconds + 3)],
                              stdout=subprocess.PIPE, text=True)  # fmt: skip
