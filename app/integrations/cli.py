@@ -17,6 +17,7 @@ A flag whose extra is not installed stops at parse time with one line naming the
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -26,6 +27,7 @@ from .extras import MissingExtraError, require
 
 EXIT_OK, EXIT_USAGE, EXIT_ERROR = 0, 2, 3
 OPCUA_DEFAULT_PORT = 4840
+OPCUA_MAX_HZ = 30.0  # the scene's rate: the OPC UA server reads the state at most this often
 
 
 class _ExtraFlag(argparse.Action):
@@ -70,6 +72,8 @@ def _check_serve(args: argparse.Namespace) -> str | None:
             check_bind(args.opcua_host, resolve_token(args.token))
         except SecurityError as exc:
             return f"--opcua-host: {exc}"
+        if not (math.isfinite(args.opcua_hz) and 1.0 <= args.opcua_hz <= OPCUA_MAX_HZ):
+            return f"--opcua-hz: must lie in [1, {OPCUA_MAX_HZ:g}] (reads per second), got {args.opcua_hz:g}"
         if (args.opcua_cert is None) != (args.opcua_key is None):
             return "--opcua-cert and --opcua-key go together"
         for flag, path in (("--opcua-cert", args.opcua_cert), ("--opcua-key", args.opcua_key)):
@@ -103,7 +107,8 @@ def extend_serve(loop: Any, args: argparse.Namespace, routers: list[Any], servic
         from .opcua_server import OpcuaService
 
         opc = OpcuaService(loop, host=args.opcua_host, port=args.opcua, token=resolve_token(args.token),
-                           certificate=args.opcua_cert, private_key=args.opcua_key)  # fmt: skip
+                           certificate=args.opcua_cert, private_key=args.opcua_key,
+                           publish_hz=args.opcua_hz)  # fmt: skip
         # Started here, before the loop thread runs: asyncua builds its standard address space (seconds of
         # pure Python in this process), which would otherwise compete with the paced loop for the GIL.
         try:
@@ -181,6 +186,8 @@ def add_parser(subparsers: Any) -> None:
                        help=f"also serve OPC UA on PORT (default {OPCUA_DEFAULT_PORT}; extra 'opcua')")
     serve.add_argument("--opcua-host", default="127.0.0.1", metavar="HOST",
                        help="OPC UA address (default 127.0.0.1; another needs the token)")  # fmt: skip
+    serve.add_argument("--opcua-hz", type=float, default=OPCUA_MAX_HZ, metavar="HZ",
+                       help=f"OPC UA state reads per second, 1 to {OPCUA_MAX_HZ:g} (the default)")
     serve.add_argument("--opcua-cert", metavar="FILE", default=None,
                        help="OPC UA server certificate (DER or PEM): encrypted endpoints")  # fmt: skip
     serve.add_argument("--opcua-key", metavar="FILE", default=None, help="private key of --opcua-cert (PEM)")

@@ -51,5 +51,7 @@ def test_opc_ua_flags_are_checked_before_anything_starts(
     assert "--opcua-cert and --opcua-key go together" in capsys.readouterr().err
     assert main(["serve", "--no-scene", "--opcua", "0", "--opcua-cert", "x.der", "--opcua-key", "x.pem"]) == 2
     assert "--opcua-cert: no such file: x.der" in capsys.readouterr().err
+    assert main(["serve", "--no-scene", "--opcua", "0", "--opcua-hz", "60"]) == 2
+    assert "--opcua-hz: must lie in [1, 30]" in capsys.readouterr().err
     assert main(["serve", "--no-scene", "--opcua", "0", "--opcua-host", "127.0.0.2"]) == 2
     assert "--opcua-host: refusing to listen on 127.0.0.2 without an access token" in capsys.readouterr().err
