@@ -244,7 +244,10 @@ class OpcuaService:
         self._stop: asyncio.Event | None = None
         self._ready = threading.Event()
         self._error: BaseException | None = None
-        self._internal = False  # True while the server itself refreshes a writable value
+        # (node, value) the server itself is writing now: its setter call is not a client's write. A
+        # client's write to that node with that very value in the meantime would be a value the state
+        # has, so it needs no validation either.
+        self._refreshing: tuple[ua.NodeId, ua.Variant | None] | None = None
         self._nodes: list[tuple[Node, str, ua.VariantType]] = []  # node, state path, type
         self._shown: dict[ua.NodeId, Any] = {}  # node -> the value it holds (as from the state)
         self._alarm_seen: dict[Any, tuple[bool, bool]] = {}  # alarm key -> (acknowledged, active)
@@ -339,6 +342,7 @@ class OpcuaService:
         from ..recorder import millforce_version
 
         st = self.loop.state()
+        self._nodes, self._shown, self._alarm_seen, self._event_alarms = [], {}, {}, {}  # a new server
         machine = await server.nodes.objects.add_object(idx, "Millforce")
         self.machine = machine
         ident = await machine.add_object(idx, "Identification")
@@ -385,7 +389,7 @@ class OpcuaService:
     # -- writes and methods ---------------------------------------------------------------------
     def _setter(self, name: str) -> Callable[[NodeData, ua.AttributeIds, ua.DataValue], None]:
         def setter(node: NodeData, attr: ua.AttributeIds, dv: ua.DataValue) -> None:
-            if not self._internal:
+            if self._refreshing != (node.nodeid, dv.Value):
                 value = dv.Value.Value if dv.Value is not None else None
                 try:
                     if name == "reference_n":
@@ -433,15 +437,16 @@ class OpcuaService:
     async def _refresh(self) -> None:
         st = self.loop.state()
         self.refreshes += 1
-        self._internal = True
-        try:
-            for node, path, vtype in self._nodes:
-                v = finite_or_none(lookup(st, path))
-                if v != self._shown.get(node.nodeid, _UNSET):  # only changes: subscribers hear of changes
-                    await node.write_value(data_value(v, vtype))
-                    self._shown[node.nodeid] = v
-        finally:
-            self._internal = False
+        for node, path, vtype in self._nodes:
+            v = finite_or_none(lookup(st, path))
+            if v != self._shown.get(node.nodeid, _UNSET):  # only changes: subscribers hear of changes
+                dv = data_value(v, vtype)
+                self._refreshing = (node.nodeid, dv.Value)
+                try:
+                    await node.write_value(dv)
+                finally:
+                    self._refreshing = None
+                self._shown[node.nodeid] = v
         await self._alarm_events(st.get("alarms") or [])
 
     @staticmethod
