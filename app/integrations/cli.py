@@ -94,6 +94,7 @@ def _cmd_serve(args: argparse.Namespace) -> int:
 def extend_serve(loop: Any, args: argparse.Namespace, routers: list[Any], services: list[Any],
                  urls: list[str]) -> None:  # fmt: skip
     """Append the integrations ``serve`` was asked for (hook in ``app.cli.serve_extras``)."""
+    from ..cli import _Closer
     from ..security import resolve_token
 
     if getattr(args, "metrics", False):
@@ -116,21 +117,8 @@ def extend_serve(loop: Any, args: argparse.Namespace, routers: list[Any], servic
         except OSError as exc:
             reason = exc.strerror or exc
             raise SystemExit(_fail("serve", f"--opcua: cannot listen on {opc.endpoint}: {reason}")) from None
-        services.append(_Started(opc))
+        services.append(_Closer(opc.stop))  # stopped with the app
         urls.append(f"OPC UA     {opc.endpoint}")
-
-
-class _Started:
-    """A service started already (its start() does nothing), stopped with the app."""
-
-    def __init__(self, service: Any) -> None:
-        self.service = service
-
-    def start(self) -> None:
-        pass
-
-    def stop(self) -> None:
-        self.service.stop()
 
 
 def install_app(app: Any, args: argparse.Namespace) -> None:

@@ -259,11 +259,6 @@ class OpcuaService:
         host = f"[{self.host}]" if ":" in self.host else self.host
         return f"opc.tcp://{host}:{self.port}/millforce"
 
-    @property
-    def alive(self) -> bool:
-        """Whether the server thread runs."""
-        return self._thread is not None and self._thread.is_alive()
-
     # -- lifecycle ------------------------------------------------------------------------------
     def start(self) -> None:
         """Start the server thread; returns once the server listens (raises what kept it from starting)."""

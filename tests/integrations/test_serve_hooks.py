@@ -3,6 +3,7 @@ WebSocket count and the OPC UA service, mounted in front of the dashboard's stat
 
 from __future__ import annotations
 
+import socket
 from pathlib import Path
 
 import pytest
@@ -14,9 +15,13 @@ from fastapi.testclient import TestClient
 
 from app.cli import build_parser, serve_extras
 from app.integrations import cli as integrations
-from app.integrations.opcua_server import OpcuaService
 from app.loop import LiveLoop
 from app.main import create_app
+
+
+def listening(port: int) -> bool:
+    with socket.socket() as s:
+        return s.connect_ex(("127.0.0.1", port)) == 0
 
 
 def test_serve_flags_add_metrics_and_opc_ua(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -25,8 +30,10 @@ def test_serve_flags_add_metrics_and_opc_ua(tmp_path: Path, monkeypatch: pytest.
     assert (args.metrics, args.opcua, args.opcua_host) == (True, 0, "127.0.0.1")
     loop = LiveLoop("demo", running=False, ring_capacity=1000)
     routers, services, urls = serve_extras(loop, args)  # starts the OPC UA server before the loop
-    (opc,) = [s.service for s in services if isinstance(getattr(s, "service", None), OpcuaService)]
-    assert opc.port != 0 and f"OPC UA     {opc.endpoint}" in urls and not loop.alive
+    (line,) = [u for u in urls if u.startswith("OPC UA")]
+    port = int(line.rsplit(":", 1)[1].split("/")[0])
+    assert port != 0 and not loop.alive
+    assert listening(port)
     assert any("/metrics" in u for u in urls)
     app = create_app(loop, extra_routers=routers, services=services, manage_loop=False)
     integrations.install_app(app, args)
@@ -36,7 +43,7 @@ def test_serve_flags_add_metrics_and_opc_ua(tmp_path: Path, monkeypatch: pytest.
         with c.websocket_connect("/ws/telemetry?hz=5") as ws:
             ws.receive_text()
             assert "millforce_websocket_clients 1.0" in c.get("/metrics").text
-    assert not opc.alive  # stopped with the app
+    assert not listening(port)  # stopped with the app
     plain = build_parser().parse_args(["serve", "--no-scene"])
     assert (plain.metrics, plain.opcua) == (False, None)
 
