@@ -25,7 +25,7 @@ import numpy as np
 
 from app.integrations.metrics import MetricsService
 from app.integrations.opcua_server import NAMESPACE, OpcuaService
-from app.loop import LiveLoop
+from app.live.loop import LiveLoop
 
 CLIENT = r"""
 import asyncio, sys

@@ -8,15 +8,15 @@ import io
 import time
 from typing import Annotated, Any
 
-import numpy as np
 from fastapi import APIRouter, Query, WebSocket, WebSocketDisconnect
 from fastapi.responses import Response
 
+from app.api.deps import JSONText, LoopDep, LoopWsDep, dumps
+from app.api.schemas import TelemetryOut
+from app.live.loop import LiveLoop
+from app.live.ring import FIELDS, column_list
+from app.runs.writer import csv_lines
 from controller.tuning import TuningError
-
-from ..loop import LiveLoop
-from ..ring import FIELDS, column_list
-from .deps import JSONText, LoopDep, LoopWsDep, dumps
 
 router = APIRouter(tags=["telemetry"])
 
@@ -50,7 +50,8 @@ def columns(loop: LiveLoop, since: int, every: int, fields: tuple[str, ...], lim
     return out
 
 
-@router.get("/api/telemetry", response_class=JSONText, summary="Columnar samples after a sequence number")
+@router.get("/api/telemetry", response_class=JSONText, summary="Columnar samples after a sequence number",
+            responses={200: {"model": TelemetryOut}})
 def get_telemetry(
     loop: LoopDep,
     since: Annotated[int, Query(ge=0, description="samples with seq > since")] = 0,
@@ -75,11 +76,10 @@ def export_csv(
     seq, cols = loop.ring.read(since, fields=FIELDS, limit=n)
     run_id = loop.state()["run_id"]
     keep = cols["run_id"] == run_id
-    table = np.column_stack([seq[keep].astype(float)] + [cols[f][keep] for f in FIELDS]) if len(seq) else None
+    batch = {"seq": seq[keep], **{f: cols[f][keep] for f in FIELDS}}
     buf = io.StringIO()
     buf.write(",".join(("seq", *FIELDS)) + "\n")
-    if table is not None and len(table):
-        np.savetxt(buf, table, delimiter=",", fmt="%.10g")
+    buf.writelines(csv_lines(("seq", *FIELDS), batch))
     name = f"millforce-{loop.scenario.name}-run{run_id}.csv"
     return Response(buf.getvalue(), media_type="text/csv",
                     headers={"Content-Disposition": f'attachment; filename="{name}"'})  # fmt: skip

@@ -1,4 +1,4 @@
-"""The integrations' flags on the ``millforce`` command (a module of ``app.cli.COMMAND_MODULES``).
+"""The integrations' flags on the ``millforce`` command (a module of ``app.cli.main.COMMAND_MODULES``).
 
 Adds to existing subcommands rather than new ones:
 
@@ -10,22 +10,23 @@ Adds to existing subcommands rather than new ones:
   (Parquet needs the extra ``parquet``)
 
 A flag whose extra is not installed stops at parse time with one line naming the extra to install.
-``serve`` uses two hooks of app/cli.py: :func:`extend_serve` (routers, services, URL lines) and
-:func:`install_app` (what must wrap the finished app: the WebSocket count of the metrics).
+``serve`` (app/cli/serve.py) takes :func:`serve_extras`: the routers and services it hands to
+:func:`app.main.create_app`, then :meth:`ServeExtras.install` on the finished app (the metrics' WebSocket
+count, the console lines). ``sweep`` (app/cli/runs.py) takes its runner from :func:`sweep_runner`.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
-import sys
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .extras import MissingExtraError, require
+from app.cli.options import EXIT_ERROR, EXIT_OK, fail, parse_port
+from app.integrations.extras import MissingExtraError, require
 
-EXIT_OK, EXIT_USAGE, EXIT_ERROR = 0, 2, 3
 OPCUA_DEFAULT_PORT = 4840
 OPCUA_MAX_HZ = 30.0  # the scene's rate: the OPC UA server reads the state at most this often
 
@@ -57,15 +58,10 @@ class _ExtraSwitch(_ExtraFlag):
         super().__call__(parser, namespace, None, option_string)
 
 
-def _fail(cmd: str, message: str, code: int = EXIT_USAGE) -> int:
-    print(f"millforce {cmd}: error: {message}", file=sys.stderr)
-    return code
-
-
 # -- serve -----------------------------------------------------------------------------------------
 def _check_serve(args: argparse.Namespace) -> str | None:
     """The problem with the integration flags of ``serve`` (None: fine)."""
-    from ..security import SecurityError, check_bind, resolve_token
+    from app.api.security import SecurityError, check_bind, resolve_token
 
     if args.opcua is not None:
         try:
@@ -83,29 +79,48 @@ def _check_serve(args: argparse.Namespace) -> str | None:
 
 
 def _cmd_serve(args: argparse.Namespace) -> int:
-    from .. import cli
+    from app.cli.serve import cmd_serve
 
     problem = _check_serve(args)
     if problem is not None:
-        return _fail("serve", problem)
-    return cli.cmd_serve(args)
+        return fail("serve", problem)
+    return cmd_serve(args)
 
 
-def extend_serve(loop: Any, args: argparse.Namespace, routers: list[Any], services: list[Any],
-                 urls: list[str]) -> None:  # fmt: skip
-    """Append the integrations ``serve`` was asked for (hook in ``app.cli.serve_extras``)."""
-    from ..cli import _Closer
-    from ..security import resolve_token
+@dataclass
+class ServeExtras:
+    """The integrations ``serve`` was asked for: ``routers`` and ``services`` for
+    :func:`app.main.create_app`, then :meth:`install` on the app it made."""
 
+    routers: list[Any] = field(default_factory=list)
+    services: list[Any] = field(default_factory=list)
+    urls: list[str] = field(default_factory=list)  # console lines, added to ``app.state.urls``
+    app_hooks: list[Callable[[Any], None]] = field(default_factory=list)  # applied to the finished app
+
+    def install(self, app: Any) -> Any:
+        """Apply the app hooks (before the app serves) and add the console lines; returns ``app``."""
+        for hook in self.app_hooks:
+            hook(app)
+        app.state.urls.extend(self.urls)
+        return app
+
+
+def serve_extras(loop: Any, args: argparse.Namespace) -> ServeExtras:
+    """The integrations of ``serve``'s flags around ``loop`` (nothing without them). An OPC UA server is
+    started here, before the loop thread runs; it stops with the app."""
+    from app.api.security import resolve_token
+    from app.main import _Closer
+
+    out = ServeExtras()
     if getattr(args, "metrics", False):
-        from .metrics import MetricsService
+        from app.integrations.metrics import MetricsService
 
         svc = MetricsService(loop)
-        routers.append(svc.router)
-        args.integration_app_hooks = [*getattr(args, "integration_app_hooks", []), svc.install]
-        urls.append("metrics    /metrics (Prometheus)")
+        out.routers.append(svc.router)
+        out.app_hooks.append(svc.install)
+        out.urls.append("metrics    /metrics (Prometheus)")
     if getattr(args, "opcua", None) is not None:
-        from .opcua_server import OpcuaService
+        from app.integrations.opcua_server import OpcuaService
 
         opc = OpcuaService(loop, host=args.opcua_host, port=args.opcua, token=resolve_token(args.token),
                            certificate=args.opcua_cert, private_key=args.opcua_key,
@@ -116,49 +131,44 @@ def extend_serve(loop: Any, args: argparse.Namespace, routers: list[Any], servic
             opc.start()
         except OSError as exc:
             reason = exc.strerror or exc
-            raise SystemExit(_fail("serve", f"--opcua: cannot listen on {opc.endpoint}: {reason}")) from None
-        services.append(_Closer(opc.stop))  # stopped with the app
-        urls.append(f"OPC UA     {opc.endpoint}")
-
-
-def install_app(app: Any, args: argparse.Namespace) -> None:
-    """Apply what :func:`extend_serve` needs on the finished app (hook in ``app.cli.cmd_serve``)."""
-    for hook in getattr(args, "integration_app_hooks", []):
-        hook(app)
+            raise SystemExit(fail("serve", f"--opcua: cannot listen on {opc.endpoint}: {reason}")) from None
+        out.services.append(_Closer(opc.stop))  # stopped with the app
+        out.urls.append(f"OPC UA     {opc.endpoint}")
+    return out
 
 
 # -- sweep -----------------------------------------------------------------------------------------
 def sweep_runner(args: argparse.Namespace, local: Callable[..., Any]) -> Callable[..., Any]:
-    """``local`` (app.sweep.run_sweep), or its Dask counterpart when ``--scheduler`` is given (hook in
-    ``app.cli_sessions.cmd_sweep``)."""
+    """``local`` (app.runs.sweep.run_sweep), or its Dask counterpart when ``--scheduler`` is given (hook
+    in ``app.cli.runs.cmd_sweep``)."""
     address = getattr(args, "scheduler", None)
     if address is None:
         return local
-    from .dask_sweep import dask_runner
+    from app.integrations.dask_sweep import dask_runner
 
     return dask_runner(address)
 
 
 # -- runs export -----------------------------------------------------------------------------------
 def cmd_export(args: argparse.Namespace) -> int:
-    from ..recorder import RunNotFoundError
-    from ..report import load_runs
-    from .export import export_run
+    from app.integrations.export import export_run
+    from app.runs.report import load_runs
+    from app.runs.store import RunNotFoundError
 
     if args.format == "parquet":
         try:
             require("parquet", "--format parquet")
         except MissingExtraError as exc:
-            return _fail("runs export", str(exc))
+            return fail("runs export", str(exc))
     try:
         (run,) = load_runs([args.run], args.runs_dir)
     except RunNotFoundError as exc:
         hint = "give a run id from 'millforce runs' or a run folder"
-        return _fail("runs export", f"RUN: no run {exc} ({hint})", EXIT_ERROR)
+        return fail("runs export", f"RUN: no run {exc} ({hint})", EXIT_ERROR)
     try:
         path = export_run(run, args.format, args.out)
     except OSError as exc:
-        return _fail("runs export", f"--out: cannot write {args.out}: {exc.strerror or exc}", EXIT_ERROR)
+        return fail("runs export", f"--out: cannot write {args.out}: {exc.strerror or exc}", EXIT_ERROR)
     print(path)
     return EXIT_OK
 
@@ -166,8 +176,6 @@ def cmd_export(args: argparse.Namespace) -> int:
 # -- registration ----------------------------------------------------------------------------------
 def add_parser(subparsers: Any) -> None:
     """Add the flags to ``serve`` and ``sweep`` and ``export`` to ``runs`` (registered before)."""
-    from ..cli import parse_port
-
     serve = subparsers.choices["serve"]
     serve.add_argument("--opcua", nargs="?", const=OPCUA_DEFAULT_PORT, default=None, type=parse_port,
                        metavar="PORT", action=_ExtraFlag, extra="opcua",
@@ -199,4 +207,4 @@ def add_parser(subparsers: Any) -> None:
     p.set_defaults(func=cmd_export)
 
 
-__all__: Sequence[str] = ("add_parser", "extend_serve", "install_app", "sweep_runner")
+__all__: Sequence[str] = ("ServeExtras", "add_parser", "serve_extras", "sweep_runner")

@@ -1,13 +1,13 @@
 """Sweeps on an existing Dask cluster (extra ``cluster``): ``millforce sweep ... --scheduler ADDRESS``.
 
-The same runs as :func:`app.sweep.run_sweep` (every grid point × seeds 0..N−1, each one
-:func:`app.sweep.run_point`), submitted as one future each to the cluster at ``ADDRESS``; the table is the
-same as the local one, since each run depends only on its scenario, point and seed. Progress advances
+The same runs as :func:`app.runs.sweep.run_sweep` (every grid point × seeds 0..N−1, each one
+:func:`app.runs.sweep.run_point`), submitted as one future each to the cluster at ``ADDRESS``; the table
+is the same as the local one, since each run depends only on its scenario, point and seed. Progress advances
 as runs finish, in whatever order. A run that fails is reported (stderr, and ``failures``) with its
 parameters and enters the table as a run without metrics (each metric's ``_n`` count shows it). Ctrl-C
 cancels every pending future on the cluster and ends the sweep with :class:`SweepCancelledError`.
 
-The workers import ``controller`` and ``app.sweep``: install millforce on every worker.
+The workers import ``controller`` and ``app.runs.sweep``: install millforce on every worker.
 """
 
 from __future__ import annotations
@@ -20,10 +20,9 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, TextIO
 
+from app.integrations.extras import require
+from app.runs.sweep import SWEEP_METRICS, SweepError, SweepResult, grid_points, run_point
 from controller import MODES, load_scenario
-
-from ..sweep import SWEEP_METRICS, SweepError, SweepResult, grid_points, run_point
-from .extras import require
 
 require("cluster", "--scheduler")
 
@@ -53,7 +52,7 @@ def run_sweep_dask(scenario: str, grid: Mapping[str, Sequence[float]], *, schedu
                    duration_s: float | None = None, progress: Callable[[int], None] | None = None,
                    point_fn: Callable[..., dict[str, Any]] = run_point,
                    stream: TextIO | None = None) -> DaskSweepResult:  # fmt: skip
-    """:func:`app.sweep.run_sweep` on the Dask cluster at ``scheduler`` (an address, or a connected
+    """:func:`app.runs.sweep.run_sweep` on the Dask cluster at ``scheduler`` (an address, or a connected
     :class:`distributed.Client`). ``jobs`` is ignored (the cluster has its workers); ``point_fn`` runs one
     (scenario, point, seed, controller, duration_s); ``stream`` gets the failure lines (default stderr)."""
     if controller is not None and controller not in MODES:

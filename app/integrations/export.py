@@ -1,11 +1,14 @@
 """Recorded runs exported in one schema, as Parquet (extra ``parquet``) or CSV (standard library).
 
-The schema is the product's channel list (:func:`export_channels`): every export has the same columns in
-the same order and of the same types, whatever the run recorded. A channel the run did not record (a
-live run has no ``guard_ok``) is a column of nulls; a non-finite sample (a dropped-out dynamometer) is a
-null as well, since CSV cannot tell NaN from a missing value. Types: ``float64`` for measured and
-computed values (units in the names), ``bool`` for flags, ``int64`` for indices (``active``: −1 without
-an estimator).
+The schema is the product's channel list, :data:`controller.CHANNELS` (:func:`export_channels`): the
+channels of a sample that every recorded run carries, headless or live, in the registry's order and of
+its dtypes. Every export has the same columns in the same order and of the same types, whatever the run
+recorded. What only the live loop knows (its ring's extra columns, :data:`app.live.ring.RING_CHANNELS`
+beyond ``CHANNELS``: the reachable band, the run number) is not part of it: a headless run has none of
+them. A channel the run did not record (a run folder written with fewer columns) is a column of nulls;
+a non-finite sample (a dropped-out dynamometer) is a null as well, since CSV cannot tell NaN from a
+missing value. Types: ``float64`` for measured and computed values (units in the names), ``bool`` for
+flags, ``int64`` for indices (``active``: ``controller.NO_ESTIMATOR`` without an estimator).
 
 ``pandas.read_parquet(path)`` and ``pandas.read_csv(path, dtype=pandas_dtypes())`` give the same frame
 (floats are written in their shortest exact form, so the CSV round-trips bit for bit).
@@ -16,44 +19,31 @@ from __future__ import annotations
 import csv
 import json
 import math
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..recorder import BOOL_FIELDS, RecordedRun, jsonable
-from .extras import require
+from app.integrations.extras import require
+from app.jsonvalues import jsonable
+from app.runs.store import RecordedRun
+from controller.channels import CHANNELS, Channel
 
 FORMATS = ("parquet", "csv")
 
 
-@dataclass(frozen=True)
-class Channel:
-    """One exported column: ``name`` (unit in the name) and ``kind``: 'float', 'bool' or 'int'."""
-
-    name: str
-    kind: str
-
-
 def export_channels() -> tuple[Channel, ...]:
-    """The channels of every export, in order: ``controller.FIELDS`` with the recorder's types."""
-    from controller import FIELDS
-
-    def kind(name: str) -> str:
-        if name in BOOL_FIELDS:
-            return "bool"
-        return "int" if name == "active" else "float"
-
-    return tuple(Channel(n, kind(n)) for n in FIELDS)
+    """The channels of every export, in order: the registry's :data:`controller.CHANNELS`."""
+    return CHANNELS
 
 
 _PANDAS = {"float": "float64", "bool": "boolean", "int": "Int64"}  # nullable where a null can occur
+_NUMPY: dict[str, Any] = {"float": float, "bool": bool, "int": np.int64}
 
 
 def pandas_dtypes() -> dict[str, str]:
     """Column name -> pandas dtype of the schema (pass to ``pandas.read_csv(dtype=...)``)."""
-    return {c.name: _PANDAS[c.kind] for c in export_channels()}
+    return {c.name: _PANDAS[c.dtype] for c in export_channels()}
 
 
 def export_columns(run: RecordedRun) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -63,16 +53,10 @@ def export_columns(run: RecordedRun) -> dict[str, tuple[np.ndarray, np.ndarray]]
     for c in export_channels():
         raw = run.data.get(c.name)
         if raw is None:
-            dtype = {"float": float, "bool": bool, "int": np.int64}[c.kind]
-            out[c.name] = (np.zeros(n, dtype=dtype), np.zeros(n, dtype=bool))
+            out[c.name] = (np.zeros(n, dtype=_NUMPY[c.dtype]), np.zeros(n, dtype=bool))
             continue
-        arr = np.asarray(raw)
-        if c.kind == "float":
-            vals = arr.astype(float)
-            out[c.name] = (vals, np.isfinite(vals))
-        else:
-            vals = arr.astype(bool if c.kind == "bool" else np.int64)
-            out[c.name] = (vals, np.ones(n, dtype=bool))
+        vals = np.asarray(raw).astype(_NUMPY[c.dtype])
+        out[c.name] = (vals, np.isfinite(vals) if c.dtype == "float" else np.ones(n, dtype=bool))
     return out
 
 
@@ -109,7 +93,7 @@ def _cell(kind: str, v: Any, ok: bool) -> str:
 def write_csv(run: RecordedRun, path: str | Path) -> Path:
     """``run`` as CSV: a header of the channel names, one row per sample, nulls as empty cells."""
     cols = export_columns(run)
-    kinds = [c.kind for c in export_channels()]
+    kinds = [c.dtype for c in export_channels()]
     p = Path(path)
     with open(p, "w", encoding="utf-8", newline="") as f:
         w = csv.writer(f, lineterminator="\n")

@@ -1,7 +1,7 @@
 """Prometheus metrics of the live service at ``GET /metrics`` (extra ``metrics``).
 
 A custom collector reads the loop's state when Prometheus scrapes, and only then: nothing is counted per
-request or per sample. Reads follow the API's token rules (app/security.py): ``/metrics`` is a read, open
+request or per sample. Reads follow the API's token rules (app/api/security.py): ``/metrics`` is a read, open
 unless reads are protected. Units are Prometheus base units (newtons, metres, seconds).
 
 Metrics (all prefixed ``millforce_``):
@@ -32,8 +32,8 @@ from typing import Any
 import numpy as np
 from fastapi import APIRouter, FastAPI, Response
 
-from ..loop import LiveLoop
-from .extras import require
+from app.integrations.extras import require
+from app.live.loop import LiveLoop
 
 require("metrics", "--metrics")
 

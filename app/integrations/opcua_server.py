@@ -46,11 +46,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from app.api.security import check_bind
+from app.integrations.extras import require
+from app.live.loop import LiveLoop, LoopConflictError, LoopError, LoopUnavailableError
 from controller.tuning import RANGES, TuningError
-
-from ..loop import LiveLoop, LoopConflictError, LoopError, LoopUnavailableError
-from ..security import check_bind
-from .extras import require
 
 require("opcua", "--opcua")
 
@@ -334,7 +333,7 @@ class OpcuaService:
 
     # -- building -------------------------------------------------------------------------------
     async def _build(self, server: Server, idx: int) -> None:
-        from ..recorder import millforce_version
+        from app import version
 
         st = self.loop.state()
         self._nodes, self._shown, self._alarm_seen, self._event_alarms = [], {}, {}, {}  # a new server
@@ -343,7 +342,7 @@ class OpcuaService:
         ident = await machine.add_object(idx, "Identification")
         for name, value in (("Manufacturer", "millforce (simulated machine)"),
                             ("Model", "milling machine with hybrid axis, adaptive force control"),
-                            ("SoftwareRevision", millforce_version()),
+                            ("SoftwareRevision", version()),
                             ("ProductInstanceUri", f"{NAMESPACE}:{self.host}:{self.port}")):  # fmt: skip
             await ident.add_property(idx, name, ua.Variant(value, ua.VariantType.String))
         monitoring = await machine.add_object(idx, "Monitoring")

@@ -16,9 +16,9 @@ pytest.importorskip("distributed")
 
 from distributed import Client, LocalCluster
 
-from app.cli import main
+from app.cli.main import main
 from app.integrations.dask_sweep import SweepCancelledError, run_sweep_dask
-from app.sweep import SWEEP_METRICS, run_point
+from app.runs.sweep import SWEEP_METRICS, run_point
 from conftest import wait_for
 
 GRID = ["--grid", "wn_rad_s=20,40,80", "--grid", "xi=0.7,0.95"]  # 6 points × 2 seeds = 12 runs

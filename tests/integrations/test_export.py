@@ -1,5 +1,6 @@
-"""Run export (app/integrations/export.py): one schema for every run, and pandas reads the Parquet and
-the CSV export of a run as the same frame, equal to the arrays the run recorded."""
+"""Run export (app/integrations/export.py): one schema for every run (the channel registry,
+controller.CHANNELS), and pandas reads the Parquet and the CSV export of a run as the same frame, equal
+to the arrays the run recorded."""
 
 from __future__ import annotations
 
@@ -12,9 +13,11 @@ pd = pytest.importorskip("pandas")
 pytest.importorskip("pyarrow")
 
 import controller as mf  # noqa: E402
-from app.cli import main  # noqa: E402
+from app.cli.main import main  # noqa: E402
 from app.integrations.export import export_channels, pandas_dtypes, write_csv, write_parquet  # noqa: E402
-from app.recorder import LIVE_COLUMNS, RunRecorder, RunStore, record_result  # noqa: E402
+from app.runs.live_recorder import LIVE_COLUMNS  # noqa: E402
+from app.runs.store import RunStore  # noqa: E402
+from app.runs.writer import RunRecorder, record_result  # noqa: E402
 
 
 def both(run: object, tmp_path: Path) -> tuple[object, object]:
@@ -29,6 +32,7 @@ def test_a_headless_run_reads_back_the_same_from_parquet_and_csv(tmp_path: Path)
     a, b = both(RunStore(tmp_path / "runs").read(rid), tmp_path)
     pd.testing.assert_frame_equal(a, b, check_exact=True)
     assert list(a.columns) == list(mf.FIELDS) == [c.name for c in export_channels()]
+    assert {c.name: str(a[c.name].dtype) for c in mf.CHANNELS} == pandas_dtypes()
     assert len(a) == len(res)
     for name in mf.FIELDS:  # the simulation's own arrays, bit for bit
         got = a[name].to_numpy(dtype=float, na_value=np.nan)
@@ -36,13 +40,17 @@ def test_a_headless_run_reads_back_the_same_from_parquet_and_csv(tmp_path: Path)
     assert str(a["saturated"].dtype) == "boolean" and str(a["active"].dtype) == "Int64"
 
 
-def test_a_run_without_some_channels_has_the_same_schema_with_nulls(tmp_path: Path) -> None:
-    cols = [c for c in LIVE_COLUMNS if c != "seq"]  # a live run: no guard_ok, ap_mm, ... recorded
+def test_a_live_run_and_one_without_some_channels_have_the_same_schema(tmp_path: Path) -> None:
+    # a live run's columns, less some channels (a run folder written with fewer): those are nulls, and
+    # what only the live loop records (seq, the reachable band, the run number) is not in the schema
+    gone = {"guard_ok", "ap_mm", "theta_b1"}
+    cols = [c for c in LIVE_COLUMNS if c not in gone]
     n = 50
     rng = np.random.default_rng(0)
     batch = {c: rng.normal(size=n) for c in cols}
     batch["saturated"] = rng.integers(0, 2, n)
-    batch["active"] = rng.integers(-1, 2, n)
+    batch["active"] = rng.integers(mf.NO_ESTIMATOR, 2, n)
+    batch["seq"] = np.arange(1, n + 1)
     batch["run_id"] = np.ones(n)
     batch["force_n"][7] = np.nan  # a dropout
     with RunRecorder(tmp_path / "runs", kind="live", config={"scenario": "demo"}, columns=cols) as rec:
@@ -51,7 +59,8 @@ def test_a_run_without_some_channels_has_the_same_schema_with_nulls(tmp_path: Pa
     pd.testing.assert_frame_equal(a, b, check_exact=True)
     assert list(a.columns) == list(mf.FIELDS)
     missing = [f for f in mf.FIELDS if f not in cols]
-    assert missing and all(a[f].isna().all() for f in missing)
+    assert sorted(missing) == sorted(gone) and all(a[f].isna().all() for f in missing)
+    assert all(a[f].notna().any() for f in mf.FIELDS if f not in gone)
     assert a["force_n"].isna().sum() == 1 and pd.isna(a["force_n"][7])
     np.testing.assert_array_equal(a["saturated"].to_numpy(dtype=bool), batch["saturated"].astype(bool))
     np.testing.assert_array_equal(a["active"].to_numpy(dtype=int), batch["active"])

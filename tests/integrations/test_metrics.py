@@ -16,10 +16,10 @@ pytest.importorskip("prometheus_client")
 import websockets
 from prometheus_client.parser import text_string_to_metric_families
 
+from app.api.server import Server
 from app.integrations.metrics import WINDOW_S, MetricsService
-from app.loop import LiveLoop
+from app.live.loop import LiveLoop
 from app.main import create_app
-from app.server import Server
 from conftest import TEST_RING, wait_for
 
 

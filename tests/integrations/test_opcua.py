@@ -23,6 +23,7 @@ from asyncua.crypto.cert_gen import setup_self_signed_certificate
 from asyncua.crypto.permission_rules import User, UserRole
 from cryptography.x509.oid import ExtendedKeyUsageOID
 
+from app.api.security import SecurityError
 from app.integrations.opcua_server import (
     ACKNOWLEDGE_METHOD,
     APPLICATION_URI,
@@ -32,8 +33,7 @@ from app.integrations.opcua_server import (
     _Rules,
     unece_unit_id,
 )
-from app.loop import LiveLoop
-from app.security import SecurityError
+from app.live.loop import LiveLoop
 from conftest import TEST_RING, wait_for
 from controller.tuning import RANGES
 

@@ -1,5 +1,6 @@
-"""The hooks of ``millforce serve`` (app/integrations/cli.py): the flags give the metrics router, the
-WebSocket count and the OPC UA service, mounted in front of the dashboard's static files."""
+"""The hook of ``millforce serve`` (app/integrations/cli.py, used by app/cli/serve.py): the flags give the
+metrics router, the WebSocket count and the OPC UA service, mounted in front of the dashboard's static
+files."""
 
 from __future__ import annotations
 
@@ -13,9 +14,9 @@ pytest.importorskip("asyncua")
 
 from fastapi.testclient import TestClient
 
-from app.cli import build_parser, serve_extras
-from app.integrations import cli as integrations
-from app.loop import LiveLoop
+from app.cli.main import build_parser
+from app.integrations.cli import serve_extras
+from app.live.loop import LiveLoop
 from app.main import create_app
 
 
@@ -29,14 +30,15 @@ def test_serve_flags_add_metrics_and_opc_ua(tmp_path: Path, monkeypatch: pytest.
     args = build_parser().parse_args(["serve", "--no-scene", "--metrics", "--opcua", "0"])
     assert (args.metrics, args.opcua, args.opcua_host) == (True, 0, "127.0.0.1")
     loop = LiveLoop("demo", running=False, ring_capacity=1000)
-    routers, services, urls = serve_extras(loop, args)  # starts the OPC UA server before the loop
-    (line,) = [u for u in urls if u.startswith("OPC UA")]
+    extras = serve_extras(loop, args)  # starts the OPC UA server before the loop
+    (line,) = [u for u in extras.urls if u.startswith("OPC UA")]
     port = int(line.rsplit(":", 1)[1].split("/")[0])
     assert port != 0 and not loop.alive
     assert listening(port)
-    assert any("/metrics" in u for u in urls)
-    app = create_app(loop, extra_routers=routers, services=services, manage_loop=False)
-    integrations.install_app(app, args)
+    assert any("/metrics" in u for u in extras.urls)
+    app = create_app(loop, scene=False, extra_routers=extras.routers, services=extras.services,
+                     manage_loop=False)  # fmt: skip
+    assert extras.install(app) is app and set(extras.urls) <= set(app.state.urls)  # the console lines
     with TestClient(app) as c:
         r = c.get("/metrics")
         assert r.status_code == 200 and "millforce_force_newtons" in r.text  # not the static files' 404
@@ -46,12 +48,13 @@ def test_serve_flags_add_metrics_and_opc_ua(tmp_path: Path, monkeypatch: pytest.
     assert not listening(port)  # stopped with the app
     plain = build_parser().parse_args(["serve", "--no-scene"])
     assert (plain.metrics, plain.opcua) == (False, None)
+    assert serve_extras(loop, plain) == type(extras)()  # no flag: nothing added
 
 
 def test_opc_ua_flags_are_checked_before_anything_starts(
     capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from app.cli import main
+    from app.cli.main import main
 
     monkeypatch.delenv("MILLFORCE_TOKEN", raising=False)
     assert main(["serve", "--no-scene", "--opcua", "0", "--opcua-cert", "cert.der"]) == 2
