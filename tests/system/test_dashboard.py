@@ -42,10 +42,12 @@ from app.live.loop import LiveLoop  # noqa: E402
 from app.main import create_app  # noqa: E402
 from conftest import free_port  # noqa: E402
 
-
 # --------------------------------------------------------------------------------------------------
 # helpers
 # --------------------------------------------------------------------------------------------------
+# samples in the force chart; 0 while the page is still building its charts
+FORCE_SAMPLES = "() => (window.millforce?.charts?.force?.data[0].length ?? 0)"
+
 def http_json(url: str, method: str = "GET", body: Any = None) -> tuple[int, Any]:
     data = None if body is None else json.dumps(body).encode()
     req = urllib.request.Request(url, data=data, method=method, headers={"Content-Type": "application/json"})
@@ -116,7 +118,7 @@ def dash() -> Iterator[Dash]:
 
 
 def force_points(d: Dash) -> int:
-    return int(d.js("() => window.millforce.charts.force.data[0].length"))
+    return int(d.js(FORCE_SAMPLES))
 
 
 # --------------------------------------------------------------------------------------------------
@@ -374,7 +376,7 @@ def test_a_page_opened_after_a_scenario_switch_shows_only_the_new_run(dash: Dash
     page = dash.browser.new_page(viewport={"width": 1280, "height": 800})
     try:
         page.goto(dash.url + "/?scene=off", timeout=60_000)
-        wait_for(lambda: page.evaluate("() => window.millforce.charts.force.data[0].length") > 100, 10,
+        wait_for(lambda: page.evaluate(FORCE_SAMPLES) > 100, 10,
                  "the backfill in the new page")  # fmt: skip
         t = page.evaluate("() => Array.from(window.millforce.charts.force.data[0])")
         now = dash.state()
@@ -416,12 +418,12 @@ def test_a_fresh_page_loads_every_module_and_takes_its_times_from_the_server(das
     try:
         page.goto(dash.url + "/?scene=off", timeout=60_000)
         wait_for(lambda: page.evaluate("() => window.millforce.conn") == "live", 20, "the websocket")
-        wait_for(lambda: page.evaluate("() => window.millforce.charts.force.data[0].length") > 10, 10,
+        wait_for(lambda: page.evaluate(FORCE_SAMPLES) > 10, 10,
                  "samples in the force chart")  # fmt: skip
         failed = [(r.status, r.url) for r in responses if r.status >= 400]
         assert failed == [], failed
         modules = {r.url.rsplit("/", 1)[-1]: r for r in responses if "/js/" in r.url}
-        on_disk = {p.name for p in (Path(__file__).parent.parent / "static" / "js").glob("*.js")}
+        on_disk = {p.name for p in (Path(__file__).parents[2] / "static" / "js").glob("*.js")}
         assert set(modules) == on_disk, (sorted(modules), sorted(on_disk))  # all imported, all found
         for name, r in modules.items():
             mime = r.headers["content-type"].split(";")[0]
