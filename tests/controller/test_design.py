@@ -33,9 +33,17 @@ def full_sylvester(theta, d, m1, m2):
     return np.concatenate([[1.0], sol[:n_r]]), sol[n_r:]
 
 
+def coprime(theta) -> bool:
+    """A and B well apart: b0²·A(−b1/b0) = b1² − a1 b0 b1 + a2 b0², the determinant of the design's 2×2
+    system, not small against its terms (at a common root the design does not exist: DesignError)."""
+    a1, a2, b0, b1 = theta
+    det = b1 * b1 - a1 * b0 * b1 + a2 * b0 * b0
+    return abs(det) > 1e-3 * (b1 * b1 + abs(a1 * b0 * b1) + abs(a2) * b0 * b0)
+
+
 plausible_theta = st.tuples(
     st.floats(-1.9, 1.9), st.floats(-0.9, 0.9), st.floats(1e-4, 1.0), st.floats(1e-4, 1.0)
-).filter(lambda t: abs(t[0]) < 1 + t[1])
+).filter(lambda t: abs(t[0]) < 1 + t[1] and coprime(t))
 
 
 @settings(max_examples=60, deadline=None)
