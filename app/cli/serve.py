@@ -19,6 +19,7 @@ from controller import MODES, native_core
 def cmd_serve(args: argparse.Namespace) -> int:
     from app.api.security import SecurityError, check_bind, resolve_token
     from app.api.server import Server
+    from app.integrations.cli import serve_extras
     from app.live.loop import LiveLoop
     from app.main import create_app
     from controller import ScenarioError, TuningError
@@ -34,8 +35,10 @@ def cmd_serve(args: argparse.Namespace) -> int:
         return fail("serve", f"--scenario: {exc}")
     except TuningError as exc:
         return fail("serve", f"--controller: {exc}")
-    app = create_app(loop, scene=not args.no_scene, viser_port=args.viser_port, manage_loop=True, token=token,
-                     runs_root=args.runs_dir)  # fmt: skip
+    extras = serve_extras(loop, args)  # --opcua, --metrics (app/integrations)
+    app = extras.install(create_app(loop, scene=not args.no_scene, viser_port=args.viser_port, token=token,
+                                    extra_routers=extras.routers, services=extras.services, manage_loop=True,
+                                    runs_root=args.runs_dir))  # fmt: skip
     try:
         server = Server(app, args.host, args.port, log_level=args.log_level)
     except OSError as exc:

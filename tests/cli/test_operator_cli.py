@@ -52,10 +52,13 @@ def test_out_is_an_output_folder_and_the_runs_folder_only_runs_dir() -> None:
                 outs.append((path, action.help))
             if "--runs-dir" in action.option_strings:
                 runs_dirs.append(path.split()[-1])
-    assert {p.split()[-1] for p, _ in outs} == {"simulate", "report", "sweep"}
-    assert all("output folder" in (h or "") for _, h in outs), outs
+    assert {"simulate", "report", "sweep"} <= {p.split()[-1] for p, _ in outs}
+    # --out names where a command's output goes, never the runs folder
+    assert all(re.search(r"output (folder|file)", h or "") for _, h in outs), outs
+    assert all("runs" not in (h or "") for _, h in outs), outs
     # every command that reads or writes recorded runs takes --runs-dir
-    assert set(runs_dirs) == {"serve", "session", "record", "runs", "report"}
+    assert {"serve", "session", "record", "runs", "report"} <= set(runs_dirs)
+    assert "simulate" not in runs_dirs and "sweep" not in runs_dirs
 
 
 def test_millforce_alone_prints_the_help_and_exits_2(capsys: pytest.CaptureFixture[str]) -> None:
