@@ -1,19 +1,14 @@
 """The live loop: one thread owns the :class:`controller.Simulator` and steps it in soft real time.
 
 Pacing. The loop thread wakes every ``TICK_S`` (10 ms) of wall time and advances the machine by the
-samples due since its pacing anchor: ``speed · TICK_S / Ts`` per tick (50 at 1×, 5 at 0.1×, 500 at 10×).
-Fractional counts carry over, so every speed is exact on average. A wake-up more than one tick late is an
-*overrun*: the samples due so far are run at once (machine time stays locked to the wall clock) as long
-as the backlog is at most ``BACKLOG_MAX_S`` (100 ms); beyond that the loop drops the backlog and
-re-anchors rather than bursting, counts the machine time lost in ``dropped_s``, and the real-time factor
-shows the loss. ``speed=None`` runs as fast as
-the machine allows, in slices of about 10 ms of wall time.
+samples :class:`app.live.pacing.Pacer` says are due (``speed · TICK_S / Ts`` per tick, overruns caught up,
+a backlog beyond 100 ms dropped and counted in ``dropped_s``). ``speed=None`` runs as fast as the machine
+allows, in slices of about 10 ms of wall time.
 
 Commands. Other threads never touch the simulator. They call the public methods below, which validate in
-the caller's thread where possible (bad input raises and changes nothing), put a closure on a queue and
-wait on a :class:`concurrent.futures.Future`. The loop thread applies queued commands between batches of
-samples (it sleeps *on the queue*, so a command is applied at once when the loop is idle or waiting for
-its next tick), publishes a fresh snapshot and resolves the future with the state the command produced.
+the caller's thread where possible (bad input raises and changes nothing) and hand a closure to the
+:class:`app.live.commands.CommandQueue`. The loop thread applies queued commands between batches of
+samples, publishes a fresh snapshot and resolves the caller's future with the state the command produced.
 
 Telemetry. Every sample goes into a preallocated :class:`app.live.ring.Ring` (60 s at 5 kHz); the reachable
 force range is recomputed every ``REACH_EVERY_S`` (10 ms) of machine time and held in between. The event
@@ -31,22 +26,21 @@ from __future__ import annotations
 import contextlib
 import json
 import math
-import queue
 import sys
 import threading
 import time
 import tomllib
 from collections.abc import Callable, Collection, Mapping
-from concurrent.futures import Future
-from concurrent.futures import TimeoutError as FutureTimeout
 from importlib import resources
 from typing import Any
 
 import numpy as np
 
 from app.jsonvalues import jsonable
+from app.live.commands import CommandQueue, LoopConflictError, LoopError, LoopUnavailableError
 from app.live.events import Alarm, EventLog
 from app.live.health import HealthStats
+from app.live.pacing import TICK_S, Pacer
 from app.live.priority import set_thread_priority
 from app.live.ring import STORED, Ring
 from controller import (
@@ -63,14 +57,11 @@ from controller.recording import N_CHANNELS, fill
 from controller.scenario import check_fault
 from controller.tuning import TuningError, check_mode
 
-TICK_S = 0.01  # wall period of the paced loop
-BACKLOG_MAX_S = 0.1  # a late tick catches up on at most this much wall time; beyond it the backlog is dropped
 REACH_EVERY_S = 0.01  # machine time between two evaluations of the reachable force range
 FAULT_SETTLE_S = 0.2  # machine time the slide is driven to the retract position after a fault
 SPEED_RANGE = (0.1, 10.0)  # allowed speed factors (None: as fast as possible)
 MAX_STEP = 50_000  # longest single-step command (10 s of machine time at 5 kHz)
 EVENT_LOG_LEN = 10_000
-COMMAND_TIMEOUT_S = 10.0  # a caller waits at most this long for the loop to apply its command
 
 
 RUNNING, PAUSED, FINISHED, FAULT = "running", "paused", "finished", "fault"
@@ -78,23 +69,6 @@ RUN_STATES = (RUNNING, PAUSED, FINISHED, FAULT)
 ACTIONS = ("start", "pause", "resume", "step", "reset")
 
 _NO_ESTIMATES = [math.nan] * 10  # trace_p0, trace_p1, θ0 (4), θ1 (4) without estimators
-
-
-class LoopError(Exception):
-    """Base of the errors a command can raise besides validation errors."""
-
-
-class LoopConflictError(LoopError):
-    """The command does not fit the run state (for example ``resume`` while in ``fault``)."""
-
-    def __init__(self, field: str, message: str) -> None:
-        self.field = field
-        self.message = message
-        super().__init__(message)
-
-
-class LoopUnavailableError(LoopError):
-    """The loop thread is not running, is busy beyond the timeout, or has stopped."""
 
 
 def resolve_scenario(spec: str | Mapping[str, Any]) -> tuple[Scenario, frozenset[str], bool]:
@@ -155,9 +129,7 @@ class LiveLoop:
         self._check_speed(speed)
         self.ring = Ring(ring_capacity)
         self._max_write = self.ring.max_write
-        self._queue: queue.Queue[tuple[Callable[[], None], Future[dict[str, Any]]] | None] = queue.Queue(
-            maxsize=1000
-        )
+        self._commands: CommandQueue[dict[str, Any]] = CommandQueue(self._settle)
         self._thread: threading.Thread | None = None
         self._stop = False
         self._publish_period = 1.0 / publish_hz
@@ -178,7 +150,7 @@ class LiveLoop:
         self.run_state = RUNNING if running else PAUSED
         self._fault_left = 0
         self._install(Simulator(sc, mode=mode or sc.mode, seed=seed), log=False)
-        self._anchor(time.perf_counter())
+        self._pacer = Pacer(time.perf_counter(), self.sim.ts_s, speed or 1.0)
         self._publish()
 
     # ================================================================================================
@@ -198,20 +170,13 @@ class LiveLoop:
     def stop(self, timeout: float = 2.0) -> bool:
         """Stop the loop thread and join it; pending commands fail. Returns whether it ended in time."""
         self._stop = True
-        with contextlib.suppress(queue.Full):
-            self._queue.put_nowait(None)  # wake it
+        self._commands.wake()
         t = self._thread
         ended = True
         if t is not None and t is not threading.current_thread():
             t.join(timeout)
             ended = not t.is_alive()
-        while True:  # nobody will apply these any more
-            try:
-                item = self._queue.get_nowait()
-            except queue.Empty:
-                break
-            if item is not None and item[1].set_running_or_notify_cancel():  # skip what callers gave up
-                item[1].set_exception(LoopUnavailableError("the loop has stopped"))
+        self._commands.fail_pending(LoopUnavailableError("the loop has stopped"))
         return ended
 
     @property
@@ -450,17 +415,7 @@ class LiveLoop:
             return self.state()
         if not self.alive:
             raise LoopUnavailableError("the loop is not running")
-        fut: Future[dict[str, Any]] = Future()
-        try:
-            self._queue.put_nowait((fn, fut))
-        except queue.Full:
-            raise LoopUnavailableError("the loop is busy; too many pending commands") from None
-        try:
-            return fut.result(timeout=COMMAND_TIMEOUT_S)
-        except FutureTimeout:
-            fut.cancel()
-            msg = f"the loop did not apply the command within {COMMAND_TIMEOUT_S:g} s"
-            raise LoopUnavailableError(msg) from None
+        return self._commands.submit(fn)
 
     def _main(self) -> None:
         paced: bool | None = None
@@ -475,45 +430,29 @@ class LiveLoop:
                 time.sleep(TICK_S)
 
     def _once(self) -> None:
-        self._drain()
+        self._commands.drain()
         if self._stop:
             return
         now = time.perf_counter()
         if now >= self._next_publish:
             self._publish()
         if not self._stepping():
-            self._wait(self._next_publish - now)
+            self._commands.wait(self._next_publish - now)
             return
         if self.speed is None:
             self._tick_fast()
             return
-        if now < self._next_tick:
-            self._wait(min(self._next_tick, self._next_publish) - now)
+        tick = self._pacer.due(now)
+        if tick is None:
+            self._commands.wait(min(self._pacer.next_tick, self._next_publish) - now)
             return
-        late = now - self._next_tick
-        self.stats.lateness.append(late)
-        if late > BACKLOG_MAX_S:
-            # starved for long (the OS or another thread held us): drop the backlog instead of a burst
-            self._overrun(late)
-            due = self._tick_i + 1  # machine time reaches the due point of the tick we woke for
-        else:
-            if late > TICK_S:  # missed a deadline; the due samples below catch up
-                self._overrun(late)
-            due = int((now - self._anchor_wall) / TICK_S + 1e-9)
-        target = int(due * self._steps_per_tick + 1e-9)
-        n = target - self._anchor_steps
-        self._anchor_steps = target
-        self._tick_i = due
-        if n > 0:
-            self._timed_advance(n)
+        self.stats.lateness.append(tick.late_s)
+        if tick.overrun:  # missed a deadline; the due samples catch up (or the backlog is dropped)
+            self._overrun(tick.late_s)
+        if tick.steps > 0:
+            self._timed_advance(tick.steps)
         self.stats.tick(now, self._machine_s, self._work_s)
-        if late > BACKLOG_MAX_S:
-            t = time.perf_counter()
-            # machine time is where it should have been at self._next_tick; the wall time since is lost
-            self.stats.dropped_s += (t - self._next_tick) * (self.speed or 1.0)
-            self._anchor(t)
-        else:
-            self._next_tick = self._anchor_wall + (due + 1) * TICK_S
+        self.stats.dropped_s += self._pacer.finish(tick, time.perf_counter())
 
     def _overrun(self, late_s: float) -> None:
         self.stats.overrun(time.time(), self.sim.t_s, late_s)
@@ -528,53 +467,21 @@ class LiveLoop:
         while True:
             done = self._timed_advance(chunk)
             now = time.perf_counter()
-            if done < chunk or now - t0 >= TICK_S or not self._queue.empty():
+            if done < chunk or now - t0 >= TICK_S or not self._commands.empty():
                 break
             if self.run_state not in (RUNNING, FAULT):
                 break
         self.stats.tick(now, self._machine_s, self._work_s)
 
-    def _wait(self, timeout: float) -> None:
-        """Sleep up to ``timeout`` s, waking at once to apply a command."""
-        try:
-            item = self._queue.get(timeout=max(0.0, timeout))
-        except queue.Empty:
-            return
-        self._apply(item)
-
-    def _drain(self) -> None:
-        while True:
-            try:
-                item = self._queue.get_nowait()
-            except queue.Empty:
-                return
-            self._apply(item)
-
-    def _apply(self, item: tuple[Callable[[], None], Future[dict[str, Any]]] | None) -> None:
-        if item is None:  # the stop sentinel
-            return
-        fn, fut = item
-        if not fut.set_running_or_notify_cancel():
-            return
-        try:
-            fn()
-        except Exception as exc:  # validation or conflict: the caller gets it; the loop goes on
-            fut.set_exception(exc)
-            self._drain_sim_events()
-            self._publish()
-            return
-        self._drain_sim_events()  # the command's own log lines
+    def _settle(self) -> dict[str, Any]:
+        """After a command (applied or refused): its log lines, a fresh snapshot, the state."""
+        self._drain_sim_events()
         self._publish()
-        fut.set_result(self.state())
+        return self.state()
 
     def _anchor(self, now: float) -> None:
         """Restart pacing from ``now``: the next tick is one period away, no backlog."""
-        self._anchor_wall = now
-        self._next_tick = now + TICK_S
-        self._tick_i = 0
-        self._anchor_steps = 0
-        ts = self.sim.ts_s
-        self._steps_per_tick = (self.speed or 1.0) * TICK_S / ts
+        self._pacer.reset(now, self.sim.ts_s, self.speed or 1.0)
 
     def _restart_health(self) -> None:
         self._anchor(time.perf_counter())
