@@ -6,28 +6,40 @@ from __future__ import annotations
 from fastapi import APIRouter
 
 from app.api.deps import JSONText, LoopDep
-from app.api.schemas import ControllerIn, RunIn, ScenarioIn, SetpointIn, SpeedIn, TuningIn
+from app.api.schemas import (
+    ControllerIn,
+    RunIn,
+    ScenarioIn,
+    SetpointIn,
+    SpeedIn,
+    StateOut,
+    TuningIn,
+    json_body,
+)
 from app.live.loop import resolve_scenario
 
 router = APIRouter(prefix="/api", tags=["control"])
 
+STATE = json_body(StateOut, "The state the command produced")
 
-@router.put("/setpoint", response_class=JSONText, summary="Set the reference force")
+
+@router.put("/setpoint", response_class=JSONText, responses=STATE, summary="Set the reference force")
 def put_setpoint(body: SetpointIn, loop: LoopDep) -> JSONText:
     return JSONText(loop.set_reference(body.force_n))
 
 
-@router.patch("/tuning", response_class=JSONText, summary="Change tunables")
+@router.patch("/tuning", response_class=JSONText, responses=STATE, summary="Change tunables")
 def patch_tuning(body: TuningIn, loop: LoopDep) -> JSONText:
     return JSONText(loop.set_tuning(**body.changes()))
 
 
-@router.put("/controller", response_class=JSONText, summary="Switch the controller mode")
+@router.put("/controller", response_class=JSONText, responses=STATE, summary="Switch the controller mode")
 def put_controller(body: ControllerIn, loop: LoopDep) -> JSONText:
     return JSONText(loop.set_mode(body.mode.value))
 
 
-@router.put("/scenario", response_class=JSONText, summary="Switch scenario (built-in or inline)")
+@router.put("/scenario", response_class=JSONText, responses=STATE,
+            summary="Switch scenario (built-in or inline)")
 def put_scenario(body: ScenarioIn, loop: LoopDep) -> JSONText:
     """A new run from t = 0. The user's tuning and mode are kept except what the scenario sets itself."""
     spec = body.name if body.name is not None else body.scenario
@@ -38,17 +50,19 @@ def put_scenario(body: ScenarioIn, loop: LoopDep) -> JSONText:
     )
 
 
-@router.post("/run", response_class=JSONText, summary="start | pause | resume | step | reset")
+@router.post("/run", response_class=JSONText, responses=STATE,
+             summary="start | pause | resume | step | reset")
 def post_run(body: RunIn, loop: LoopDep) -> JSONText:
     return JSONText(loop.run(body.action, body.steps))
 
 
-@router.put("/run/speed", response_class=JSONText, summary="Real-time factor (null: as fast as possible)")
+@router.put("/run/speed", response_class=JSONText, responses=STATE,
+            summary="Real-time factor (null: as fast as possible)")
 def put_speed(body: SpeedIn, loop: LoopDep) -> JSONText:
     return JSONText(loop.set_speed(body.factor))
 
 
-@router.post("/alarms/ack", response_class=JSONText, summary="Acknowledge every alarm")
+@router.post("/alarms/ack", response_class=JSONText, responses=STATE, summary="Acknowledge every alarm")
 def post_alarms_ack(loop: LoopDep) -> JSONText:
     """Latched alarms are acknowledged (an overload latch or a feed hold is released); a loop fault
     stays active until ``reset``."""

@@ -24,6 +24,7 @@ from fastapi import APIRouter, HTTPException, Query, Request
 from fastapi.responses import FileResponse
 from pydantic import BaseModel, Field
 
+from app.api.schemas import CSV_BODY, RecordingOut, RecordingStoppedOut, RunDetailOut, RunsOut, json_body
 from app.runs.live_recorder import LiveRecorder
 from app.runs.store import RunNotFoundError, RunStore, runs_dir
 
@@ -31,6 +32,10 @@ from app.runs.store import RunNotFoundError, RunStore, runs_dir
 class RecordingCommand(BaseModel):
     action: Literal["start", "stop"] = Field(description="start or stop recording the live run")
     label: str | None = Field(default=None, max_length=200, description="a free label stored with the run")
+
+
+# the recording started (or its status), or the one that stopped with its index row
+RECORDING_COMMAND = json_body(RecordingOut | RecordingStoppedOut)  # type: ignore[arg-type]
 
 
 class RunsService:
@@ -78,14 +83,14 @@ def make_router(loop: Any = None, root: str | os.PathLike[str] | None = None) ->
         except RunNotFoundError:
             raise HTTPException(404, f"no run '{run_id}' in {svc.root}") from None
 
-    @router.get("/api/runs")
+    @router.get("/api/runs", response_model=None, responses=json_body(RunsOut))
     def list_runs(kind: Literal["headless", "session", "live"] | None = None, scenario: str | None = None,
                   controller: str | None = None,
                   limit: int | None = Query(default=None, ge=1, le=10_000)) -> dict[str, Any]:  # fmt: skip
         runs = svc.store.list(kind=kind, scenario=scenario, controller=controller, limit=limit)
         return {"runs": [r.as_dict() for r in runs], "runs_dir": str(svc.root)}
 
-    @router.get("/api/runs/{run_id}")
+    @router.get("/api/runs/{run_id}", response_model=None, responses=json_body(RunDetailOut))
     def get_run(run_id: str) -> dict[str, Any]:
         from app.jsonvalues import jsonable
 
@@ -95,20 +100,20 @@ def make_router(loop: Any = None, root: str | os.PathLike[str] | None = None) ->
                          "events": [{"t_s": t, "kind": k, "detail": d} for t, k, d in r.events],
                          "n_samples": len(r)})  # fmt: skip
 
-    @router.get("/api/runs/{run_id}/data.csv")
+    @router.get("/api/runs/{run_id}/data.csv", response_class=FileResponse, responses=CSV_BODY)
     def get_run_data(run_id: str) -> FileResponse:
         return FileResponse(_path(run_id) / "data.csv", media_type="text/csv", filename=f"{run_id}.csv")
 
-    @router.get("/api/runs/{run_id}/events.csv")
+    @router.get("/api/runs/{run_id}/events.csv", response_class=FileResponse, responses=CSV_BODY)
     def get_run_events(run_id: str) -> FileResponse:
         return FileResponse(_path(run_id) / "events.csv", media_type="text/csv",
                             filename=f"{run_id}-events.csv")  # fmt: skip
 
-    @router.get("/api/recording")
+    @router.get("/api/recording", response_model=None, responses=json_body(RecordingOut))
     def recording_status() -> dict[str, Any]:
         return svc.status()
 
-    @router.post("/api/recording")
+    @router.post("/api/recording", response_model=None, responses=RECORDING_COMMAND)
     def recording(cmd: RecordingCommand, request: Request) -> dict[str, Any]:
         with svc._lock:
             if cmd.action == "start":

@@ -18,7 +18,7 @@ from fastapi import APIRouter
 from pydantic import BaseModel, ConfigDict, Field
 
 from app.api.deps import JSONText, LoopDep
-from app.api.schemas import LAG_MS_RANGE
+from app.api.schemas import LAG_MS_RANGE, StateOut, json_body
 from app.live.loop import RUNNING, LiveLoop, LoopError
 from controller.faults import FAULT_CLEARED, FAULT_DETECTED, judge_loop_health
 
@@ -36,7 +36,8 @@ class FaultIn(BaseModel):
                           description="stall of the loop thread for 'lag' (ms)")  # fmt: skip
 
 
-@router.post("/faults", response_class=JSONText, summary="Inject a fault (or clear all)")
+@router.post("/faults", response_class=JSONText, summary="Inject a fault (or clear all)",
+             responses=json_body(StateOut, "The state the fault produced"))
 def post_fault(body: FaultIn, loop: LoopDep) -> JSONText:
     """The fault is applied by the loop thread between steps; the answer is the state it produced.
     Detection shows in ``faults_detected``, ``alarms`` and the event log (``fault_detected``)."""

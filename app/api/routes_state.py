@@ -7,7 +7,7 @@ from typing import Annotated
 from fastapi import APIRouter, Query, Response
 
 from app.api.deps import JSONText, LoopDep
-from app.api.schemas import ChannelsOut, EventsOut, ScenariosOut
+from app.api.schemas import ChannelsOut, EventsOut, ScenariosOut, StateOut, json_body
 from app.live.ring import RING_CHANNELS
 from controller.scenario import describe_builtins
 
@@ -16,7 +16,8 @@ router = APIRouter(prefix="/api", tags=["state"])
 _scenarios_cache: list[dict[str, str]] | None = None
 
 
-@router.get("/state", response_class=JSONText, summary="The latest state snapshot")
+@router.get("/state", response_class=JSONText, summary="The latest state snapshot",
+            responses=json_body(StateOut))
 async def get_state(loop: LoopDep) -> Response:
     """Machine time, forces, slide, mode, tuning, estimators, design, reachability, health, run, alarms
     (docs/api.md). The snapshot is at most ~33 ms old while the loop runs; a write returns a fresh one."""

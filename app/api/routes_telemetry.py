@@ -12,7 +12,7 @@ from fastapi import APIRouter, Query, WebSocket, WebSocketDisconnect
 from fastapi.responses import Response
 
 from app.api.deps import JSONText, LoopDep, LoopWsDep, dumps
-from app.api.schemas import TelemetryOut
+from app.api.schemas import CSV_BODY, TelemetryOut
 from app.live.loop import LiveLoop
 from app.live.ring import FIELDS, column_list
 from app.runs.writer import csv_lines
@@ -64,7 +64,8 @@ def get_telemetry(
     return JSONText(columns(loop, since, every, parse_fields(fields), limit))
 
 
-@router.get("/api/export.csv", summary="The last N seconds of samples as CSV", response_class=Response)
+@router.get("/api/export.csv", summary="The last N seconds of samples as CSV", response_class=Response,
+            responses=CSV_BODY)
 def export_csv(
     loop: LoopDep,
     seconds: Annotated[float, Query(gt=0, le=60, allow_inf_nan=False, description="window (s)")] = 10.0,

@@ -10,7 +10,9 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, create_model, model_validator
 
-from app.live.loop import ACTIONS, MAX_STEP, SPEED_RANGE
+from app.live.loop import ACTIONS, MAX_STEP, RUN_STATES, SPEED_RANGE
+from app.live.ring import RING_CHANNELS
+from app.runs.store import INDEX_METRICS, KINDS
 from controller import MODES, Tuning
 from controller.tuning import RANGES, THETA_BOUND, field_names
 
@@ -65,6 +67,7 @@ _DESCRIPTIONS = {
     "travel_um": "command limit ± (µm)",
     "ki_um_per_ns": "integral gain of the fixed controller (µm per N·s)",
     "trace_p_max": "covariance bound of the robust controller (trace P)",
+    "slew_um": "largest command change per sample of the robust controller (µm)",
 }
 
 
@@ -199,15 +202,260 @@ class SceneOut(BaseModel):
     loopback_only: bool
 
 
-class TelemetryOut(BaseModel):
-    """Columnar samples: ``seq`` and one list per asked field (docs/api.md), plus the ring's bounds."""
+class Out(BaseModel):
+    """A response body: every field documented, nothing else sent (``additionalProperties: false``)."""
 
-    model_config = ConfigDict(extra="allow")
+    model_config = ConfigDict(extra="forbid")
 
-    seq: list[int]
-    oldest_seq: int
-    newest_seq: int
-    more: bool
+
+def _column(dtype: str) -> Any:
+    item = {"bool": bool, "int": int | None, "float": float | None}[dtype]
+    return list[item]  # type: ignore[valid-type]
+
+
+def _column_description(c: Any) -> str:
+    unit = f" ({c.unit})" if c.unit else ""
+    return f"{c.label}{unit}, one value per seq; null: no value"
+
+
+class _TelemetryBase(Out):
+    seq: list[int] = Field(description="sample numbers, ascending")
+    oldest_seq: int = Field(description="oldest sample still in the ring buffer")
+    newest_seq: int = Field(description="newest sample written")
+    more: bool = Field(description="rows after the last one returned exist: poll again with since = last seq")
+
+
+# One optional column per channel (app.live.ring.RING_CHANNELS), present when asked for in ``fields``.
+TelemetryOut = create_model(  # type: ignore[call-overload]
+    "TelemetryOut",
+    __base__=_TelemetryBase,
+    __doc__="Columnar samples: ``seq``, one list per asked field (docs/api.md), the ring's bounds.",
+    **{c.name: (_column(c.dtype), Field(default=None, description=_column_description(c)))
+       for c in RING_CHANNELS},
+)  # fmt: skip
+
+
+# -- the state: GET /api/state and the body of every write ----------------------------------------------
+def _tuning_out_field(f: dataclasses.Field[Any]) -> tuple[Any, Any]:
+    desc = _DESCRIPTIONS.get(f.name, f.name)
+    if f.name == "theta0":
+        return Annotated[list[float], Field(min_length=4, max_length=4)], Field(description=desc)
+    return (int if f.name in INTEGER_FIELDS else float), Field(description=desc)
+
+
+TuningOut = create_model(  # type: ignore[call-overload]
+    "TuningOut",
+    __base__=Out,
+    __doc__="Every tunable in force (controller.Tuning).",
+    **{f.name: _tuning_out_field(f) for f in dataclasses.fields(Tuning)},
+)
+TuningRangesOut = create_model(  # type: ignore[call-overload]
+    "TuningRangesOut",
+    __base__=Out,
+    __doc__="[min, max] of every scalar tunable (controller.tuning.RANGES), in its unit.",
+    **{name: (Annotated[list[float], Field(min_length=2, max_length=2)],
+              Field(description=f"[min, max] of {_DESCRIPTIONS.get(name, name)}")) for name in RANGES},
+)  # fmt: skip
+
+
+class ReachableOut(Out):
+    """The force range the slide can reach over its travel, here and now."""
+
+    min_n: float = Field(description="lowest reachable mean force (N)")
+    max_n: float = Field(description="highest reachable mean force (N)")
+    ok: bool = Field(description="the set-point lies in [min_n, max_n]")
+
+
+class EstimatorOut(Out):
+    theta: Annotated[list[float], Field(min_length=4, max_length=4)] = Field(
+        description="estimated model θ = [a1, a2, b0, b1] (b in N/µm)"
+    )
+    trace_p: float = Field(description="trace of the covariance P")
+    last_reset_step: int = Field(description="machine step k of the last covariance reset")
+
+
+Complex = Annotated[list[float], Field(min_length=2, max_length=2, description="[real, imaginary]")]
+
+
+class DesignOut(Out):
+    """The RST design in force; polynomial coefficients in descending powers of z."""
+
+    r: list[float] = Field(description="R (leading 1)")
+    s: list[float] = Field(description="S")
+    t: list[float] = Field(description="T")
+    poles: list[Complex] = Field(description="closed-loop poles of the design")
+    desired_poles: list[Complex] = Field(description="the two desired poles from ωn and ξ")
+    guard_ok: bool = Field(description="the design guard accepts the estimate")
+    guard_reason: str = Field(description="why the guard refused ('' when it accepts)")
+
+
+class MachineAlarmOut(Out):
+    """A latched alarm of the machine (overload, a detected fault, the loop-health watch)."""
+
+    id: int
+    kind: str = Field(description="overload, overload_hard, sensor_fault, slide_stuck, tool_breakage, ...")
+    severity: Literal["critical", "warning", "notice"]
+    message: str
+    t_s: float = Field(description="machine time it was raised (s)")
+    reaction: Literal["message", "feed_hold", "retract"]
+    condition: str = Field(description="the detector condition behind it ('' for overload and external)")
+    acknowledged: bool
+    active: bool = Field(description="its cause is still present")
+
+
+class LoopAlarmOut(Out):
+    """An alarm of the live loop itself: a fault inside a step (cleared by reset)."""
+
+    id: int
+    kind: Literal["fault"]
+    message: str
+    t_s: float = Field(description="machine time it was raised (s)")
+    reaction: Literal["retract"]
+    acknowledged: bool
+    active: bool
+    source: Literal["loop"]
+
+
+class OverrunOut(Out):
+    at: float = Field(description="wall-clock time of the late tick (Unix time, s)")
+    t_s: float = Field(description="machine time then (s)")
+    late_ms: float = Field(description="how late the tick woke (ms)")
+
+
+class HealthOut(Out):
+    """The live loop's pacing health (docs/api.md, state)."""
+
+    rtf: float = Field(description="machine time over wall time over the last 2 s (0 when not stepping)")
+    busy: float = Field(description="fraction of wall time spent stepping over the last 2 s")
+    speed: float | None = Field(description="requested real-time factor; null: as fast as possible")
+    lateness_p50_ms: float | None = Field(description="median lateness of the paced ticks (ms); null: none")
+    lateness_p99_ms: float | None = Field(description="99th percentile of the lateness (ms); null: none")
+    overruns: int = Field(description="ticks that woke more than one tick (10 ms) late, since start")
+    last_overruns: list[OverrunOut] = Field(description="the latest overruns, oldest first")
+    thread_priority: Literal["fifo", "nice", "normal", "unchanged"] = Field(
+        description="how the OS schedules the loop thread"
+    )
+    dropped_s: float = Field(description="machine time never simulated because the loop was starved (s)")
+    ticks: int = Field(description="ticks run since start")
+    step_us: float | None = Field(description="wall cost of one sample with its telemetry (µs); null: none")
+
+
+class StateOut(Out):
+    """The latest snapshot of the live machine (docs/api.md, state); every write answers with it.
+    Non-finite numbers are sent as null."""
+
+    seq: int = Field(description="newest sample in the ring buffer (never decreases)")
+    k: int = Field(description="machine steps since the last reset or scenario switch")
+    run_id: int = Field(description="+1 at every reset and scenario switch")
+    t_s: float = Field(description="machine time (s), k · ts_s")
+    ts_s: float = Field(description="controller sample time (s)")
+    x_mm: float = Field(description="tool position along the feed (mm)")
+    reference_n: float = Field(description="set-point F_ref (N)")
+    force_n: float | None = Field(description="measured mean force per revolution (N); null: no signal")
+    ff_n: float | None = Field(description="raw dynamometer feed force (N); null: no signal")
+    ffn_n: float | None = Field(description="raw dynamometer feed-normal force (N); null: no signal")
+    command_um: float = Field(description="slide command (µm, + towards the material)")
+    slide_um: float = Field(description="slide position (µm, + towards the material)")
+    saturated: bool = Field(description="command at the travel limit")
+    travel_um: float = Field(description="command limit ± (µm)")
+    air_gap_um: float = Field(description="air gap of the magnetic guide (µm)")
+    ap_mm: float = Field(description="depth of cut (mm)")
+    ae_mm: float = Field(description="width of cut (mm)")
+    spindle_rpm: float = Field(description="spindle speed (1/min)")
+    feed_mm_s: float = Field(description="feed rate (mm/s)")
+    mode: Mode = Field(description="controller: " + ", ".join(MODES))
+    mode_label: str = Field(description="what the controller does, for people")
+    tuning: TuningOut  # type: ignore[valid-type]
+    tuning_ranges: TuningRangesOut  # type: ignore[valid-type]
+    reachable: ReachableOut
+    scenario: str = Field(description="scenario name")
+    seed: int = Field(description="noise seed")
+    duration_s: float | None = Field(description="the scenario's length (s); null: endless")
+    run: Literal[RUN_STATES] = Field(description="run state")  # type: ignore[valid-type]
+    faults: list[str] = Field(description="machine faults injected now")
+    faults_detected: list[str] = Field(description="fault conditions the detectors see now")
+    estimators: list[EstimatorOut] | None = Field(description="the two RLS estimators; null: fixed, off")
+    active: int | None = Field(description="index of the estimator feeding the design; null: fixed, off")
+    design: DesignOut | None = Field(description="the RST design; null: fixed, off")
+    alarms: list[MachineAlarmOut | LoopAlarmOut] = Field(description="the machine's alarms, then the loop's")
+    feed_hold: bool = Field(description="an alarm holds the feed")
+    retracted: bool = Field(description="an alarm retracted the slide (mode off at −travel)")
+    health: HealthOut
+
+
+# -- recorded runs and the live recording -----------------------------------------------------------------
+class RunIndexMetricsOut(Out):
+    """The figures the runs index keeps of a run; null: not computed (yet)."""
+
+    rms_error_n: float | None = Field(description="RMS of F_ref − F over the run (N)")
+    post_step_rms_error_n: float | None = Field(description="RMS error after the settling of steps (N)")
+    saturated_fraction: float | None = Field(description="fraction of samples at the travel limit")
+    mean_force_n: float | None = Field(description="mean force (N)")
+    reachable: bool | None = Field(description="the set-points lay in the reachable force range")
+
+
+assert tuple(RunIndexMetricsOut.model_fields) == INDEX_METRICS
+
+
+class RunOut(Out):
+    """One row of the runs index."""
+
+    id: str
+    kind: Literal[KINDS]  # type: ignore[valid-type]
+    scenario: str | None
+    controller: str | None = Field(description="controller mode")
+    seed: int | None
+    started_at: str = Field(description="start time, ISO 8601")
+    duration_s: float | None = Field(description="machine time recorded (s)")
+    n_samples: int
+    status: Literal["recording", "complete"]
+    verdict: str | None = Field(description="a session's verdict")
+    label: str | None
+    metrics: RunIndexMetricsOut
+
+
+class RunsOut(Out):
+    runs: list[RunOut] = Field(description="newest first")
+    runs_dir: str = Field(description="the runs directory on the server")
+
+
+class RunEventOut(Out):
+    t_s: float = Field(description="machine time (s)")
+    kind: str
+    detail: str
+
+
+class RunDetailOut(Out):
+    run: RunOut
+    config: dict[str, Any] = Field(description="the run's config.json (scenario, controller, tuning, seed)")
+    metrics: dict[str, Any] = Field(description="the run's metrics.json (names carry their units)")
+    events: list[RunEventOut]
+    n_samples: int = Field(description="samples in data.csv")
+
+
+class RecordingOut(Out):
+    """The live recording: whether one runs, its run id, samples and machine time recorded so far."""
+
+    recording: bool
+    run_id: str | None = Field(description="the run being (or just) recorded; null: none")
+    n_samples: int
+    duration_s: float | None = Field(description="machine time of the newest recorded sample (s)")
+    lost_samples: int = Field(description="samples the ring overwrote before the recorder read them")
+
+
+class RecordingStoppedOut(RecordingOut):
+    """The recording that ended, with its index row."""
+
+    run: RunOut
+
+
+def json_body(model: type[BaseModel], description: str = "Successful Response") -> dict[int | str, Any]:
+    """``responses=`` of a route that sends ``model`` as JSON it encodes itself (JSONText)."""
+    return {200: {"model": model, "description": description}}
+
+
+CSV_BODY: dict[int | str, Any] = {200: {"content": {"text/csv": {"schema": {"type": "string"}}},
+                                        "description": "CSV: a header row, one row per sample"}}  # fmt: skip
 
 
 ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {
