@@ -4,21 +4,47 @@
     mf = MillforceClient("http://127.0.0.1:8000")
     mf.set_controller("paper"); mf.set_setpoint(12.0)
     tel = mf.telemetry(since=0, fields=["t_s", "force_n"])
-    for frame in mf.stream(max_frames=30): print(frame["state"]["force_n"])
+    for frame in mf.stream(max_frames=30): print(frame.state.force_n)
 
-Every non-2xx answer raises :class:`ApiError` carrying the status code and the server's message (for
-422, the field and its allowed range as the server names them).
+Answers are the response models of :mod:`app.api.schemas` (the shapes the OpenAPI document publishes:
+``StateOut``, ``TelemetryOut``, ``EventOut``, ``RunOut``, …), validated on arrival; fields a newer
+server adds are ignored. Every non-2xx answer raises :class:`ApiError` carrying the status code and
+the server's message (for 422, the field and its allowed range as the server names them).
 """
 
 from __future__ import annotations
 
 import json
 from collections.abc import Iterator, Sequence
-from typing import Any, Literal, TypedDict
+from typing import Any, Literal, TypeVar
 
 import httpx
+from pydantic import BaseModel
 
-RunAction = Literal["start", "pause", "resume", "step", "reset"]
+from app.api.schemas import (
+    Action,
+    ChannelsOut,
+    EventOut,
+    EventsOut,
+    FrameOut,
+    RecordingOut,
+    RecordingStoppedOut,
+    RunDetailOut,
+    RunOut,
+    RunsOut,
+    ScenarioInfo,
+    ScenariosOut,
+    StateOut,
+    TelemetryOut,
+)
+
+RunAction = Action
+M = TypeVar("M", bound=BaseModel)
+
+
+def parse(model: type[M], data: Any) -> M:
+    """``data`` (decoded JSON) as ``model``; keys a newer server adds are ignored."""
+    return model.model_validate(data, extra="ignore")
 
 
 class ApiError(RuntimeError):
@@ -32,75 +58,6 @@ class ApiError(RuntimeError):
         self.method = method
         self.url = url
         super().__init__(f"{method} {url} → {status_code}: {message}".strip())
-
-
-class Reachable(TypedDict):
-    min_n: float
-    max_n: float
-    ok: bool
-
-
-class Estimator(TypedDict):
-    theta: list[float]  # [a1, a2, b0, b1]
-    trace_p: float
-    last_reset_step: int
-
-
-class Alarm(TypedDict, total=False):
-    kind: str
-    message: str
-    t_s: float
-    acknowledged: bool
-
-
-class State(TypedDict, total=False):
-    """``GET /api/state`` (docs/api.md); ``total=False`` because servers may add keys."""
-
-    seq: int
-    t_s: float
-    x_mm: float
-    reference_n: float
-    force_n: float
-    ff_n: float
-    ffn_n: float
-    command_um: float
-    slide_um: float
-    saturated: bool
-    travel_um: float
-    air_gap_um: float
-    ap_mm: float
-    spindle_rpm: float
-    feed_mm_s: float
-    mode: str
-    mode_label: str
-    tuning: dict[str, Any]
-    tuning_ranges: dict[str, list[float]]
-    estimators: list[Estimator] | None
-    active: int | None
-    design: dict[str, Any] | None
-    reachable: Reachable
-    health: dict[str, Any]
-    run: str  # "running" | "paused" | "fault"
-    scenario: str
-    alarms: list[Alarm]
-
-
-class Event(TypedDict):
-    id: int
-    t_s: float
-    kind: str
-    detail: str
-
-
-class ScenarioInfo(TypedDict):
-    name: str
-    description: str
-
-
-class Frame(TypedDict):
-    type: str
-    state: State
-    samples: dict[str, list[Any]]
 
 
 def _message(resp: httpx.Response) -> tuple[str, Any]:
@@ -162,105 +119,111 @@ class MillforceClient:
     def _json(self, method: str, path: str, **kw: Any) -> Any:
         return self.request(method, path, **kw).json()
 
+    def _get(self, model: type[M], method: str, path: str, **kw: Any) -> M:
+        return parse(model, self._json(method, path, **kw))
+
     # -- reads ---------------------------------------------------------------------------------
-    def state(self) -> State:
-        return self._json("GET", "/api/state")
+    def state(self) -> StateOut:
+        return self._get(StateOut, "GET", "/api/state")
 
     def telemetry(self, since: int | None = None, every: int | None = None,
-                  fields: Sequence[str] | None = None) -> dict[str, list[Any]]:  # fmt: skip
-        """Columnar samples with ``seq > since``, every N-th (``seq`` always included)."""
+                  fields: Sequence[str] | None = None) -> TelemetryOut:  # fmt: skip
+        """Columnar samples with ``seq > since``, every N-th (``seq`` always included; the columns by
+        name: ``.columns()``)."""
         params = {"since": since, "every": every, "fields": ",".join(fields) if fields else None}
-        return self._json("GET", "/api/telemetry", params=params)
+        return self._get(TelemetryOut, "GET", "/api/telemetry", params=params)
 
-    def channels(self) -> dict[str, Any]:
-        """{"ts_s": sample time (s), "channels": [{name, unit, dtype, no_value, label}, ...]}."""
-        return self._json("GET", "/api/channels")
+    def channels(self) -> ChannelsOut:
+        """The sample time ``ts_s`` (s) and the channels (name, unit, dtype, no_value, label)."""
+        return self._get(ChannelsOut, "GET", "/api/channels")
 
-    def events(self, since: int | None = None, limit: int | None = None) -> list[Event]:
+    def events(self, since: int | None = None, limit: int | None = None) -> list[EventOut]:
         """Events with ``id > since``, oldest first (the server returns at most ``limit``, default 1000)."""
-        return self.events_page(since, limit)["events"]
+        return self.events_page(since, limit).events
 
-    def events_page(self, since: int | None = None, limit: int | None = None) -> dict[str, Any]:
-        """The whole ``GET /api/events`` answer (``events`` plus ``oldest_id``/``newest_id`` if served)."""
-        return self._json("GET", "/api/events", params={"since": since, "limit": limit})
+    def events_page(self, since: int | None = None, limit: int | None = None) -> EventsOut:
+        """The whole ``GET /api/events`` answer: ``events``, ``oldest_id``, ``newest_id``."""
+        return self._get(EventsOut, "GET", "/api/events", params={"since": since, "limit": limit})
 
     def scenarios(self) -> list[ScenarioInfo]:
-        return self._json("GET", "/api/scenarios")["scenarios"]
+        return self._get(ScenariosOut, "GET", "/api/scenarios").scenarios
 
     def export_csv(self, seconds: float | None = None) -> str:
         """The last ``seconds`` of samples as CSV text."""
         return self.request("GET", "/api/export.csv", params={"seconds": seconds}).text
 
     # -- writes (each returns the state it produced) -------------------------------------------
-    def set_setpoint(self, force_n: float) -> State:
-        return self._json("PUT", "/api/setpoint", json_body={"force_n": force_n})
+    def set_setpoint(self, force_n: float) -> StateOut:
+        return self._get(StateOut, "PUT", "/api/setpoint", json_body={"force_n": force_n})
 
-    def set_tuning(self, **changes: Any) -> State:
+    def set_tuning(self, **changes: Any) -> StateOut:
         """``PATCH /api/tuning`` with any of wn_rad_s, xi, lam, reset_steps, p0, theta0, d, travel_um, …"""
-        return self._json("PATCH", "/api/tuning", json_body=changes)
+        return self._get(StateOut, "PATCH", "/api/tuning", json_body=changes)
 
-    def set_controller(self, mode: str) -> State:
-        return self._json("PUT", "/api/controller", json_body={"mode": mode})
+    def set_controller(self, mode: str) -> StateOut:
+        return self._get(StateOut, "PUT", "/api/controller", json_body={"mode": mode})
 
     def set_scenario(self, name: str | None = None, *, scenario: dict[str, Any] | None = None,
-                     **extra: Any) -> State:  # fmt: skip
+                     **extra: Any) -> StateOut:  # fmt: skip
         """A built-in by ``name`` or an inline ``scenario`` table (the TOML-equivalent mapping)."""
         if (name is None) == (scenario is None):
             raise ValueError("give a scenario name or an inline scenario, not both")
         body: dict[str, Any] = {"name": name} if name is not None else {"scenario": scenario}
         body.update(extra)
-        return self._json("PUT", "/api/scenario", json_body=body)
+        return self._get(StateOut, "PUT", "/api/scenario", json_body=body)
 
-    def run(self, action: RunAction, steps: int | None = None) -> State:
+    def run(self, action: RunAction, steps: int | None = None) -> StateOut:
         body: dict[str, Any] = {"action": action}
         if steps is not None:
             body["steps"] = int(steps)
-        return self._json("POST", "/api/run", json_body=body)
+        return self._get(StateOut, "POST", "/api/run", json_body=body)
 
-    def start(self) -> State:
+    def start(self) -> StateOut:
         return self.run("start")
 
-    def pause(self) -> State:
+    def pause(self) -> StateOut:
         return self.run("pause")
 
-    def resume(self) -> State:
+    def resume(self) -> StateOut:
         return self.run("resume")
 
-    def step(self, steps: int = 1) -> State:
+    def step(self, steps: int = 1) -> StateOut:
         return self.run("step", steps)
 
-    def reset(self) -> State:
+    def reset(self) -> StateOut:
         return self.run("reset")
 
-    def set_speed(self, factor: float | None) -> State:
+    def set_speed(self, factor: float | None) -> StateOut:
         """Real-time factor 0.1 … 10, or None for as fast as possible."""
-        return self._json("PUT", "/api/run/speed", json_body={"factor": factor})
+        return self._get(StateOut, "PUT", "/api/run/speed", json_body={"factor": factor})
 
     # -- recorded runs -------------------------------------------------------------------------
-    def runs(self, **filters: Any) -> list[dict[str, Any]]:
+    def runs(self, **filters: Any) -> list[RunOut]:
         """Recorded runs, newest first (filters: kind, scenario, controller, limit)."""
-        return self._json("GET", "/api/runs", params=filters)["runs"]
+        return self._get(RunsOut, "GET", "/api/runs", params=filters).runs
 
-    def run_info(self, run_id: str) -> dict[str, Any]:
+    def run_info(self, run_id: str) -> RunDetailOut:
         """One run: index row, config, metrics, events."""
-        return self._json("GET", f"/api/runs/{run_id}")
+        return self._get(RunDetailOut, "GET", f"/api/runs/{run_id}")
 
     def run_data_csv(self, run_id: str) -> str:
         return self.request("GET", f"/api/runs/{run_id}/data.csv").text
 
     def recording(self, action: Literal["start", "stop", "status"] = "status",
-                  **extra: Any) -> dict[str, Any]:  # fmt: skip
-        """Start/stop recording the live run (``POST /api/recording``) or read its status."""
+                  **extra: Any) -> RecordingOut:  # fmt: skip
+        """Start/stop recording the live run (``POST /api/recording``) or read its status; ``stop``
+        answers with the run it recorded (:class:`RecordingStoppedOut`, ``.run``)."""
         if action == "status":
-            return self._json("GET", "/api/recording")
-        return self._json("POST", "/api/recording", json_body={"action": action, **extra})
+            return self._get(RecordingOut, "GET", "/api/recording")
+        body = self._json("POST", "/api/recording", json_body={"action": action, **extra})
+        return parse(RecordingStoppedOut if "run" in body else RecordingOut, body)
 
     # -- telemetry stream ----------------------------------------------------------------------
     def ws_url(self, path: str = "/ws/telemetry") -> str:
         base = self.base_url.replace("https://", "wss://", 1).replace("http://", "ws://", 1)
         return base + path + (f"?token={self.token}" if self.token else "")
 
-    def stream(self, *, max_frames: int | None = None, timeout_s: float = 10.0) -> Iterator[Frame]:
+    def stream(self, *, max_frames: int | None = None, timeout_s: float = 10.0) -> Iterator[FrameOut]:
         """Frames of ``WS /ws/telemetry`` (about 30/s), until ``max_frames`` or the server closes.
         Raises :class:`ApiError` (status 0) when no frame arrives within ``timeout_s``."""
         from websockets.exceptions import ConnectionClosed, InvalidStatus
@@ -286,4 +249,4 @@ class MillforceClient:
                 frame = json.loads(msg)
                 if isinstance(frame, dict) and frame.get("type") == "frame":
                     n += 1
-                    yield frame
+                    yield parse(FrameOut, frame)

@@ -218,21 +218,34 @@ def _column_description(c: Any) -> str:
     return f"{c.label}{unit}, one value per seq; null: no value"
 
 
-class _TelemetryBase(Out):
+class _Columns(Out):
     seq: list[int] = Field(description="sample numbers, ascending")
-    oldest_seq: int = Field(description="oldest sample still in the ring buffer")
     newest_seq: int = Field(description="newest sample written")
+
+    def columns(self) -> dict[str, list[Any]]:
+        """The channel columns sent (those asked for in ``fields``), by name, in channel order."""
+        return {c.name: getattr(self, c.name) for c in RING_CHANNELS if c.name in self.model_fields_set}
+
+
+class _TelemetryBase(_Columns):
+    oldest_seq: int = Field(description="oldest sample still in the ring buffer")
     more: bool = Field(description="rows after the last one returned exist: poll again with since = last seq")
 
 
-# One optional column per channel (app.live.ring.RING_CHANNELS), present when asked for in ``fields``.
-TelemetryOut = create_model(  # type: ignore[call-overload]
-    "TelemetryOut",
-    __base__=_TelemetryBase,
-    __doc__="Columnar samples: ``seq``, one list per asked field (docs/api.md), the ring's bounds.",
-    **{c.name: (_column(c.dtype), Field(default=None, description=_column_description(c)))
-       for c in RING_CHANNELS},
-)  # fmt: skip
+def _columns_model(name: str, base: type[_Columns], doc: str) -> Any:
+    """``base`` with one optional column per channel (app.live.ring.RING_CHANNELS), present when asked
+    for in ``fields``."""
+    columns = {c.name: (_column(c.dtype), Field(default=None, description=_column_description(c)))
+               for c in RING_CHANNELS}  # fmt: skip
+    return create_model(name, __base__=base, __doc__=doc, **columns)  # type: ignore[call-overload]
+
+
+TelemetryOut = _columns_model(
+    "TelemetryOut", _TelemetryBase, "Columnar samples: ``seq``, one list per asked field, the ring's bounds."
+)
+FrameSamplesOut = _columns_model(
+    "FrameSamplesOut", _Columns, "The samples of a WebSocket frame: those since the previous frame."
+)
 
 
 # -- the state: GET /api/state and the body of every write ----------------------------------------------
@@ -447,6 +460,14 @@ class RecordingStoppedOut(RecordingOut):
     """The recording that ended, with its index row."""
 
     run: RunOut
+
+
+class FrameOut(Out):
+    """One frame of ``WS /ws/telemetry``."""
+
+    type: Literal["frame"]
+    state: StateOut
+    samples: FrameSamplesOut  # type: ignore[valid-type]
 
 
 def json_body(model: type[BaseModel], description: str = "Successful Response") -> dict[int | str, Any]:

@@ -170,17 +170,13 @@ def run_live(client: MillforceClient, session: Session, controller: str, *, seed
     ts = scenario_from_dict(d).machine.ts_s
     n = round(float(d["duration_s"]) / ts)
     client.pause()
-    page = client.events_page()
-    ev0 = int(page["newest_id"]) if "newest_id" in page else max([0, *(e["id"] for e in page["events"])])
-    while "newest_id" not in page and page["events"]:  # a server without newest_id: page to the end
-        page = client.events_page(since=ev0)
-        ev0 = max([ev0, *(e["id"] for e in page["events"])])
+    ev0 = client.events_page().newest_id
     st = client.set_scenario(scenario=d, seed=session.seed if seed is None else seed)
-    seq0 = int(st["seq"])
+    seq0 = st.seq
     run_id = None
     if record:
         try:
-            run_id = client.recording("start", label=session.name).get("run_id")
+            run_id = client.recording("start", label=session.name).run_id
         except ApiError as exc:
             if exc.status_code != 409:  # 409: someone records already; that recording has our samples
                 raise
@@ -197,12 +193,12 @@ def run_live(client: MillforceClient, session: Session, controller: str, *, seed
     since = seq0
     while since < seq0 + n:
         tel = client.telemetry(since=since, fields=list(LIVE_FIELDS))
-        got = tel.get("seq", [])
-        if not got:
+        if not tel.seq:
             break
+        got = tel.columns()
         for f in LIVE_FIELDS:
-            cols[f].extend(tel[f])
-        since = int(got[-1])
+            cols[f].extend(got[f])
+        since = tel.seq[-1]
     if len(cols["t_s"]) != n:
         raise SessionError(f"live server returned {len(cols['t_s'])} samples for a run of {n}")
     events: list[tuple[float, str, str]] = []
@@ -210,6 +206,6 @@ def run_live(client: MillforceClient, session: Session, controller: str, *, seed
         page = client.events(since=ev0)
         if not page:
             break
-        events += [(float(e["t_s"]), str(e["kind"]), str(e.get("detail", ""))) for e in page]
-        ev0 = int(page[-1]["id"])
+        events += [(e.t_s, e.kind, e.detail) for e in page]
+        ev0 = page[-1].id
     return samples_from_columns(cols, events), run_id

@@ -9,7 +9,8 @@ import httpx
 import numpy as np
 import pytest
 
-from app.client import ApiError, MillforceClient
+from app.api.schemas import RecordingStoppedOut, StateOut
+from app.client import ApiError, MillforceClient, parse
 from app.runs.store import RunStore
 from app.sessions.format import load_session
 from app.sessions.runner import run_session
@@ -40,21 +41,22 @@ def client(server):
 
 def test_rest_round_trip(client):
     st = client.set_scenario("paper-fig7", seed=1)
-    assert st["scenario"] == "paper-fig7"
+    assert isinstance(st, StateOut) and st.scenario == "paper-fig7"
     client.pause()
-    assert client.set_controller("fixed")["mode"] == "fixed"
-    assert client.set_setpoint(11.0)["reference_n"] == 11.0
-    assert client.set_tuning(ki_um_per_ns=1200.0)["tuning"]["ki_um_per_ns"] == 1200.0
-    seq0 = client.state()["seq"]
+    assert client.set_controller("fixed").mode == "fixed"
+    assert client.set_setpoint(11.0).reference_n == 11.0
+    assert client.set_tuning(ki_um_per_ns=1200.0).tuning.ki_um_per_ns == 1200.0
+    seq0 = client.state().seq
     st = client.step(250)
-    assert st["seq"] == seq0 + 250
+    assert st.seq == seq0 + 250
     tel = client.telemetry(since=seq0, fields=["t_s", "force_n", "saturated"])
-    assert tel["seq"] == list(range(seq0 + 1, seq0 + 251))
-    assert len(tel["force_n"]) == 250 and isinstance(tel["saturated"][0], bool)
-    assert any(e["kind"] == "command" for e in client.events())
-    assert "paper-fig8" in {s["name"] for s in client.scenarios()}
+    assert tel.seq == list(range(seq0 + 1, seq0 + 251))
+    assert list(tel.columns()) == ["t_s", "force_n", "saturated"] and tel.x_mm is None  # only those asked
+    assert len(tel.force_n) == 250 and isinstance(tel.saturated[0], bool)
+    assert any(e.kind == "command" for e in client.events())
+    assert "paper-fig8" in {s.name for s in client.scenarios()}
     assert "force_n" in client.export_csv(seconds=0.01).splitlines()[0]
-    assert client.set_speed(None)["health"]["speed"] is None
+    assert client.set_speed(None).health.speed is None
     client.set_speed(1.0)
 
 
@@ -71,6 +73,14 @@ def test_errors_carry_status_and_message(client):
     with pytest.raises(ApiError) as e:
         dead.state()
     assert e.value.status_code == 0 and "cannot reach" in e.value.message
+
+
+def test_answers_are_the_published_models_and_a_newer_servers_keys_are_ignored(client):
+    raw = client.request("GET", "/api/state").json()
+    st = parse(StateOut, {**raw, "added_later": 1, "health": {**raw["health"], "new_figure": 2.0}})
+    assert st.model_dump(mode="json") == StateOut.model_validate(raw).model_dump(mode="json")
+    with pytest.raises(ValueError, match="seq"):  # a body unlike the model is refused
+        parse(StateOut, {**raw, "seq": "many"})
 
 
 def test_message_from_validation_list():
@@ -91,8 +101,8 @@ def test_websocket_frames(client):
     finally:
         client.pause()
     assert len(frames) == 3
-    assert all(f["type"] == "frame" and "force_n" in f["state"] for f in frames)
-    assert sum(len(f["samples"].get("t_s", [])) for f in frames) > 0
+    assert all(f.type == "frame" and f.state.scenario == "paper-fig7" for f in frames)
+    assert sum(len(f.samples.t_s or []) for f in frames) > 0
 
 
 def test_live_recording_reads_every_sample(client, server):
@@ -100,19 +110,20 @@ def test_live_recording_reads_every_sample(client, server):
     client.set_scenario("paper-fig7", seed=0)
     client.pause()
     rec = client.recording("start", label="rec-test")
-    assert rec["recording"] is True
+    assert rec.recording is True
     with pytest.raises(ApiError) as e:
         client.recording("start")
     assert e.value.status_code == 409
     seq0 = loop.ring.written
     client.step(1800)
     out = client.recording("stop")
-    assert out["recording"] is False and out["run"]["n_samples"] == 1800
-    rid = out["run"]["id"]
+    assert isinstance(out, RecordingStoppedOut)
+    assert out.recording is False and out.run.n_samples == 1800
+    rid = out.run.id
     listed = client.runs(kind="live")
-    assert rid in [r["id"] for r in listed]
+    assert rid in [r.id for r in listed]
     info = client.run_info(rid)
-    assert info["config"]["scenario"] == "paper-fig7" and info["n_samples"] == 1800
+    assert info.config["scenario"] == "paper-fig7" and info.n_samples == 1800
     csv_text = client.run_data_csv(rid)
     assert len(csv_text.strip().splitlines()) == 1 + 1800
     # every sample, not the UI stream: equal to the ring itself

@@ -120,5 +120,5 @@ def test_python_client_carries_every_channel(make_live_server: Callable[..., obj
     with MillforceClient(srv.url) as c:  # type: ignore[attr-defined]
         c.step(20)
         tel = c.telemetry(since=0)
-        assert set(FIELDS) <= set(tel) and len(tel["t_s"]) == 20
-        assert [ch["name"] for ch in c.channels()["channels"]] == list(RING_FIELDS)
+        assert list(tel.columns()) == list(RING_FIELDS) and len(tel.t_s) == 20
+        assert [ch.name for ch in c.channels().channels] == list(RING_FIELDS)
