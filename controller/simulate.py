@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from .channels import CHANNELS, FIELDS
-from .metrics import compute_metrics
+from .metrics import compute_metrics, reachable_band
+from .plotting import PANELS, draw, label_column, new_figure
 from .recording import record
 from .scenario import Scenario, load_scenario
 from .simulator import Simulator
@@ -46,6 +48,26 @@ class SimulationResult:
             msg = "SimulationResult.to_frame needs pandas: pip install 'millforce[frame]'"
             raise ImportError(msg) from exc
         return pd.DataFrame(self.data)
+
+    def title(self) -> str:
+        return f"{self.scenario.name} · {self.mode} · seed {self.seed}"
+
+    def plot(self, panels: Sequence[str] = PANELS, *, axes: Sequence[Any] | None = None,
+             title: str | None = None, band: bool = True, labels: bool = True) -> Any:  # fmt: skip
+        """The run's ``panels`` (controller.plotting.PANELS: force with the reachable band, slide,
+        θ a and b, trace P), top to bottom, on new axes or on ``axes`` (one per panel: a column of a
+        caller's grid); ``labels``: y labels and legends (off for the other columns of a grid). Returns
+        the matplotlib Figure. Needs matplotlib (imported here, not by ``controller``)."""
+        if axes is None:
+            _, grid = new_figure(len(panels), 1)
+            axes = list(grid[:, 0])
+        t_band = None
+        if band and "force" in panels and len(self):
+            idx, lo, hi = reachable_band(self.scenario, self.data, every=max(25, len(self) // 2000))
+            t_band = (self.data["t_s"][idx], lo, hi)
+        draw(axes, self.data, panels, band=t_band, travel_um=self.scenario.tuning.travel_um, mode=self.mode)
+        label_column(axes, panels, self.title() if title is None else title, first=labels)
+        return axes[0].figure
 
     def __len__(self) -> int:
         return len(self.data["t_s"])

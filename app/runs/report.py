@@ -16,21 +16,13 @@ from __future__ import annotations
 
 import csv
 import html
-import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")  # headless: no display on servers / CI
-import matplotlib.pyplot as plt
-import numpy as np
-from matplotlib.figure import Figure
-
 from app.runs.store import RecordedRun, RunStore, read_run_folder
+from controller.plotting import Band, draw, label_column, new_figure
 
-MAX_POINTS = 20_000  # per line: plenty for a PNG, keeps a 60 s live run (300 k samples) fast
 COLUMN_W_IN = 4.2
 ROW_H_IN = 2.6
 DPI = 110
@@ -58,11 +50,7 @@ def run_title(run: RecordedRun) -> str:
     return f"{c.get('scenario', '?')} · {c.get('controller', '?')} · seed {c.get('seed', '?')}"
 
 
-def _stride(n: int) -> int:
-    return max(1, math.ceil(n / MAX_POINTS))
-
-
-def reach_band(run: RecordedRun) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+def reach_band(run: RecordedRun) -> Band | None:
     """(t_s, min_n, max_n) of the force reachable over ±travel: recorded columns (live runs) if present,
     else recomputed from the force model (controller.metrics.reachable_band) when the scenario is known."""
     d = run.data
@@ -87,105 +75,27 @@ def reach_band(run: RecordedRun) -> tuple[np.ndarray, np.ndarray, np.ndarray] | 
         return None
 
 
-def _column(ax: Any, run: RecordedRun, which: str = "major") -> None:
-    """Title, time axis and grid of one run's axes."""
-    ax.set_title(run_title(run), fontsize=9)
-    ax.set_xlabel("t (s)")
-    ax.grid(alpha=0.3, which=which)
+# name → (title, panels of controller.plotting, top to bottom); one PNG each, one column per run
+FIGURES: dict[str, tuple[str, tuple[str, ...]]] = {
+    "force": ("Cutting force F (mean per revolution) vs reference", ("force",)),
+    "slide": ("Slide: command u and position y (+ towards the material)", ("slide",)),
+    "estimates": ("Active estimate θ = [a1, a2, b0, b1]", ("theta_a", "theta_b")),
+    "trace_p": ("Trace of the active covariance P", ("trace_p",)),
+}
 
 
-def _grid(n_runs: int, rows: int, title: str) -> tuple[Figure, np.ndarray]:
-    fig, axes = plt.subplots(rows, n_runs, figsize=(COLUMN_W_IN * n_runs, ROW_H_IN * rows + 0.6),
-                             sharex="col", sharey="row", squeeze=False, layout="constrained")  # fmt: skip
-    fig.suptitle(title)
-    return fig, axes
-
-
-def force_figure(runs: Sequence[RecordedRun]) -> Figure:
-    """Force vs reference per run (N over s), reachable band shaded."""
-    fig, axes = _grid(len(runs), 1, "Cutting force F (mean per revolution) vs reference")
-    for ax, run in zip(axes[0], runs, strict=True):
-        d = run.data
-        k = _stride(len(run))
-        band = reach_band(run)
-        if band is not None:
-            bt, lo, hi = band
-            kb = _stride(len(bt))
-            ax.fill_between(bt[::kb], lo[::kb], hi[::kb], color="tab:green", alpha=0.15, step="post",
-                            label="reachable over ±travel", gid="reachable")  # fmt: skip
-        ax.plot(d["t_s"][::k], d["force_n"][::k], color="tab:blue", lw=0.8, label="force F", gid="force")
-        ax.plot(d["t_s"][::k], d["reference_n"][::k], color="k", ls="--", lw=1.0, label="reference",
-                gid="reference")  # fmt: skip
-        _column(ax, run)
-    axes[0][0].set_ylabel("force (N)")
-    axes[0][0].legend(fontsize=7, loc="lower right")
-    return fig
-
-
-def slide_figure(runs: Sequence[RecordedRun]) -> Figure:
-    """Commanded and actual slide position per run (µm over s), ±travel dotted."""
-    fig, axes = _grid(len(runs), 1, "Slide: command u and position y (+ towards the material)")
-    for ax, run in zip(axes[0], runs, strict=True):
-        d = run.data
-        k = _stride(len(run))
-        t = d["t_s"][::k]
-        ax.plot(t, d["command_um"][::k], color="tab:orange", lw=0.8, label="command u", gid="command")
-        ax.plot(t, d["slide_um"][::k], color="tab:purple", lw=0.8, label="position y", gid="slide")
-        travel = float((run.config.get("tuning") or {}).get("travel_um", 200.0))
-        for sgn in (1, -1):
-            ax.axhline(sgn * travel, color="tab:red", ls=":", lw=1.0, gid="travel")
-        _column(ax, run)
-    axes[0][0].set_ylabel("slide (µm)")
-    axes[0][0].legend(fontsize=7, loc="lower right")
-    return fig
-
-
-def _no_estimator(ax: Any, run: RecordedRun) -> None:
-    ax.text(0.5, 0.5, f"no estimator\n(mode {run.config.get('controller')})", ha="center", va="center",
-            transform=ax.transAxes, color="0.4", gid="no_estimator")  # fmt: skip
-
-
-def estimates_figure(runs: Sequence[RecordedRun]) -> Figure:
-    """The active estimate θ per run: a1, a2 on top, b0, b1 below."""
-    fig, axes = _grid(len(runs), 2, "Active estimate θ = [a1, a2, b0, b1]")
+def runs_figure(runs: Sequence[RecordedRun], name: str) -> Any:
+    """Figure ``name`` of :data:`FIGURES` for ``runs`` side by side, axes shared across the columns;
+    the matplotlib Figure."""
+    title, panels = FIGURES[name]
+    fig, axes = new_figure(len(panels), len(runs), width_in=COLUMN_W_IN, row_height_in=ROW_H_IN, title=title)
     for j, run in enumerate(runs):
-        d = run.data
-        k = _stride(len(run))
-        has = "theta_a1" in d and np.any(np.isfinite(d["theta_a1"]))
-        for i, names in enumerate((("theta_a1", "theta_a2"), ("theta_b0", "theta_b1"))):
-            ax = axes[i][j]
-            if has:
-                for nm in names:
-                    ax.plot(d["t_s"][::k], d[nm][::k], lw=0.8, label=nm.removeprefix("theta_"), gid=nm)
-                ax.legend(fontsize=7, loc="upper right")
-            else:
-                _no_estimator(ax, run)
-            ax.grid(alpha=0.3)
-        axes[0][j].set_title(run_title(run), fontsize=9)
-        axes[1][j].set_xlabel("t (s)")
-    axes[0][0].set_ylabel("a1, a2")
-    axes[1][0].set_ylabel("b0, b1 (N/µm)")
+        col = list(axes[:, j])
+        travel = float((run.config.get("tuning") or {}).get("travel_um", 200.0))
+        band = reach_band(run) if "force" in panels else None
+        draw(col, run.data, panels, band=band, travel_um=travel, mode=str(run.config.get("controller")))
+        label_column(col, panels, run_title(run), first=j == 0)
     return fig
-
-
-def trace_p_figure(runs: Sequence[RecordedRun]) -> Figure:
-    """Trace of the active covariance P per run, log scale (resets show as jumps to 4·p0)."""
-    fig, axes = _grid(len(runs), 1, "Trace of the active covariance P")
-    for ax, run in zip(axes[0], runs, strict=True):
-        d = run.data
-        k = _stride(len(run))
-        tr = d.get("trace_p")
-        if tr is not None and np.any(np.isfinite(tr) & (tr > 0)):
-            ax.semilogy(d["t_s"][::k], tr[::k], color="tab:brown", lw=0.8, gid="trace_p")
-        else:
-            _no_estimator(ax, run)
-        _column(ax, run, which="both")
-    axes[0][0].set_ylabel("trace P")
-    return fig
-
-
-FIGURES = {"force": force_figure, "slide": slide_figure, "estimates": estimates_figure,
-           "trace_p": trace_p_figure}  # fmt: skip
 
 
 def metrics_table(runs: Sequence[RecordedRun]) -> tuple[list[str], list[list[Any]]]:
@@ -216,11 +126,9 @@ def write_report(runs: Sequence[RecordedRun], out: str | Path) -> list[Path]:
     outdir = Path(out)
     outdir.mkdir(parents=True, exist_ok=True)
     written = []
-    for name, make in FIGURES.items():
-        fig = make(runs)
+    for name in FIGURES:
         p = outdir / f"{name}.png"
-        fig.savefig(p, dpi=DPI)
-        plt.close(fig)
+        runs_figure(runs, name).savefig(p, dpi=DPI)
         written.append(p)
     header, rows = metrics_table(runs)
     p = outdir / "metrics.csv"

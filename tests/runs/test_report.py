@@ -5,12 +5,11 @@ from __future__ import annotations
 import csv
 
 import matplotlib.image as mpimg
-import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
 from app.cli.main import main
-from app.runs.report import DPI, estimates_figure, force_figure, load_runs, slide_figure, trace_p_figure
+from app.runs.report import DPI, load_runs, runs_figure
 from app.runs.store import RunStore
 from app.runs.writer import record_result
 from controller import simulate
@@ -32,7 +31,7 @@ def by_gid(ax, gid):
 def test_force_figure_holds_force_reference_and_band(runs):
     root, ids, results = runs
     rr = load_runs(ids, root)
-    fig = force_figure(rr)
+    fig = runs_figure(rr, "force")
     axes = fig.axes
     assert len(axes) == 2  # side by side, one column per run
     for ax, res in zip(axes, results, strict=True):
@@ -47,27 +46,23 @@ def test_force_figure_holds_force_reference_and_band(runs):
         assert ys.max() == pytest.approx(hi.max(), rel=1e-9)
         assert res.scenario.name in ax.get_title() and res.mode in ax.get_title()
     assert axes[0].get_shared_y_axes().joined(axes[0], axes[1])
-    plt.close(fig)
 
 
 def test_slide_estimates_trace_figures(runs):
     root, ids, results = runs
     rr = load_runs(ids, root)
-    fig = slide_figure(rr)
+    fig = runs_figure(rr, "slide")
     travel = [ln.get_ydata()[0] for ln in by_gid(fig.axes[0], "travel")]
     assert sorted(travel) == [-200.0, 200.0]
     assert np.array_equal(by_gid(fig.axes[0], "command")[0].get_ydata(), results[0].command_um)
-    plt.close(fig)
-    fig = estimates_figure(rr)
+    fig = runs_figure(rr, "estimates")
     assert len(fig.axes) == 4  # 2 rows (a, b) × 2 runs
     a1 = by_gid(fig.axes[0], "theta_a1")[0].get_ydata()
     assert np.array_equal(a1, results[0].theta_a1, equal_nan=True)
     assert by_gid(fig.axes[1], "no_estimator")  # the off run has no estimator
-    plt.close(fig)
-    fig = trace_p_figure(rr)
+    fig = runs_figure(rr, "trace_p")
     assert fig.axes[0].get_yscale() == "log" and by_gid(fig.axes[0], "trace_p")
     assert by_gid(fig.axes[1], "no_estimator")
-    plt.close(fig)
 
 
 def test_report_cli_writes_pngs_and_table(runs, tmp_path, capsys):

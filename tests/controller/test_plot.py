@@ -1,0 +1,59 @@
+"""SimulationResult.plot: the figure holds the result's own arrays, panel by panel, on new axes or on a
+caller's column; long runs are thinned to MAX_POINTS per line."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from matplotlib.figure import Figure
+
+from controller import simulate
+from controller.metrics import reachable_band
+from controller.plotting import MAX_POINTS, PANELS, new_figure, stride
+
+
+def by_gid(ax, gid):  # type: ignore[no-untyped-def]
+    return [a for a in [*ax.lines, *ax.collections, *ax.texts] if a.get_gid() == gid]
+
+
+@pytest.fixture(scope="module")
+def robust():  # type: ignore[no-untyped-def]
+    return simulate("paper-fig7", controller="robust", seed=0, duration_s=0.4)
+
+
+def test_every_panel_holds_the_results_arrays(robust) -> None:  # type: ignore[no-untyped-def]
+    fig = robust.plot()
+    assert isinstance(fig, Figure) and len(fig.axes) == len(PANELS)
+    force_ax, slide_ax, a_ax, b_ax, p_ax = fig.axes
+    [force] = by_gid(force_ax, "force")
+    assert np.array_equal(force.get_xdata(), robust.t_s) and np.array_equal(force.get_ydata(), robust.force_n)
+    assert np.array_equal(by_gid(force_ax, "reference")[0].get_ydata(), robust.reference_n)
+    _, _, hi = reachable_band(robust.scenario, robust.data)  # the band's top: the model's reachable maximum
+    assert by_gid(force_ax, "reachable")[0].get_paths()[0].vertices[:, 1].max() == pytest.approx(hi.max())
+    assert np.array_equal(by_gid(slide_ax, "slide")[0].get_ydata(), robust.slide_um)
+    assert sorted(ln.get_ydata()[0] for ln in by_gid(slide_ax, "travel")) == [-200.0, 200.0]
+    assert np.array_equal(by_gid(a_ax, "theta_a2")[0].get_ydata(), robust.theta_a2, equal_nan=True)
+    assert np.array_equal(by_gid(b_ax, "theta_b0")[0].get_ydata(), robust.theta_b0, equal_nan=True)
+    assert p_ax.get_yscale() == "log"
+    assert np.array_equal(by_gid(p_ax, "trace_p")[0].get_ydata(), robust.trace_p)
+    assert force_ax.get_title() == "paper-fig7 · robust · seed 0" and p_ax.get_xlabel() == "t (s)"
+
+
+def test_on_a_callers_column_without_an_estimator() -> None:
+    off = simulate("paper-fig7", controller="off", seed=0, duration_s=0.1)
+    fig, axes = new_figure(2, 3)
+    out = off.plot(("theta_a", "trace_p"), axes=list(axes[:, 1]), title="off", labels=False)
+    assert out is fig
+    assert by_gid(axes[0][1], "no_estimator") and by_gid(axes[1][1], "no_estimator")
+    assert axes[0][1].get_title() == "off" and axes[0][1].get_ylabel() == ""
+    assert not axes[0][0].lines and not axes[0][2].lines  # the other columns untouched
+    with pytest.raises(ValueError, match="panels"):
+        off.plot(("force", "nonsense"))
+
+
+def test_a_long_run_is_thinned_to_max_points_per_line() -> None:
+    r = simulate("demo", controller="fixed", seed=0, duration_s=5.0)  # 25 000 samples
+    k = stride(len(r))
+    assert k == 2 and len(r) > MAX_POINTS
+    [force] = by_gid(r.plot(("force",), band=False).axes[0], "force")
+    assert np.array_equal(force.get_ydata(), r.force_n[::k], equal_nan=True)
