@@ -302,30 +302,28 @@ class DesignOut(Out):
     guard_reason: str = Field(description="why the guard refused ('' when it accepts)")
 
 
-class MachineAlarmOut(Out):
-    """A latched alarm of the machine (overload, a detected fault, the loop-health watch)."""
-
+class _AlarmOut(Out):
     id: int
-    kind: str = Field(description="overload, overload_hard, sensor_fault, slide_stuck, tool_breakage, ...")
-    severity: Literal["critical", "warning", "notice"]
     message: str
     t_s: float = Field(description="machine time it was raised (s)")
-    reaction: Literal["message", "feed_hold", "retract"]
-    condition: str = Field(description="the detector condition behind it ('' for overload and external)")
     acknowledged: bool
     active: bool = Field(description="its cause is still present")
 
 
-class LoopAlarmOut(Out):
-    """An alarm of the live loop itself: a fault inside a step (cleared by reset)."""
+class MachineAlarmOut(_AlarmOut):
+    """A latched alarm of the machine (overload, a detected fault, the loop-health watch)."""
 
-    id: int
+    kind: str = Field(description="overload, overload_hard, sensor_fault, slide_stuck, tool_breakage, ...")
+    severity: Literal["critical", "warning", "notice"]
+    reaction: Literal["message", "feed_hold", "retract"]
+    condition: str = Field(description="the detector condition behind it ('' for overload and external)")
+
+
+class LoopAlarmOut(_AlarmOut):
+    """An alarm of the live loop itself: a fault inside a step (active until reset)."""
+
     kind: Literal["fault"]
-    message: str
-    t_s: float = Field(description="machine time it was raised (s)")
     reaction: Literal["retract"]
-    acknowledged: bool
-    active: bool
     source: Literal["loop"]
 
 

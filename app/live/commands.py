@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import queue
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import Future
 from concurrent.futures import TimeoutError as FutureTimeout
 from typing import Generic, TypeVar
@@ -80,11 +80,7 @@ class CommandQueue(Generic[R]):
 
     def fail_pending(self, exc: Exception) -> None:
         """Fail every queued command with ``exc`` (nobody will apply them any more)."""
-        while True:
-            try:
-                item = self._queue.get_nowait()
-            except queue.Empty:
-                break
+        for item in self._pending():
             if item is not None and item[1].set_running_or_notify_cancel():  # skip what callers gave up
                 item[1].set_exception(exc)
 
@@ -102,12 +98,16 @@ class CommandQueue(Generic[R]):
 
     def drain(self) -> None:
         """Apply every queued command."""
+        for item in self._pending():
+            self._apply(item)
+
+    def _pending(self) -> Iterator[tuple[Callable[[], None], Future[R]] | None]:
+        """Take queued items without waiting until there are none."""
         while True:
             try:
-                item = self._queue.get_nowait()
+                yield self._queue.get_nowait()
             except queue.Empty:
                 return
-            self._apply(item)
 
     def _apply(self, item: tuple[Callable[[], None], Future[R]] | None) -> None:
         if item is None:  # a wake-up
