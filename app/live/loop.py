@@ -130,6 +130,7 @@ class LiveLoop:
         self.ring = Ring(ring_capacity)
         self._max_write = self.ring.max_write
         self._commands: CommandQueue[dict[str, Any]] = CommandQueue(self._settle)
+        self._pacer = Pacer(time.perf_counter(), sc.machine.ts_s, speed or 1.0)
         self._thread: threading.Thread | None = None
         self._stop = False
         self._publish_period = 1.0 / publish_hz
@@ -150,7 +151,7 @@ class LiveLoop:
         self.run_state = RUNNING if running else PAUSED
         self._fault_left = 0
         self._install(Simulator(sc, mode=mode or sc.mode, seed=seed), log=False)
-        self._pacer = Pacer(time.perf_counter(), self.sim.ts_s, speed or 1.0)
+        self._anchor(time.perf_counter())
         self._publish()
 
     # ================================================================================================
