@@ -7,7 +7,8 @@ Reusable by any test module:
   stopped at teardown.
 - ``client``: a ``TestClient`` around a paused ``demo`` loop (``client.loop`` is the loop).
 - ``make_live_server(**kw)`` / ``live_server``: the full app under uvicorn in a thread on 127.0.0.1, with
-  ``.url``, ``.ws_url``, ``.port``, ``.loop``; shut down (threads joined) at teardown.
+  ``.url``, ``.ws_url``, ``.port``, ``.loop``; shut down (threads joined) at teardown. ``runs_root``: serve
+  the runs API (and live recording) on that folder.
 """
 
 from __future__ import annotations
@@ -117,10 +118,10 @@ class LiveServer:
 def make_live_server() -> Iterator[Callable[..., LiveServer]]:
     servers: list[LiveServer] = []
 
-    def make(scenario: str = "demo", **kw: Any) -> LiveServer:
+    def make(scenario: str = "demo", *, runs_root: Any = None, **kw: Any) -> LiveServer:
         kw.setdefault("ring_capacity", TEST_RING)
         loop = LiveLoop(scenario, **kw)
-        app = create_app(loop, runs=False, scene=False, manage_loop=True)
+        app = create_app(loop, runs=runs_root is not None, runs_root=runs_root, scene=False, manage_loop=True)
         srv = LiveServer(Server(app, "127.0.0.1", 0).start(), loop)
         servers.append(srv)
         return srv

@@ -62,23 +62,30 @@ def fuzz_operation(op: Any, mode: GenerationMode, n: int, url: str, seen: list[t
         assert mode is GenerationMode.NEGATIVE, f"no valid request for {op.label}"
 
 
-def test_fuzz_whole_api(make_live_server) -> None:  # type: ignore[no-untyped-def]
-    srv = make_live_server("demo", speed=1.0, running=True)
-    url = srv.url
-    with httpx.Client(base_url=url, timeout=10) as http:
-        before = measure_rtf(http)
+def fuzz_api(url: str, *, under: tuple[str, ...] = ("/",)) -> list[tuple[str, int]]:
+    """Every operation of the server's schema whose path starts with one of ``under``; (operation,
+    status) of each request. Asserts that none failed a check."""
     schema = schemathesis.openapi.from_url(url + "/openapi.json")
     seen: list[tuple[str, int]] = []
     failures: list[str] = []
-    t_start = time.monotonic()
     for result in schema.get_all_operations():
         op = result.ok()
-        if op.path in SKIP_PATHS:
+        if op.path in SKIP_PATHS or not op.path.startswith(under):
             continue
         for mode, n in EXAMPLES.items():
             fuzz_operation(op, mode, n, url, seen, failures)
     assert seen, "the schema has no operations"
     assert not failures, "\n".join(failures[:10])
+    return seen
+
+
+def test_fuzz_whole_api(make_live_server) -> None:  # type: ignore[no-untyped-def]
+    srv = make_live_server("demo", speed=1.0, running=True)
+    url = srv.url
+    with httpx.Client(base_url=url, timeout=10) as http:
+        before = measure_rtf(http)
+    t_start = time.monotonic()
+    seen = fuzz_api(url)
     assert any(400 <= c < 500 for _, c in seen) and any(c < 300 for _, c in seen)
     # afterwards: the loop is alive and runs at 1× again from a clean state, as fast as it did before
     with httpx.Client(base_url=url, timeout=10) as http:
@@ -90,6 +97,19 @@ def test_fuzz_whole_api(make_live_server) -> None:  # type: ignore[no-untyped-de
     # relative to the same server's figure before the fuzz (plus an absolute floor)
     assert after > 0.9 * before and after > 0.5, f"real-time factor {after:.3f} after, {before:.3f} before"
     assert time.monotonic() - t_start < 120
+
+
+def test_fuzz_runs_and_recording(make_live_server, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """The runs API and the live recording on a paused loop (a recording the fuzz leaves open records
+    nothing while the rest runs); a recorded run to read back exists from the start."""
+    srv = make_live_server("demo", running=False, runs_root=tmp_path)
+    with httpx.Client(base_url=srv.url, timeout=10) as http:
+        http.post("/api/recording", json={"action": "start"}).raise_for_status()
+        http.post("/api/run", json={"action": "step", "steps": 500}).raise_for_status()
+        http.post("/api/recording", json={"action": "stop"}).raise_for_status()
+    seen = fuzz_api(srv.url, under=("/api/runs", "/api/recording"))
+    ok = {op for op, c in seen if c == 200}
+    assert ok >= {"GET /api/runs", "GET /api/recording", "POST /api/recording"}, ok
 
 
 def measure_rtf(http: httpx.Client, seconds: float = 3.0) -> float:
