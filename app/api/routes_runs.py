@@ -29,6 +29,15 @@ from fastapi import APIRouter, HTTPException, Query, Request
 from fastapi.responses import FileResponse
 from pydantic import BaseModel, ConfigDict, Field
 
+from app.api.schemas import (
+    CSV_BODY,
+    RecordingOut,
+    RecordingStoppedOut,
+    RunDetailOut,
+    RunsOut,
+    VerdictOut,
+    json_body,
+)
 from app.runs.live_recorder import LiveRecorder
 from app.runs.store import AmbiguousRunError, RunNotFoundError, RunStore, runs_dir
 from controller.tuning import TuningError
@@ -44,6 +53,10 @@ class VerdictIn(BaseModel):
     verdict: Literal["pass", "fail"] = Field(description="whether every expectation of the session held")
     outcomes: list[dict[str, Any]] | None = Field(default=None, max_length=1000,
                                                  description="the expectations and what was measured")
+
+
+# the recording started (or its status), or the one that stopped with its index row
+RECORDING_COMMAND = json_body(RecordingOut | RecordingStoppedOut)  # type: ignore[arg-type]
 
 
 class RunsService:
@@ -99,14 +112,14 @@ def make_router(loop: Any = None, root: str | os.PathLike[str] | None = None) ->
     def _path(ref: str) -> Path:
         return svc.store.path(_resolve(ref))
 
-    @router.get("/api/runs")
+    @router.get("/api/runs", response_model=None, responses=json_body(RunsOut))
     def list_runs(kind: Literal["headless", "session", "live"] | None = None, scenario: str | None = None,
                   controller: str | None = None,
                   limit: int | None = Query(default=None, ge=1, le=10_000)) -> dict[str, Any]:  # fmt: skip
         runs = svc.store.list(kind=kind, scenario=scenario, controller=controller, limit=limit)
         return {"runs": [r.as_dict() for r in runs], "runs_dir": str(svc.root)}
 
-    @router.get("/api/runs/{run_id}")
+    @router.get("/api/runs/{run_id}", response_model=None, responses=json_body(RunDetailOut))
     def get_run(run_id: str) -> dict[str, Any]:
         from app.jsonvalues import jsonable
 
@@ -115,26 +128,26 @@ def make_router(loop: Any = None, root: str | os.PathLike[str] | None = None) ->
                          "events": [{"t_s": t, "kind": k, "detail": d} for t, k, d in r.events],
                          "n_samples": len(r)})  # fmt: skip
 
-    @router.get("/api/runs/{run_id}/data.csv")
+    @router.get("/api/runs/{run_id}/data.csv", response_class=FileResponse, responses=CSV_BODY)
     def get_run_data(run_id: str) -> FileResponse:
         p = _path(run_id)
         return FileResponse(p / "data.csv", media_type="text/csv", filename=f"{p.name}.csv")
 
-    @router.get("/api/runs/{run_id}/events.csv")
+    @router.get("/api/runs/{run_id}/events.csv", response_class=FileResponse, responses=CSV_BODY)
     def get_run_events(run_id: str) -> FileResponse:
         p = _path(run_id)
         return FileResponse(p / "events.csv", media_type="text/csv", filename=f"{p.name}-events.csv")
 
-    @router.put("/api/runs/{run_id}/verdict")
+    @router.put("/api/runs/{run_id}/verdict", response_model=None, responses=json_body(VerdictOut))
     def put_verdict(run_id: str, body: VerdictIn) -> dict[str, Any]:
         info = svc.store.set_verdict(_resolve(run_id), body.verdict, body.outcomes)
         return {"run": info.as_dict()}
 
-    @router.get("/api/recording")
+    @router.get("/api/recording", response_model=None, responses=json_body(RecordingOut))
     def recording_status() -> dict[str, Any]:
         return svc.status()
 
-    @router.post("/api/recording")
+    @router.post("/api/recording", response_model=None, responses=RECORDING_COMMAND)
     def recording(cmd: RecordingCommand, request: Request) -> dict[str, Any]:
         with svc._lock:
             if cmd.action == "start":

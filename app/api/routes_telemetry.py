@@ -12,7 +12,7 @@ from fastapi import APIRouter, Query, WebSocket, WebSocketDisconnect
 from fastapi.responses import Response
 
 from app.api.deps import JSONText, LoopDep, LoopWsDep, dumps
-from app.api.schemas import TelemetryOut
+from app.api.schemas import CSV_BODY, TelemetryOut
 from app.live.loop import LiveLoop
 from app.live.ring import FIELDS, column_list
 from app.runs.writer import csv_lines
@@ -90,7 +90,8 @@ def _header() -> str:
     return ",".join(EXPORT_COLUMNS) + "\n"
 
 
-@router.get("/api/export.csv", summary="The last N seconds of samples as CSV", response_class=Response)
+@router.get("/api/export.csv", summary="The last N seconds of samples as CSV", response_class=Response,
+            responses=CSV_BODY)
 def export_csv(loop: LoopDep, seconds: ExportSeconds = 10.0, every: ExportEvery = 1) -> Response:
     """Samples of the present run (run_id) only, every N-th of them; header row with the field names
     (units in them)."""
