@@ -12,7 +12,7 @@ from fastapi import APIRouter, Query, WebSocket, WebSocketDisconnect
 from fastapi.responses import Response
 
 from app.api.deps import JSONText, LoopDep, LoopWsDep, dumps
-from app.api.schemas import CSV_BODY, TelemetryOut
+from app.api.schemas import CSV_BODY, ExportSizeOut, TelemetryOut, json_body
 from app.live.loop import LiveLoop
 from app.live.ring import FIELDS, column_list
 from app.runs.writer import csv_lines
@@ -102,7 +102,8 @@ def export_csv(loop: LoopDep, seconds: ExportSeconds = 10.0, every: ExportEvery 
                     headers={"Content-Disposition": f'attachment; filename="{name}"'})  # fmt: skip
 
 
-@router.get("/api/export.csv/size", summary="What /api/export.csv would send now: bytes and rows")
+@router.get("/api/export.csv/size", summary="What /api/export.csv would send now: bytes and rows",
+            response_model=None, responses=json_body(ExportSizeOut))
 def export_size(loop: LoopDep, seconds: ExportSeconds = 10.0, every: ExportEvery = 1) -> dict[str, Any]:
     """``{"rows": …, "bytes": …, "exact": …}`` of the export with the same query at this moment. Up to
     SIZE_SAMPLE_ROWS rows the bytes are exact; beyond, they are estimated from that many evenly spaced

@@ -426,6 +426,14 @@ class RunOut(Out):
     metrics: RunIndexMetricsOut
 
 
+class ExportSizeOut(Out):
+    """What ``GET /api/export.csv`` with the same query would send at this moment."""
+
+    rows: int = Field(description="samples in the export")
+    bytes: int = Field(description="size of the CSV body (bytes), header included")
+    exact: bool = Field(description="false: estimated from evenly spaced rows (within about 1 %)")
+
+
 class VerdictOut(Out):
     run: RunOut = Field(description="the run's index row with its verdict")
 
