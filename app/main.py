@@ -29,6 +29,7 @@ from app.api import (
     routes_state,
     routes_static,
     routes_telemetry,
+    routes_viser,
 )
 from app.api.schemas import ERROR_RESPONSES
 from app.api.security import SAFE_METHODS, install_security
@@ -66,7 +67,8 @@ def _openapi(app: FastAPI, *, guarded: bool) -> dict[str, Any]:
     if app.openapi_schema is None:
         schema = get_openapi(title=app.title, version=app.version, summary=app.summary, routes=app.routes)
         bearer = {"type": "http", "scheme": "bearer",
-                  "description": "the access token of `millforce serve --token` (writes, the WebSocket)"}
+                  "description": "the operator token of `millforce serve --token` (reads and writes) "
+                  "or the viewer token of `--viewer-token` (reads only)"}
         schema.setdefault("components", {})["securitySchemes"] = {"bearerToken": bearer}
         for ops in schema["paths"].values():
             for method, op in ops.items():
@@ -91,15 +93,17 @@ def create_app(
     services: Sequence[Service] = (),
     manage_loop: bool | None = None,
     token: str | None = None,
+    viewer_token: str | None = None,
 ) -> FastAPI:
     """The FastAPI app around ``loop`` (None: a loop on ``demo``, started and stopped with the app).
 
     ``runs``: serve the recorded runs in ``runs_root`` (default ``$MILLFORCE_RUNS_DIR`` or ``./runs``)
     and record the live loop on request. ``scene``: the viser 3D scene on ``viser_port``, loopback only.
     ``manage_loop``: start/stop the loop with the app (default: only when the app made the loop
-    itself). ``token``: access token for writes and the WebSocket (app/api/security.py; None: open, for
-    loopback). ``app.state`` holds ``loop``, ``runs`` (the RunsService or None), ``scene`` (the
-    SlideScene or None) and ``urls`` (lines naming where runs and scene are, for the console)."""
+    itself). ``token``: the operator's access token (reads and writes; app/api/security.py; None: open,
+    for loopback); ``viewer_token``: a read-only one beside it. ``app.state`` holds ``loop``, ``runs``
+    (the RunsService or None), ``scene`` (the SlideScene or None) and ``urls``
+    (lines naming where runs and scene are, for the console)."""
     if loop is None:
         loop = LiveLoop("demo")
         manage_loop = True if manage_loop is None else manage_loop
@@ -126,9 +130,9 @@ def create_app(
         # loopback only, whatever the API listens on: viser has no access control (no token guards it)
         slide_scene = SlideScene(state_fn=loop.state, host="127.0.0.1", port=viser_port,
                                  scenario_fn=scenario_fn)  # fmt: skip
-        routers.append(routes_scene.make_router(slide_scene))
+        routers += [routes_scene.make_router(slide_scene), routes_viser.make_router(slide_scene)]
         all_services.append(slide_scene)
-        urls.append(f"3D scene   {slide_scene.url}/ (loopback only)")
+        urls.append(f"3D scene   /viser/ on this server (viser itself: {slide_scene.url}/, loopback only)")
     all_services.append(routes_safety.HealthWatch(loop))  # a lagging loop raises an alarm
 
     @asynccontextmanager
@@ -161,7 +165,7 @@ def create_app(
     app.state.scene = slide_scene
     app.state.urls = urls
     errors.install(app)
-    install_security(app, token)  # token, same-origin CORS, body size limit
+    install_security(app, token, viewer_token=viewer_token)  # tokens, same-origin CORS, body size limit
     for r in (*routers, *extra_routers):
         app.include_router(r)
     app.include_router(routes_static.router)

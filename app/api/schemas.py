@@ -192,9 +192,12 @@ class ScenariosOut(BaseModel):
 
 
 class SceneOut(BaseModel):
-    """Where the dashboard finds the viser scene (its own port, loopback only)."""
+    """Where the dashboard finds the viser scene: ``url`` relayed through this server's own port (a path
+    on this server, guarded like the rest of the data), ``direct_url`` on viser's own port (loopback
+    only: ``loopback_only``)."""
 
     url: str
+    direct_url: str
     port: int
     loopback_only: bool
 

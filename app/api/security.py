@@ -1,19 +1,22 @@
-"""Access control for the live service: token, same-origin CORS, request size limit, no stack traces.
+"""Access control for the live service: tokens, same-origin CORS, request size limit, no stack traces.
 
 Policy (docs/api.md, "Security"):
 
 - **Binding.** ``millforce serve`` binds to 127.0.0.1. Any other host (not 127.0.0.1, localhost or ::1)
-  needs an access token (``--token`` or the environment variable ``MILLFORCE_TOKEN``); without one the
+  needs the operator token (``--token`` or the environment variable ``MILLFORCE_TOKEN``); without one the
   CLI refuses to start (:func:`check_bind`).
-- **Token.** With a token set, every *write* (any method other than GET, HEAD, OPTIONS) and every
-  WebSocket needs it. It is accepted as the header ``Authorization: Bearer <token>``, as the query
-  parameter ``?token=<token>`` (WebSockets and links, since a browser cannot set headers on those) or as
-  the cookie ``millforce_token``. A request that carries a valid ``?token=`` gets that cookie set
-  (HttpOnly, SameSite=Strict), so opening ``http://host:8000/?token=…`` once logs the dashboard in.
-  Reads (GET/HEAD: state, telemetry, events, the page itself) stay open by default so that a
-  monitoring screen needs no secret; ``protect_reads=True`` closes them too. Missing or wrong token:
-  401 with ``WWW-Authenticate: Bearer``; a WebSocket is refused before the handshake completes (HTTP 403).
-  Tokens are compared in constant time.
+- **Two roles.** The *operator* token (``--token``) reads and writes; the optional *viewer* token
+  (``--viewer-token`` or ``MILLFORCE_VIEWER_TOKEN``) only reads. With a token set, every request to the
+  data — :data:`GUARDED_PREFIXES`: the REST API (state, telemetry, events, exports), the WebSockets and
+  the relayed 3D scene under ``/viser`` — needs one of the two; every *write* (any method other than GET,
+  HEAD, OPTIONS) needs the operator's. The page itself (HTML, scripts, styles, the API docs page) stays
+  open, so that a browser can show its login. A token is accepted as the header
+  ``Authorization: Bearer <token>``, as the query parameter ``?token=<token>`` (WebSockets and links,
+  since a browser cannot set headers on those) or as the cookie ``millforce_token``. A request that
+  carries a valid ``?token=`` gets that cookie set (HttpOnly, SameSite=Strict), which is how the relayed
+  scene's own WebSocket (opened by viser's page, which knows no token) is authorised.
+  Missing or wrong token: 401 with ``WWW-Authenticate: Bearer``; the viewer's token on a write: 403; a
+  WebSocket is refused before the handshake completes. Tokens are compared in constant time.
 - **CORS.** Same origin only, unless ``allowed_origins`` lists others. A preflight (OPTIONS with
   ``Access-Control-Request-Method``) from a foreign origin gets 403; a write or a WebSocket whose
   ``Origin`` header names a foreign origin gets 403 (against cross-site request forgery from a page the
@@ -44,6 +47,10 @@ from fastapi.responses import JSONResponse
 log = logging.getLogger("millforce.security")
 
 TOKEN_ENV = "MILLFORCE_TOKEN"
+VIEWER_TOKEN_ENV = "MILLFORCE_VIEWER_TOKEN"
+# the data behind the page: these need a token for reads too (when tokens are set)
+GUARDED_PREFIXES = ("/api", "/ws", "/viser")
+OPERATOR, VIEWER = "operator", "viewer"
 COOKIE = "millforce_token"
 MAX_BODY_BYTES = 64 * 1024
 LOOPBACK_HOSTS = frozenset({"127.0.0.1", "localhost", "::1", "[::1]"})
@@ -65,16 +72,26 @@ def is_loopback(host: str) -> bool:
     return host.strip().lower() in LOOPBACK_HOSTS
 
 
-def resolve_token(cli_token: str | None, environ: MutableMapping[str, str] | None = None) -> str | None:
-    """The token from ``--token`` or else ``MILLFORCE_TOKEN``; empty strings count as none."""
+def resolve_token(
+    cli_token: str | None, environ: MutableMapping[str, str] | None = None, env_name: str = TOKEN_ENV
+) -> str | None:
+    """The token from the command line or else the environment variable ``env_name`` (default
+    ``MILLFORCE_TOKEN``; ``VIEWER_TOKEN_ENV`` for the viewer's); empty strings count as none."""
     env = os.environ if environ is None else environ
-    tok = cli_token if cli_token else env.get(TOKEN_ENV, "")
+    tok = cli_token if cli_token else env.get(env_name, "")
     tok = tok.strip()
     return tok or None
 
 
-def check_bind(host: str, token: str | None) -> None:
-    """Raise :class:`SecurityError` when ``host`` is not loopback and no token is set."""
+def check_bind(host: str, token: str | None, viewer_token: str | None = None) -> None:
+    """Raise :class:`SecurityError` when ``host`` is not loopback and no operator token is set, or when
+    a viewer token is given without an operator token or equal to it (the roles would be one)."""
+    if viewer_token and not token:
+        raise SecurityError(
+            f"a viewer token needs an operator token beside it: pass --token TOKEN or set {TOKEN_ENV}"
+        )
+    if viewer_token and viewer_token == token:
+        raise SecurityError("the viewer token must differ from the operator token")
     if not is_loopback(host) and not token:
         raise SecurityError(
             f"refusing to listen on {host} without an access token: pass --token TOKEN or set "
@@ -93,23 +110,30 @@ def _json_body(status: int, message: str, field: str) -> bytes:
     ).encode()
 
 
+def guarded_path(path: str) -> bool:
+    """Whether ``path`` is data (a read of it needs a token when tokens are set), not the page."""
+    return any(path == p or path.startswith(p + "/") for p in GUARDED_PREFIXES)
+
+
 class SecurityMiddleware:
-    """See the module docstring. ``token``: None disables the token check (loopback use)."""
+    """See the module docstring. ``token``: the operator's, None disables the token checks (loopback
+    use); ``viewer_token``: the read-only one (needs ``token``)."""
 
     def __init__(
         self,
         app: ASGIApp,
         *,
         token: str | None,
+        viewer_token: str | None = None,
         allowed_origins: Iterable[str] = (),
         max_body_bytes: int = MAX_BODY_BYTES,
-        protect_reads: bool = False,
     ) -> None:
+        check_bind("127.0.0.1", token, viewer_token)
         self.app = app
         self.token = token.encode() if token else None
+        self.viewer_token = viewer_token.encode() if viewer_token else None
         self.allowed = {o.rstrip("/").lower() for o in allowed_origins}
         self.max_body = int(max_body_bytes)
-        self.protect_reads = protect_reads
 
     # -- helpers -------------------------------------------------------------------------------
     @staticmethod
@@ -150,14 +174,17 @@ class SecurityMiddleware:
                 out.append(c[COOKIE].value)
         return out, qtok
 
-    def _token_ok(self, presented: list[str]) -> bool:
+    def _role(self, presented: list[str]) -> str | None:
+        """OPERATOR, VIEWER or None (no valid token) for the tokens a request carries."""
         tok = self.token
         assert tok is not None
-        # compare every candidate (constant time each) so timing does not tell which one matched
-        ok = False
+        # compare every candidate with both tokens (constant time each) so timing tells nothing
+        operator = viewer = False
         for p in presented:
-            ok |= hmac.compare_digest(p.encode("utf-8", "replace"), tok)
-        return ok
+            b = p.encode("utf-8", "replace")
+            operator |= hmac.compare_digest(b, tok)
+            viewer |= self.viewer_token is not None and hmac.compare_digest(b, self.viewer_token)
+        return OPERATOR if operator else VIEWER if viewer else None
 
     @staticmethod
     async def _respond(
@@ -201,15 +228,22 @@ class SecurityMiddleware:
             await self._respond(send, 403, _json_body(403, f"origin {origin} is not allowed", "origin"))
             return
         presented, qtok = self._presented_tokens(scope, headers)
-        set_cookie = False
-        needs_token = self.token is not None and (write or self.protect_reads) and method != "OPTIONS"
-        if needs_token and not self._token_ok(presented):
-            msg = "missing or wrong access token (Authorization: Bearer …, ?token= or cookie)"
-            challenge = [(b"www-authenticate", b'Bearer realm="millforce"')]
-            await self._respond(send, 401, _json_body(401, msg, "token"), challenge)
-            return
-        if self.token is not None and qtok and self._token_ok([qtok]):
-            set_cookie = True
+        cookie_token: str | None = None
+        guarded = write or guarded_path(scope["path"])
+        needs_token = self.token is not None and guarded and method != "OPTIONS"
+        if needs_token:
+            role = self._role(presented)
+            if role is None:
+                msg = "missing or wrong access token (Authorization: Bearer …, ?token= or cookie)"
+                challenge = [(b"www-authenticate", b'Bearer realm="millforce"')]
+                await self._respond(send, 401, _json_body(401, msg, "token"), challenge)
+                return
+            if write and role != OPERATOR:
+                msg = "the viewer token only reads: this needs the operator token"
+                await self._respond(send, 403, _json_body(403, msg, "token"))
+                return
+        if self.token is not None and qtok and self._role([qtok]) is not None:
+            cookie_token = qtok
         # request size: by the declared length, else while streaming
         cl = headers.get("content-length")
         if cl is not None:
@@ -244,8 +278,8 @@ class SecurityMiddleware:
                     hdrs.append((b"access-control-allow-origin", origin.encode("latin-1")))
                     hdrs.append((b"access-control-allow-credentials", b"true"))
                     hdrs.append((b"vary", b"origin"))
-                if set_cookie and self.token is not None:
-                    cookie = f"{COOKIE}={self.token.decode()}; Path=/; HttpOnly; SameSite=Strict"
+                if cookie_token is not None:
+                    cookie = f"{COOKIE}={cookie_token}; Path=/; HttpOnly; SameSite=Strict"
                     hdrs.append((b"set-cookie", cookie.encode("latin-1")))
                 msg = {**msg, "headers": hdrs}
             await send(msg)
@@ -262,8 +296,8 @@ class SecurityMiddleware:
         headers = self._headers(scope)
         origin = headers.get("origin")
         refuse = origin is not None and not self._origin_ok(origin, headers, scope)
-        if not refuse and self.token is not None:
-            refuse = not self._token_ok(self._presented_tokens(scope, headers)[0])
+        if not refuse and self.token is not None:  # every WebSocket reads: either token will do
+            refuse = self._role(self._presented_tokens(scope, headers)[0]) is None
         if refuse:
             msg = await receive()  # websocket.connect
             if msg["type"] == "websocket.connect":
@@ -276,25 +310,25 @@ def install_security(
     app: FastAPI,
     token: str | None,
     *,
+    viewer_token: str | None = None,
     allowed_origins: Iterable[str] = (),
     max_body_bytes: int = MAX_BODY_BYTES,
-    protect_reads: bool = False,
 ) -> None:
     """Install the policy of this module on ``app`` (call once, from ``create_app``). ``token``: the
-    access token or None (loopback without a token). ``app.state.security`` records the settings
-    (without the token)."""
+    operator's access token or None (loopback without a token); ``viewer_token``: the read-only one.
+    ``app.state.security`` records the settings (without the tokens)."""
     app.add_middleware(
         SecurityMiddleware,
         token=token,
+        viewer_token=viewer_token,
         allowed_origins=tuple(allowed_origins),
         max_body_bytes=max_body_bytes,
-        protect_reads=protect_reads,
     )
     app.state.security = {
         "token_required": token is not None,
+        "viewer_token": viewer_token is not None,
         "allowed_origins": list(allowed_origins),
         "max_body_bytes": max_body_bytes,
-        "protect_reads": protect_reads,
     }
     if Exception not in app.exception_handlers:
 

@@ -17,24 +17,27 @@ from controller import MODES, native_core
 
 
 def cmd_serve(args: argparse.Namespace) -> int:
-    from app.api.security import SecurityError, check_bind, resolve_token
+    from app.api.security import VIEWER_TOKEN_ENV, SecurityError, check_bind, resolve_token
     from app.api.server import Server
     from app.live.loop import LiveLoop
     from app.main import create_app
     from controller import ScenarioError, TuningError
 
     token = resolve_token(args.token)  # --token or MILLFORCE_TOKEN
+    viewer_token = resolve_token(args.viewer_token, env_name=VIEWER_TOKEN_ENV)
     try:
-        check_bind(args.host, token)  # a non-loopback host needs a token
+        check_bind(args.host, token, viewer_token)  # a non-loopback host needs a token
     except SecurityError as exc:
-        return fail("serve", f"--host: {exc}")
+        flag = "--viewer-token" if viewer_token and "viewer" in str(exc) else "--host"
+        return fail("serve", f"{flag}: {exc}")
     try:
         loop = LiveLoop(args.scenario, mode=args.controller, speed=args.speed, running=True)
     except ScenarioError as exc:
         return fail("serve", f"--scenario: {exc}")
     except TuningError as exc:
         return fail("serve", f"--controller: {exc}")
-    app = create_app(loop, scene=not args.no_scene, viser_port=args.viser_port, manage_loop=True, token=token)
+    app = create_app(loop, scene=not args.no_scene, viser_port=args.viser_port, manage_loop=True, token=token,
+                     viewer_token=viewer_token)  # fmt: skip
     try:
         server = Server(app, args.host, args.port, log_level=args.log_level)
     except OSError as exc:
@@ -80,8 +83,10 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--controller", choices=MODES, default=None,
                    help="controller mode (default: the scenario's, robust for the built-ins)")  # fmt: skip
     p.add_argument("--token", default=None, metavar="TOKEN",
-                   help="access token for writes and the WebSocket (default: $MILLFORCE_TOKEN); "
-                        "required when --host is not loopback")  # fmt: skip
+                   help="operator token: reads and writes (default: $MILLFORCE_TOKEN); with it set, "
+                        "every read of data needs a token too; required when --host is not loopback")
+    p.add_argument("--viewer-token", default=None, metavar="TOKEN",
+                   help="viewer token: reads only (default: $MILLFORCE_VIEWER_TOKEN); needs --token")
     p.add_argument("--log-level", default="warning", help="uvicorn log level (default warning)",
                    choices=("critical", "error", "warning", "info", "debug"))
     p.set_defaults(func=cmd_serve)

@@ -214,9 +214,11 @@ def test_serve_wires_the_scene_and_the_runs_api(tmp_path):
                 if time.monotonic() > deadline or proc.poll() is not None:
                     raise
                 time.sleep(0.3)
-        assert scene["port"] == vport and scene["url"] == f"http://127.0.0.1:{vport}/"
-        page = httpx.get(scene["url"], timeout=5)
-        assert page.status_code == 200 and "<html" in page.text.lower()
+        assert scene["port"] == vport and scene["direct_url"] == f"http://127.0.0.1:{vport}/"
+        direct = httpx.get(scene["direct_url"], timeout=5)
+        assert direct.status_code == 200 and "<html" in direct.text.lower()
+        relayed = httpx.get(base + scene["url"], timeout=5)  # the same page through the main port
+        assert relayed.status_code == 200 and relayed.text == direct.text
         assert httpx.get(f"{base}/api/runs", timeout=5).status_code == 200
     finally:
         proc.send_signal(signal.SIGINT)  # Ctrl-C, as an operator stops it

@@ -23,6 +23,7 @@ def test_create_app_alone_serves_runs_and_scene(tmp_path: Path, monkeypatch: pyt
         assert [r["id"] for r in runs["runs"]] == [run_id] and runs["runs_dir"] == str(tmp_path)
         scene = c.get("/api/scene").json()
         assert scene["port"] == app.state.scene.port and scene["loopback_only"] is True
-        page = httpx.get(scene["url"], timeout=5)  # viser really serves its page there
+        page = httpx.get(scene["direct_url"], timeout=5)  # viser really serves its page there
         assert page.status_code == 200 and "<html" in page.text.lower()
+        assert c.get(scene["url"]).text == page.text  # and the main port relays it
         assert c.get("/api/state").json()["run"] == "running"  # the app made the loop and runs it
