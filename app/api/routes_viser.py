@@ -44,15 +44,17 @@ def make_router(scene: Any) -> APIRouter:
     async def page(path: str, request: Request) -> Response:
         """viser's page and its files, from the viser server on loopback."""
         headers = {"accept-encoding": request.headers.get("accept-encoding", "")}
-        async with httpx.AsyncClient(timeout=10.0) as client:
-            try:
-                r = await client.get(upstream(path, "http"), headers=headers)
-            except httpx.HTTPError as exc:
-                return Response(f"3D scene not reachable: {exc}", status_code=502, media_type="text/plain")
+        try:
+            async with httpx.AsyncClient(timeout=10.0) as client, \
+                    client.stream("GET", upstream(path, "http"), headers=headers) as r:  # fmt: skip
+                # as sent (gzip when the browser takes it): the Content-Encoding header is passed on
+                body = b"".join([chunk async for chunk in r.aiter_raw()])
+        except httpx.HTTPError as exc:
+            return Response(f"3D scene not reachable: {exc}", status_code=502, media_type="text/plain")
         passed = {k: v for k, v in r.headers.items() if k.lower() in _PASSED_HEADERS}
         # the relayed page may not be framed by a foreign page (its WebSocket carries the cookie)
         passed["x-frame-options"] = "SAMEORIGIN"
-        return Response(r.content, status_code=r.status_code, headers=passed)
+        return Response(body, status_code=r.status_code, headers=passed)
 
     async def relay_socket(websocket: WebSocket, path: str) -> None:
         offered = [p.strip() for p in websocket.headers.get("sec-websocket-protocol", "").split(",")]

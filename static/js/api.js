@@ -1,5 +1,8 @@
-/* The HTTP client of the server's REST API (docs/api.md): JSON in and out, and a refusal turned into
- * a ServerError whose message is the server's own words (field, message, allowed range). */
+/* The HTTP client of the server's REST API (docs/api.md): JSON in and out, the tab's access token as
+ * a bearer header, and a refusal turned into a ServerError whose message is the server's own words
+ * (field, message, allowed range). */
+
+import { authHeaders } from './auth.js';
 
 export class ServerError extends Error {
   constructor(status, text) { super(text); this.status = status; }
@@ -37,7 +40,7 @@ export function refusal(status, text) {
 
 /** method path [body] → the parsed JSON answer; throws ServerError when the server refuses. */
 export async function api(method, path, body) {
-  const init = { method, headers: {} };
+  const init = { method, headers: authHeaders() };
   if (body !== undefined) {
     init.headers['Content-Type'] = 'application/json';
     init.body = JSON.stringify(body);

@@ -4,6 +4,7 @@
  * follows the server's values while the operator is not editing it. */
 
 import { api, refusal, ServerError } from './api.js';
+import { authHeaders } from './auth.js';
 import { redraw } from './charts.js';
 import { $ } from './dom.js';
 import { esc, fmt, plain, sig } from './format.js';
@@ -161,7 +162,7 @@ async function exportCsv(out) {
   let s;
   try { s = readNumber($('in-export'), 'export', ownRange($('in-export'))); } catch (e) { showResult(out, e); return; }
   try {
-    const r = await fetch('/api/export.csv?seconds=' + encodeURIComponent(s));
+    const r = await fetch('/api/export.csv?seconds=' + encodeURIComponent(s), { headers: authHeaders() });
     if (!r.ok) throw refusal(r.status, await r.text());
     const blob = await r.blob();
     const a = document.createElement('a');

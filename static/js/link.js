@@ -4,6 +4,7 @@
  * among those the server lists (GET /api/channels). */
 
 import { api } from './api.js';
+import { withToken } from './auth.js';
 import { $, setPill } from './dom.js';
 import { ingest } from './history.js';
 import { mf, sampleTime } from './state.js';
@@ -49,8 +50,8 @@ let wsBackoff = 500, pollTimer = null, pollBusy = false, reconnectTimer = null;
 /** Open the telemetry WebSocket (polling takes over whenever it closes). */
 export function connect() {
   clearTimeout(reconnectTimer);
-  const url = (location.protocol === 'https:' ? 'wss://' : 'ws://') + location.host + '/ws/telemetry?' +
-    fieldsParam().slice(1);
+  const url = withToken((location.protocol === 'https:' ? 'wss://' : 'ws://') + location.host + '/ws/telemetry?' +
+    fieldsParam().slice(1));
   let ws;
   try { ws = new WebSocket(url); } catch (e) { scheduleReconnect(); return; }
   ws.onopen = () => { wsBackoff = 500; stopPolling(); setConn('live'); };

@@ -5,6 +5,7 @@
  * Everything the page keeps is `window.millforce` (state.js). This module only puts the pieces together
  * in their start order. */
 
+import { ensureLogin } from './auth.js';
 import { buildEventFilters, startEvents } from './events.js';
 import { loadScenarios, renderControls, syncControls, wireForms } from './controls.js';
 import { backfill, connect, loadChannels } from './link.js';
@@ -19,6 +20,7 @@ onState(renderControls);
 onState(renderDesign);
 
 async function main() {
+  await ensureLogin();  // beyond loopback: the tab's token first (the login form asks for it)
   // the channel list first: the charts' units and the telemetry requests come from it
   try { await loadChannels(); } catch (e) { mf.channels = null; }
   makeCharts();

@@ -1,7 +1,10 @@
-/* The embedded 3D scene: the viser page the server names (GET /api/scene) in an iframe, with a link to
- * open it in its own tab; `?scene=off` in the page address leaves it out. */
+/* The embedded 3D scene: the viser page the server names (GET /api/scene: relayed under /viser/ on
+ * this server's own port) in an iframe, with a link to open it in its own tab; `?scene=off` in the page
+ * address leaves it out. The tab's token rides on the iframe's address (its ?token= sets the cookie
+ * that authorises the scene's own WebSocket). */
 
 import { api } from './api.js';
+import { withToken } from './auth.js';
 import { $ } from './dom.js';
 import { mf } from './state.js';
 
@@ -26,12 +29,12 @@ export async function loadScene() {
     const fr = document.createElement('iframe');
     fr.id = 'scene-frame';
     fr.title = '3D scene (viser): machine, slide and tool';
-    fr.src = sc.url;
+    fr.src = withToken(sc.url);
     fr.setAttribute('allow', 'fullscreen');
     box.appendChild(fr);
     ph.hidden = true;
     const open = $('scene-open');
-    open.href = sc.url;
+    open.href = withToken(sc.url);
     open.hidden = false;
   } catch (e) {
     mf.scene = { error: String(e.message || e) };

@@ -12,6 +12,7 @@ from starlette.websockets import WebSocketDisconnect
 from app.api.security import COOKIE, SecurityError, check_bind, install_security, resolve_token
 
 TOKEN = "s3cret-token"
+VIEWER = "look-only-token"
 
 
 def make_app(token: str | None, **kw: object) -> FastAPI:
@@ -53,21 +54,25 @@ def test_write_needs_the_token(c: TestClient) -> None:
     assert c.post(f"/api/echo?token={TOKEN}", content=b"{}").status_code == 200
 
 
-def test_reads_stay_open_unless_protected(c: TestClient) -> None:
-    assert c.get("/api/state").status_code == 200
-    closed = TestClient(make_app(TOKEN, protect_reads=True))
-    assert closed.get("/api/state").status_code == 401
-    assert closed.get("/api/state", headers={"Authorization": f"Bearer {TOKEN}"}).status_code == 200
+def test_reads_of_data_need_a_token_the_page_does_not(c: TestClient) -> None:
+    assert c.get("/api/state").status_code == 401
+    assert c.get("/api/state", headers={"Authorization": f"Bearer {TOKEN}"}).status_code == 200
+    assert c.get("/index.html").status_code == 404  # not 401: the page (the login) is open
+    assert TestClient(make_app(None)).get("/api/state").status_code == 200  # loopback without tokens
 
 
 def test_query_token_sets_a_cookie_that_authorises_later_writes(c: TestClient) -> None:
     r = c.get(f"/api/state?token={TOKEN}")
     assert r.status_code == 200
     sc = r.headers["set-cookie"]
-    assert sc.startswith(f"{COOKIE}=") and "HttpOnly" in sc and "SameSite=Strict" in sc
+    assert sc.startswith(f"{COOKIE}={TOKEN};") and "HttpOnly" in sc and "SameSite=Strict" in sc
     assert c.post("/api/echo", content=b"{}").status_code == 200  # the client now sends the cookie
     c.cookies.clear()
     assert c.post("/api/echo", content=b"{}").status_code == 401
+    v = TestClient(make_app(TOKEN, viewer_token=VIEWER))
+    assert v.get(f"/api/state?token={VIEWER}").headers["set-cookie"].startswith(f"{COOKIE}={VIEWER};")
+    assert v.get("/api/state").status_code == 200  # the viewer's cookie reads
+    assert v.post("/api/echo", content=b"{}").status_code == 403  # and does not write
 
 
 def test_websocket_refused_without_token(c: TestClient) -> None:
@@ -121,7 +126,7 @@ def test_cors_preflight_from_foreign_origin_refused(c: TestClient) -> None:
     )
     assert r.status_code == 403
     # a foreign read is answered without the CORS header: the foreign page cannot read it
-    r = c.get("/api/state", headers={"Origin": "http://evil.example"})
+    r = c.get("/api/state", headers={"Origin": "http://evil.example", "Authorization": f"Bearer {TOKEN}"})
     assert r.status_code == 200 and "access-control-allow-origin" not in r.headers
     # same origin and explicitly allowed origins pass
     same = {"Origin": "http://testserver", "Access-Control-Request-Method": "POST"}
@@ -132,7 +137,7 @@ def test_cors_preflight_from_foreign_origin_refused(c: TestClient) -> None:
 
 
 def test_500_has_no_stack_trace(c: TestClient) -> None:
-    r = c.get("/api/boom")
+    r = c.get("/api/boom", headers={"Authorization": f"Bearer {TOKEN}"})
     assert r.status_code == 500
     assert "Traceback" not in r.text and "passwd" not in r.text and "RuntimeError" not in r.text
     assert r.json()["detail"][0]["message"].startswith("internal error")
@@ -144,6 +149,12 @@ def test_bind_check_and_token_resolution() -> None:
     with pytest.raises(SecurityError, match="--token"):
         check_bind("0.0.0.0", None)
     check_bind("0.0.0.0", "t")
+    check_bind("0.0.0.0", "t", "v")
+    with pytest.raises(SecurityError, match="operator token"):
+        check_bind("127.0.0.1", None, "v")
+    with pytest.raises(SecurityError, match="differ"):
+        check_bind("127.0.0.1", "t", "t")
+    assert resolve_token(None, {"MILLFORCE_VIEWER_TOKEN": "v"}, env_name="MILLFORCE_VIEWER_TOKEN") == "v"
     assert resolve_token(None, {"MILLFORCE_TOKEN": " abc "}) == "abc"
     assert resolve_token("cli", {"MILLFORCE_TOKEN": "env"}) == "cli"
     assert resolve_token(None, {}) is None and resolve_token("", {"MILLFORCE_TOKEN": ""}) is None
@@ -157,9 +168,9 @@ def service(make_loop, token: str | None = TOKEN) -> TestClient:  # type: ignore
     return TestClient(create_app(loop, runs=False, scene=False, token=token))
 
 
-def test_service_writes_need_the_token_reads_do_not(make_loop) -> None:  # type: ignore[no-untyped-def]
+def test_service_writes_need_the_token(make_loop) -> None:  # type: ignore[no-untyped-def]
     with service(make_loop) as c:
-        assert c.get("/api/state").status_code == 200
+        assert c.get("/api/state", headers={"Authorization": f"Bearer {TOKEN}"}).status_code == 200
         assert c.put("/api/setpoint", json={"force_n": 9.0}).status_code == 401
         assert c.post("/api/faults", json={"fault": "spike"}).status_code == 401
         h = {"Authorization": f"Bearer {TOKEN}"}
