@@ -127,7 +127,8 @@ def force_arrow_length_m(force_n: float) -> float:
 
 
 def status_text(snap: Mapping[str, Any]) -> str:
-    """The state banner: FAULT (with the newest unacknowledged alarm), SATURATED, PAUSED, or running."""
+    """The state banner: FAULT, SATURATED, PAUSED, or running (the alarm has a label of its own,
+    :func:`active_alarm_text`)."""
     run = snap.get("run") or "running"
     parts: list[str] = []
     if run == "fault":
@@ -136,11 +137,7 @@ def status_text(snap: Mapping[str, Any]) -> str:
         parts.append("SATURATED")
     if run == "paused":
         parts.append("PAUSED")
-    alarms = [a for a in (snap.get("alarms") or []) if not a.get("acknowledged")]
-    text = " · ".join(parts) if parts else "running"
-    if alarms:
-        text += f" — {alarms[-1].get('message', '')}"
-    return text
+    return " · ".join(parts) if parts else "running"
 
 
 def snapshot_number(snap: Mapping[str, Any], key: str, default: float = 0.0) -> float:
@@ -183,10 +180,11 @@ class SceneView:
     table_x_m: float
     trail_len_m: float
     ap_draw_m: float
-    gap_texts: tuple[str, ...]
+    gap_side_texts: tuple[str, str]  # the +y and the −y side (the four magnets of a side share the gap)
     force_text: str
     mode_text: str
     status: str
+    alarm_text: str
     slide_text: str
     cut_text: str
     scale_text: str
@@ -224,10 +222,11 @@ def compute_view(snap: Mapping[str, Any], exaggeration: float, x_start_mm: float
         table_x_m=-x_mm * PATH_SCALE_M_PER_MM,
         trail_len_m=max(0.0, (x_mm - x_start_mm) * PATH_SCALE_M_PER_MM),
         ap_draw_m=snapshot_number(snap, "ap_mm", 2.0) * DEPTH_SCALE_M_PER_MM,
-        gap_texts=tuple(f"{m.name} {g:.0f} µm" for m, g in zip(MAGNETS, gaps, strict=True)),
+        gap_side_texts=(f"Y+ gaps {air - slide:.0f} µm", f"Y− gaps {air + slide:.0f} µm"),
         force_text=f"F {_fmt(snap.get('force_n'), '.2f')} N (ref {_fmt(snap.get('reference_n'), '.2f')} N)",
         mode_text=f"mode: {mode}",
         status=status_text(snap),
+        alarm_text=active_alarm_text(snap),
         slide_text=(f"slide {_fmt(snap.get('slide_um'), '+.1f')} µm"
                     f" · command {_fmt(snap.get('command_um'), '+.1f')} µm"),
         cut_text=(f"x {_fmt(snap.get('x_mm'), '.1f')} mm · ap {_fmt(snap.get('ap_mm'), '.2f')} mm"
@@ -294,3 +293,146 @@ class PartProfile:
         return np.asarray(verts, dtype=np.float32), np.asarray(faces, dtype=np.uint32)
 
 
+
+
+# -- the default camera and the in-scene labels -------------------------------------------------------
+# from the front (+x), a little to the −y side and above: y (the gap direction) runs across the screen,
+# so the two rows of gaps sit left and right of the slide
+CAMERA_POSITION: Vec3 = (1.35, -0.45, 0.95)
+CAMERA_LOOK_AT: Vec3 = (0.0, 0.04, 0.5)
+CAMERA_UP: Vec3 = (0.0, 0.0, 1.0)
+CAMERA_FOV_RAD = math.radians(75.0)  # viser's default vertical field of view
+
+# viser draws a screen-sized label with an em of 12 CSS px × font_screen_scale, lines of about 1.2 em,
+# and pads its background by 0.2 line heights in each direction (client/src/label/). The width of a
+# character is taken generously (DejaVu Sans, the usual Linux system font, averages 0.55–0.6 em).
+LABEL_EM_PX = 12.0
+LABEL_LINE_EM = 1.2
+LABEL_PAD_LINES = 0.2
+LABEL_CHAR_EM = 0.65
+ALARM_TEXT_MAX_CHARS = 44  # a long alarm message is cut (the dashboard shows it whole)
+
+
+@dataclass(frozen=True)
+class LabelSpec:
+    """One in-scene label: its handle key, text, world position (scene m), size and anchor (viser's
+    ``"vertical-horizontal"`` names). ``visible`` False: not drawn (nothing to say)."""
+
+    key: str
+    text: str
+    position: Vec3
+    font_screen_scale: float = 1.0
+    anchor: str = "bottom-center"
+    visible: bool = True
+
+
+
+
+def active_alarm_text(snap: Mapping[str, Any]) -> str:
+    """The newest alarm that is still active and unacknowledged, as one short line ('' when none)."""
+    alarms = [a for a in (snap.get("alarms") or [])
+              if not a.get("acknowledged") and a.get("active", True)]  # fmt: skip
+    if not alarms:
+        return ""
+    a = alarms[-1]
+    text = f"{a.get('kind', 'alarm')}: {a.get('message', '')}"
+    return text if len(text) <= ALARM_TEXT_MAX_CHARS else text[: ALARM_TEXT_MAX_CHARS - 1] + "…"
+
+
+def unproject(ndc_x: float, ndc_y: float, depth_m: float, aspect: float = 1.0) -> Vec3:
+    """The world point at ``depth_m`` in front of the default camera that it shows at normalised screen
+    coordinates (ndc_x, ndc_y) ∈ [−1, 1]² (y up) in a view of that aspect (width / height)."""
+    eye, fwd, right, up = _camera_axes()
+    t = math.tan(CAMERA_FOV_RAD / 2)
+    p = eye + depth_m * (fwd + ndc_x * t * aspect * right + ndc_y * t * up)
+    return (float(p[0]), float(p[1]), float(p[2]))
+
+
+# the readouts stand in a column at the lower left of the default view, in front of the floor: label tops
+# at these screen heights (from the top, in a REFERENCE_VIEW_PX square; a larger view spreads them more)
+REFERENCE_VIEW_PX = 360.0
+_READOUT_TOPS_PX = (275.0, 295.0, 311.5, 328.0, 344.5)
+_READOUT_LEFT_PX = 6.0
+_READOUT_DEPTH_M = 1.2
+
+
+def _column() -> tuple[Vec3, ...]:
+    r = REFERENCE_VIEW_PX
+    x = 2 * _READOUT_LEFT_PX / r - 1
+    return tuple(unproject(x, 1 - 2 * y / r, _READOUT_DEPTH_M) for y in _READOUT_TOPS_PX)
+
+
+def label_specs(v: SceneView) -> tuple[LabelSpec, ...]:
+    """Every label of the scene for one view, in world coordinates. The readouts stand in a column at
+    the lower left, the gap values beside the magnets, the scale note under the slide."""
+    gap_y = v.magnet_y_m + MAGNET_SIZE_M[1] / 2 + 0.01
+    gap_z = SLIDE_Z_HI_M - 0.10
+    env_z = SLIDE_Z_LO_M + 0.09
+    col = READOUT_COLUMN
+    return (
+        LabelSpec("label/status", v.status, col[0], 1.0, "top-left"),
+        LabelSpec("label/alarm", v.alarm_text, col[1], 0.8, "top-left", visible=bool(v.alarm_text)),
+        LabelSpec("label/mode", v.mode_text, col[2], 0.8, "top-left"),
+        LabelSpec("label/slide", v.slide_text, col[3], 0.8, "top-left"),
+        LabelSpec("label/force", v.force_text, col[4], 0.8, "top-left"),
+        LabelSpec("label/gap/+y", v.gap_side_texts[0], (0.0, gap_y, gap_z), 0.8, "center-left"),
+        LabelSpec("label/gap/-y", v.gap_side_texts[1], (0.0, -gap_y, gap_z), 0.8, "center-right"),
+        LabelSpec("label/ghost", "commanded", (0.0, v.ghost_y_m, SLIDE_Z_HI_M + 0.02), 0.7),
+        LabelSpec("label/envelope", v.envelope_text, (0.0, v.envelope_y_m, env_z), 0.7, "top-left"),
+        LabelSpec("label/scale", v.scale_text, (0.0, 0.0, SLIDE_Z_LO_M - 0.03), 0.8, "top-center"),
+        LabelSpec("label/cut", v.cut_text, (0.0, 0.0, -0.08), 0.8, "top-center"),
+        *AXIS_LABELS,
+    )
+
+
+# the machine's axes at the front right corner of the floor: X (path, the table moves), Y (width of cut,
+# + towards the material), Z (spindle); AXES_ORIGIN_M is where the axes frame stands
+AXES_ORIGIN_M: Vec3 = (0.6, 0.5, -0.05)
+AXES_LENGTH_M = 0.18
+_AX, _AY, _AZ = AXES_ORIGIN_M
+AXIS_LABELS: tuple[LabelSpec, ...] = (
+    LabelSpec("label/axis/x", "X path", (_AX + AXES_LENGTH_M, _AY, _AZ), 0.7, "top-right"),
+    LabelSpec("label/axis/y", "+Y to material", (_AX, _AY + AXES_LENGTH_M, _AZ), 0.7, "bottom-right"),
+    LabelSpec("label/axis/z", "Z spindle", (_AX, _AY, _AZ + AXES_LENGTH_M), 0.7, "bottom-left"),
+)
+
+
+def _camera_axes() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Eye position and the unit forward, right and up axes of the default camera."""
+    eye = np.asarray(CAMERA_POSITION, float)
+    fwd = np.asarray(CAMERA_LOOK_AT, float) - eye
+    fwd /= np.linalg.norm(fwd)
+    right = np.cross(fwd, np.asarray(CAMERA_UP, float))
+    right /= np.linalg.norm(right)
+    return eye, fwd, right, np.cross(right, fwd)
+
+
+def project_px(p: Vec3, width_px: float, height_px: float) -> tuple[float, float, float]:
+    """Screen position (x right, y down, CSS px) and depth (m) of world point ``p`` seen from the default
+    camera in a ``width_px × height_px`` view (a perspective camera, vertical field of view)."""
+    eye, fwd, right, up = _camera_axes()
+    d = np.asarray(p, float) - eye
+    depth = float(d @ fwd)
+    t = math.tan(CAMERA_FOV_RAD / 2)
+    ndc_x = float(d @ right) / (depth * t * width_px / height_px)
+    ndc_y = float(d @ up) / (depth * t)
+    return (ndc_x + 1) / 2 * width_px, (1 - ndc_y) / 2 * height_px, depth
+
+
+def label_box_px(spec: LabelSpec, width_px: float, height_px: float) -> tuple[float, float, float, float]:
+    """The screen box (left, top, right, bottom; CSS px) of a label's background as viser draws it at the
+    default camera: a constant pixel size, placed by its anchor."""
+    em = LABEL_EM_PX * spec.font_screen_scale
+    line = LABEL_LINE_EM * em
+    pad = LABEL_PAD_LINES * line
+    lines = spec.text.split("\n")
+    w = max(len(s) for s in lines) * LABEL_CHAR_EM * em + pad
+    h = len(lines) * line + pad
+    x, y, _ = project_px(spec.position, width_px, height_px)
+    vert, horiz = spec.anchor.split("-")
+    left = {"left": x, "center": x - w / 2, "right": x - w}[horiz]
+    top = {"top": y, "center": y - h / 2, "bottom": y - h}[vert]
+    return left, top, left + w, top + h
+
+
+READOUT_COLUMN: tuple[Vec3, ...] = _column()

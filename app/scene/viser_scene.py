@@ -36,6 +36,11 @@ import numpy as np
 import viser
 
 from app.scene.view import (
+    AXES_LENGTH_M,
+    AXES_ORIGIN_M,
+    CAMERA_LOOK_AT,
+    CAMERA_POSITION,
+    CAMERA_UP,
     DEFAULT_EXAGGERATION,
     DEFAULT_RATE_HZ,
     ENVELOPE_OK,
@@ -59,6 +64,7 @@ from app.scene.view import (
     SceneView,
     compute_view,
     exaggerated_m,
+    label_specs,
     snapshot_number,
 )
 from controller import Scenario, builtin_names, load_scenario
@@ -84,9 +90,10 @@ class SlideScene:
     returns None the part is drawn flat from the snapshot's ap_mm / ae_mm.
     rate_hz: update rate of the scene (the loop's own rate does not matter: latest state wins).
 
-    ``handles`` maps names to viser handles (slide, ghost, magnet/Y+1, gap/Y+1, label/gap/Y+1, wall/+y,
-    envelope/+y, force, reference, table, part, trail, label/status, label/force, label/mode,
-    label/slide, label/cut, label/scale, label/envelope) so tests can read positions, colours and texts.
+    ``handles`` maps names to viser handles (slide, ghost, magnet/Y+1, gap/Y+1, wall/+y, envelope/+y,
+    force, reference, table, part, trail, and the labels of :func:`app.scene.view.label_specs`:
+    label/status, label/alarm, label/mode, label/slide, label/force, label/gap/+y, label/gap/-y, …) so
+    tests can read positions, colours and texts.
     """
 
     def __init__(
@@ -139,21 +146,18 @@ class SlideScene:
     def _build(self, exaggeration: float) -> None:
         sc = self.server.scene
         h = self.handles
-        # the dashboard embeds the scene in a small iframe: a small panel docked at the right edge (the
-        # user can collapse it) leaves the view free. viser ≥ 1.1 docks through main_panel; before, the
-        # same came from control_layout="collapsible", which 1.1 deprecates.
+        # the dashboard embeds the scene in a small iframe: the panel (one slider) starts minimised to a
+        # strip at the right edge, leaving the whole view to the scene; a click expands it. viser ≥ 1.1
+        # docks and minimises through main_panel; before, control_layout="collapsible" came closest.
         gui = self.server.gui
         docks = hasattr(type(gui), "main_panel")
         gui.configure_theme(control_layout="floating" if docks else "collapsible", control_width="small",
                             dark_mode=True, show_share_button=False)  # fmt: skip
         if docks:
             gui.main_panel.dock_right()
+            gui.main_panel.minimize()
         cam = self.server.initial_camera
-        # from the front (+x), a little to the −y side and above: y (the gap direction) runs across the
-        # screen, so the two rows of gaps sit left and right of the slide
-        cam.position = (1.35, -0.45, 0.95)
-        cam.look_at = (0.0, 0.04, 0.5)
-        cam.up = (0.0, 0.0, 1.0)
+        cam.position, cam.look_at, cam.up = CAMERA_POSITION, CAMERA_LOOK_AT, CAMERA_UP
 
         lo, hi = EXAGGERATION_RANGE
         h["gui/exaggeration"] = self.server.gui.add_slider(
@@ -165,19 +169,13 @@ class SlideScene:
         sc.add_light_directional("/light/key", intensity=1.6, position=(1.5, -1.0, 2.0))
         sc.add_grid("/floor", width=2.0, height=2.0, cell_size=0.1, section_size=0.5,
                     position=(0.0, 0.0, -0.06))  # fmt: skip
-        # the machine's axes: X (path, the table moves), Y (width of cut, + towards the material), Z (spindle)
-        sc.add_frame("/axes", axes_length=0.18, axes_radius=0.006, position=(-0.75, -0.45, -0.05))
-        for name, pos in (("X path", (-0.55, -0.45, -0.05)), ("+Y towards material", (-0.75, -0.25, -0.05)),
-                          ("Z spindle", (-0.75, -0.45, 0.15))):  # fmt: skip
-            sc.add_label(f"/axes/label/{name}", name, position=pos, font_screen_scale=0.8)
+        sc.add_frame("/axes", axes_length=AXES_LENGTH_M, axes_radius=0.006, position=AXES_ORIGIN_M)
         for s in (-1, 1):  # X rails under the table, Y rails above the guide carrying the Z housing
             sc.add_box(f"/rail/x{s:+d}", color=(90, 95, 105), dimensions=(1.9, 0.04, 0.03),
                        position=(0.0, 0.1 + s * 0.2, -0.045))  # fmt: skip
             sc.add_box(f"/rail/y{s:+d}", color=(90, 95, 105), dimensions=(0.04, 1.2, 0.04),
                        position=(s * 0.16, 0.0, 1.21))  # fmt: skip
         sc.add_box("/carriage/y", color=(110, 115, 125), dimensions=(0.40, 0.36, 0.06), position=(0, 0, 1.15))
-        sc.add_label("/carriage/y/label", "Y carriage (Z-axis housing)", position=(0.0, -0.2, 0.05),
-                     font_screen_scale=0.7)  # fmt: skip
 
         # the slide assembly moves as one node: body, spindle, tool and force arrows are its children
         h["slide"] = sc.add_frame("/slide", show_axes=False)
@@ -199,19 +197,12 @@ class SlideScene:
             dimensions=(2 * SLIDE_HALF_DEPTH_M + 0.004, 2 * SLIDE_HALF_WIDTH_M,
                         SLIDE_Z_HI_M - SLIDE_Z_LO_M + 0.004),
         )  # fmt: skip
-        h["label/ghost"] = sc.add_label("/ghost/label", "commanded", font_screen_scale=0.7,
-                                        position=(0.0, 0.0, SLIDE_Z_HI_M - zc + 0.03),
-                                        anchor="bottom-center")  # fmt: skip
 
         for m in MAGNETS:
             h[f"magnet/{m.name}"] = sc.add_box(f"/magnet/{m.name}", color=GREEN, dimensions=MAGNET_SIZE_M)
             h[f"gap/{m.name}"] = sc.add_box(
                 f"/gap/{m.name}", color=GREEN, opacity=0.45, cast_shadow=False,
                 dimensions=(MAGNET_SIZE_M[0], 0.01, MAGNET_SIZE_M[2]),
-            )  # fmt: skip
-            h[f"label/gap/{m.name}"] = sc.add_label(
-                f"/label/gap/{m.name}", m.name, font_screen_scale=0.65,
-                anchor="center-left" if m.side > 0 else "center-right",
             )  # fmt: skip
         wall_dims = (2 * SLIDE_HALF_DEPTH_M + 0.04, 0.002, SLIDE_Z_HI_M - SLIDE_Z_LO_M + 0.06)
         env_dims = (2 * SLIDE_HALF_DEPTH_M + 0.02, 0.002, SLIDE_Z_HI_M - SLIDE_Z_LO_M + 0.03)
@@ -235,19 +226,13 @@ class SlideScene:
         h["table"] = sc.add_frame("/table", show_axes=False)
         h["trail"] = sc.add_box("/table/trail", color=(235, 110, 30), dimensions=(0.001, 0.006, 0.006))
 
-        zt = SLIDE_Z_HI_M + 0.22
-        h["label/status"] = sc.add_label("/label/status", "starting", position=(0.0, 0.0, zt + 0.08),
-                                         font_screen_scale=1.4, anchor="bottom-center")  # fmt: skip
-        h["label/mode"] = sc.add_label("/label/mode", "mode", position=(0.0, 0.0, zt), anchor="bottom-center")
-        h["label/slide"] = sc.add_label("/label/slide", "slide", position=(0.0, 0.0, zt - 0.06),
-                                        anchor="bottom-center")  # fmt: skip
-        h["label/scale"] = sc.add_label("/label/scale", "air gap", position=(0.0, 0.0, SLIDE_Z_LO_M - 0.03),
-                                        font_screen_scale=0.8, anchor="top-center")  # fmt: skip
-        h["label/envelope"] = sc.add_label("/label/envelope", "travel", font_screen_scale=0.7,
-                                           anchor="bottom-left")  # fmt: skip
-        h["label/force"] = sc.add_label("/slide/force_label", "F", position=(0.0, -0.05, fz + 0.04),
-                                        anchor="bottom-right")  # fmt: skip
-        h["label/cut"] = sc.add_label("/label/cut", "x", position=(0.0, 0.0, -0.04), anchor="top-center")
+        # every label stands at its world position in one flat group (view.label_specs places them so
+        # that none overlaps another at the default camera); texts and positions follow each update
+        start = compute_view({}, exaggeration)
+        for spec in label_specs(start):
+            h[spec.key] = sc.add_label("/" + spec.key, spec.text, position=spec.position,
+                                       font_screen_scale=spec.font_screen_scale, anchor=spec.anchor,
+                                       visible=spec.visible)  # type: ignore[arg-type]  # fmt: skip
 
     def _ensure_part(self, scenario: str, snap: Mapping[str, Any], k: float) -> None:
         """(Re)build the workpiece mesh when the scenario or the exaggeration changes (its wall depends
@@ -306,7 +291,7 @@ class SlideScene:
         h["slide"].position = (0.0, v.slide_y_m, 0.0)
         h["slide/body"].color = v.slide_rgb
         h["ghost"].position = (0.0, v.ghost_y_m, zc)
-        for m, gap, rgb, text in zip(MAGNETS, v.gaps_um, v.gap_colours, v.gap_texts, strict=True):
+        for m, gap, rgb in zip(MAGNETS, v.gaps_um, v.gap_colours, strict=True):
             gap_m = exaggerated_m(gap, v.exaggeration)
             face = v.slide_y_m + m.side * SLIDE_HALF_WIDTH_M  # the slide's face towards this magnet
             h[f"magnet/{m.name}"].position = (m.x_m, m.side * v.magnet_y_m, m.z_m)
@@ -315,16 +300,10 @@ class SlideScene:
             gap_box.position = (m.x_m, face + m.side * gap_m / 2, m.z_m)
             gap_box.dimensions = (MAGNET_SIZE_M[0], max(gap_m, 1e-4), MAGNET_SIZE_M[2])
             gap_box.color = rgb
-            lbl = h[f"label/gap/{m.name}"]
-            # front and back magnets share y and z: lift the back label so the two texts never overlap
-            lbl.position = (m.x_m, m.side * (v.magnet_y_m + MAGNET_SIZE_M[1]), m.z_m + m.x_m)
-            lbl.text = text
         for s, tag in ((1, "+y"), (-1, "-y")):
             h[f"wall/{tag}"].position = (0.0, s * v.wall_y_m, zc)
             h[f"envelope/{tag}"].position = (0.0, s * v.envelope_y_m, zc)
             h[f"envelope/{tag}"].color = v.envelope_rgb
-        h["label/envelope"].position = (SLIDE_HALF_DEPTH_M, v.envelope_y_m, SLIDE_Z_HI_M + 0.02)
-        h["label/envelope"].text = v.envelope_text
         fz = self._force_z_m
         h["force"].points = np.array([[[0.0, 0.0, fz], [0.0, -v.force_len_m, fz]]], np.float32)
         h["reference"].points = np.array([[[0.0, 0.0, fz + 0.025], [0.0, -v.reference_len_m, fz + 0.025]]],
@@ -334,12 +313,16 @@ class SlideScene:
         trail.dimensions = (max(v.trail_len_m, 1e-4), 0.006, 0.006)
         # the trail runs from the part's start to the present path position (part-local coordinates)
         trail.position = (-v.table_x_m - v.trail_len_m / 2, 0.0, TOOL_TIP_Z_M)
-        h["label/status"].text = v.status
-        h["label/mode"].text = v.mode_text
-        h["label/slide"].text = v.slide_text
-        h["label/force"].text = v.force_text
-        h["label/cut"].text = v.cut_text
-        h["label/scale"].text = v.scale_text
+        last = {s.key: s for s in label_specs(self.last_view)} if self.last_view is not None else {}
+        for spec in label_specs(v):  # only what changed: each assignment is a message to every browser
+            was = last.get(spec.key)
+            lbl = h[spec.key]
+            if was is None or was.text != spec.text:
+                lbl.text = spec.text
+            if was is None or was.position != spec.position:
+                lbl.position = spec.position
+            if was is None or was.visible != spec.visible:
+                lbl.visible = spec.visible  # a label with nothing to say (no alarm) is not drawn at all
 
     # -- the updater thread ------------------------------------------------------------------------
     def start(self) -> None:

@@ -134,9 +134,9 @@ def test_slide_at_plus_150(server: viser.ViserServer) -> None:
     assert y_of(h["ghost"]) == pytest.approx(160e-6 * K)
     wall = y_of(h["wall/+y"])
     assert wall == pytest.approx(view.SLIDE_HALF_WIDTH_M + 700e-6 * K)
+    assert h["label/gap/+y"].text == "Y+ gaps 550 µm" and h["label/gap/-y"].text == "Y− gaps 850 µm"
     for m in view.MAGNETS:
         expect_um = 700.0 - 150.0 if m.side > 0 else 700.0 + 150.0
-        assert h[f"label/gap/{m.name}"].text == f"{m.name} {expect_um:.0f} µm"
         gap = h[f"gap/{m.name}"]
         assert gap.dimensions[1] == pytest.approx(expect_um * 1e-6 * K)
         # the coloured gap fills exactly the space between the slide's face and the magnet's pole face
@@ -173,9 +173,8 @@ def test_real_simulator_at_the_limit_saturates(server: viser.ViserServer) -> Non
     assert "SATURATED" in h["label/status"].text
     assert tuple(h["envelope/+y"].color) == view.RED and tuple(h["envelope/-y"].color) == view.RED
     # the +y magnets at the critical gap 700 − 200 = 500 µm: red; the −y ones at 900 µm: green
+    assert h["label/gap/+y"].text == f"Y+ gaps {700.0 - snap['slide_um']:.0f} µm"
     for m in view.MAGNETS:
-        expect = 700.0 - m.side * snap["slide_um"]
-        assert h[f"label/gap/{m.name}"].text == f"{m.name} {expect:.0f} µm"
         assert tuple(h[f"magnet/{m.name}"].color) == (view.RED if m.side > 0 else view.GREEN)
     # the slide's +y face sits on the travel limit
     assert y_of(h["slide"]) + view.SLIDE_HALF_WIDTH_M == pytest.approx(y_of(h["envelope/+y"]), abs=1e-5)
@@ -187,16 +186,38 @@ def test_fault_tints_and_labels(server: viser.ViserServer) -> None:
     sc = viser_scene.SlideScene(server, lambda: snap)
     sc.update_once()
     h = sc.handles
-    assert h["label/status"].text == "FAULT — dynamometer dropout"
+    assert h["label/status"].text == "FAULT"
+    assert h["label/alarm"].text == "fault: dynamometer dropout" and h["label/alarm"].visible
     assert tuple(h["slide/body"].color) == view.SLIDE_FAULT
     assert h["label/force"].text.startswith("F — N")
     assert float(abs(h["force"].points[0, 1, 1] - h["force"].points[0, 0, 1])) == 0.0
     # −40 µm: the −y magnets close in (660 µm), the +y ones open (740 µm)
-    assert h["label/gap/Y-1"].text == "Y-1 660 µm" and h["label/gap/Y+1"].text == "Y+1 740 µm"
+    assert h["label/gap/-y"].text == "Y− gaps 660 µm" and h["label/gap/+y"].text == "Y+ gaps 740 µm"
     # clearing the fault restores the body colour
     snap2 = dict(snap, run="running", alarms=[])
     sc.update_once(snap2)
     assert tuple(h["slide/body"].color) == view.SLIDE_OK and h["label/status"].text == "running"
+    assert not h["label/alarm"].visible  # the alarm's label goes with the alarm
+
+
+def test_alarm_label_goes_when_acknowledged_or_inactive(server: viser.ViserServer) -> None:
+    lag = {"kind": "lagging_loop", "message": "104 ms of machine time dropped", "t_s": 3.0,
+           "acknowledged": False, "active": True}  # fmt: skip
+    snap = demo_snapshot(alarms=[lag])
+    sc = viser_scene.SlideScene(server, lambda: snap)
+    sc.update_once()
+    h = sc.handles
+    assert h["label/alarm"].visible
+    assert h["label/alarm"].text == "lagging_loop: 104 ms of machine time dropped"
+    sc.update_once(dict(snap, alarms=[dict(lag, acknowledged=True)]))
+    assert not h["label/alarm"].visible and h["label/status"].text == "running"
+    sc.update_once(snap)
+    assert h["label/alarm"].visible
+    sc.update_once(dict(snap, alarms=[dict(lag, active=False)]))
+    assert not h["label/alarm"].visible
+    # a long message is cut to one short line (the dashboard's banner shows it whole)
+    sc.update_once(dict(snap, alarms=[dict(lag, message="x" * 200)]))
+    assert len(h["label/alarm"].text) == view.ALARM_TEXT_MAX_CHARS and h["label/alarm"].text.endswith("…")
 
 
 def test_exaggeration_slider_rescales_and_relabels(server: viser.ViserServer) -> None:

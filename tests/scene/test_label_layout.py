@@ -1,0 +1,108 @@
+"""The in-scene labels at the default camera: their screen boxes, computed from the camera's projection
+and viser's label size rules (app/scene/view.py), never overlap and stay inside the view — for any state
+the loop can deliver, at the smallest view the dashboard embeds (REFERENCE_VIEW_PX square) and wider."""
+
+from __future__ import annotations
+
+import itertools
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from app.scene import view
+from controller import Simulator, load_scenario
+
+MARGIN_PX = 1.0  # boxes must keep at least this far apart
+
+
+def _snapshot(**override: Any) -> dict[str, Any]:
+    sim = Simulator(load_scenario("demo"))
+    for _ in range(50):
+        sim.step()
+    snap = sim.snapshot()
+    snap.update(run="running", alarms=[])
+    snap.update(override)
+    return snap
+
+
+BASE = _snapshot()
+
+
+def overlapping(boxes: dict[str, tuple[float, float, float, float]]) -> list[tuple[str, str]]:
+    m = MARGIN_PX
+    return [(a, b) for (a, p), (b, q) in itertools.combinations(boxes.items(), 2)
+            if p[0] < q[2] + m and q[0] < p[2] + m and p[1] < q[3] + m and q[1] < p[3] + m]  # fmt: skip
+
+
+def boxes_for(snap: dict[str, Any], width_px: float, height_px: float) -> dict[str, tuple[float, ...]]:
+    v = view.compute_view(snap, view.DEFAULT_EXAGGERATION)
+    return {s.key: view.label_box_px(s, width_px, height_px) for s in view.label_specs(v) if s.visible}
+
+
+def test_projection_of_the_default_camera() -> None:
+    w, h = 400.0, 300.0
+    x, y, depth = view.project_px(view.CAMERA_LOOK_AT, w, h)
+    eye, look = np.asarray(view.CAMERA_POSITION), np.asarray(view.CAMERA_LOOK_AT)
+    assert (x, y) == pytest.approx((w / 2, h / 2))
+    assert depth == pytest.approx(float(np.linalg.norm(look - eye)))
+    # a point at the top edge of the field of view (vertical fov) projects to the top of the view
+    for ndc in ((0.0, 1.0), (-1.0, -1.0), (0.3, -0.7)):
+        p = view.unproject(*ndc, 2.0, aspect=w / h)
+        assert view.project_px(p, w, h)[:2] == pytest.approx(((ndc[0] + 1) / 2 * w, (1 - ndc[1]) / 2 * h))
+    top = view.unproject(0.0, 1.0, 1.0)
+    fwd = (look - eye) / np.linalg.norm(look - eye)
+    ray = np.asarray(top) - eye
+    angle = math.acos(float(np.dot(ray, fwd)) / float(np.linalg.norm(ray)))
+    assert angle == pytest.approx(view.CAMERA_FOV_RAD / 2)
+
+
+def test_label_box_follows_the_anchor_and_the_text() -> None:
+    spec = view.LabelSpec("k", "abcd", view.CAMERA_LOOK_AT, 1.0, "top-left")
+    left, top, right, bottom = view.label_box_px(spec, 200, 200)
+    assert (left, top) == pytest.approx((100, 100))
+    em = view.LABEL_EM_PX
+    pad = view.LABEL_PAD_LINES * view.LABEL_LINE_EM * em
+    assert right - left == pytest.approx(4 * view.LABEL_CHAR_EM * em + pad)
+    assert bottom - top == pytest.approx(view.LABEL_LINE_EM * em + pad)
+    b = view.label_box_px(view.LabelSpec("k", "abcd", view.CAMERA_LOOK_AT, 2.0, "bottom-right"), 200, 200)
+    assert (b[2], b[3]) == pytest.approx((100, 100)) and b[2] - b[0] == pytest.approx(2 * (right - left))
+
+
+WORST = [  # the longest texts each label can carry
+    dict(run="fault", saturated=True, slide_um=-200.0, command_um=-200.0, force_n=123.45, reference_n=100.0,
+         x_mm=999.9, ap_mm=12.34, ae_mm=1.234, mode="robust",
+         alarms=[{"kind": "lagging_loop", "message": "m" * 120, "active": True, "acknowledged": False}]),
+    dict(run="paused", saturated=True, slide_um=200.0, command_um=200.0, force_n=float("nan")),
+    dict(slide_um=0.0, command_um=0.0, alarms=[]),
+]
+
+
+@pytest.mark.parametrize("override", WORST)
+@pytest.mark.parametrize("size", [(view.REFERENCE_VIEW_PX,) * 2, (480.0, 480.0), (1280.0, 720.0)])
+def test_no_label_overlaps_another_at_the_default_camera(
+    override: dict[str, Any], size: tuple[float, float]
+) -> None:
+    boxes = boxes_for({**BASE, **override}, *size)
+    assert len(boxes) >= 12
+    assert overlapping(boxes) == []
+    w, h = size
+    for key, (left, top, right, bottom) in boxes.items():
+        assert left >= 0 and top >= 0 and right <= w and bottom <= h, (key, size)
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    slide=st.floats(-200, 200), command=st.floats(-200, 200), force=st.floats(0, 999),
+    ref=st.floats(0, 999), x=st.floats(0, 999), alarm=st.booleans(),
+)  # fmt: skip
+def test_no_overlap_for_any_state(slide: float, command: float, force: float, ref: float, x: float,
+                                  alarm: bool) -> None:  # fmt: skip
+    alarms = [{"kind": "fault", "message": "dynamometer dropout", "active": True}] if alarm else []
+    snap = {**BASE, "slide_um": slide, "command_um": command, "force_n": force, "reference_n": ref, "x_mm": x,
+            "alarms": alarms}  # fmt: skip
+    s = view.REFERENCE_VIEW_PX
+    assert overlapping(boxes_for(snap, s, s)) == []
