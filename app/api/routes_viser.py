@@ -5,6 +5,12 @@ So one URL serves the dashboard and its scene, from another computer too, and th
 (app/api/security.py) guards the relay like the rest of the data: beyond loopback it needs a token.
 viser's page opens its WebSocket at the page's own address without the query (``ws://host/viser``); the
 token reaches it as the cookie that a ``?token=`` on the page address sets.
+
+``/viser/?embedded=1`` is the page the dashboard frames. In a frame that narrow (under 576 CSS px) viser
+switches to its phone layout, a bottom sheet over the lower part of the view that the server cannot
+collapse; :data:`EMBED_HEAD`, put in front of viser's own scripts, keeps its desktop layout (the panel
+then starts minimised to a strip at the edge, see app/scene/viser_scene.py) and leaves out viser's
+notifications (the software-WebGL notice would cover a third of the small view).
 """
 
 from __future__ import annotations
@@ -24,6 +30,19 @@ PREFIX = "/viser"
 MAX_MESSAGE_BYTES = 50 * 1024 * 1024
 # answer headers worth passing on from viser's page server
 _PASSED_HEADERS = ("content-type", "content-encoding", "cache-control")
+# viser asks matchMedia("(max-width: 36em)") (Mantine's xs breakpoint) whether to lay out for a phone
+EMBED_HEAD = rb"""<script>(function () {
+  var mm = window.matchMedia.bind(window);
+  window.matchMedia = function (q) {
+    var r = mm(q);
+    if (!/max-width:\s*36em/.test(q)) return r;
+    return { matches: false, media: q, onchange: null, addEventListener: function () {},
+             removeEventListener: function () {}, addListener: function () {}, removeListener: function () {},
+             dispatchEvent: function () { return false; } };
+  };
+})();</script>
+<style>.mantine-Notifications-root { display: none !important; }</style>
+"""
 
 
 def make_router(scene: Any) -> APIRouter:
@@ -43,7 +62,9 @@ def make_router(scene: Any) -> APIRouter:
     @router.get(PREFIX + "/{path:path}", summary="The 3D scene (viser's page, relayed)")
     async def page(path: str, request: Request) -> Response:
         """viser's page and its files, from the viser server on loopback."""
-        headers = {"accept-encoding": request.headers.get("accept-encoding", "")}
+        embedded = path in ("", "index.html") and request.query_params.get("embedded") == "1"
+        # the embedded page is edited, so it comes uncompressed
+        headers = {"accept-encoding": "identity" if embedded else request.headers.get("accept-encoding", "")}
         try:
             async with httpx.AsyncClient(timeout=10.0) as client, \
                     client.stream("GET", upstream(path, "http"), headers=headers) as r:  # fmt: skip
@@ -52,6 +73,9 @@ def make_router(scene: Any) -> APIRouter:
         except httpx.HTTPError as exc:
             return Response(f"3D scene not reachable: {exc}", status_code=502, media_type="text/plain")
         passed = {k: v for k, v in r.headers.items() if k.lower() in _PASSED_HEADERS}
+        if embedded and r.status_code == 200:
+            body = body.replace(b"<head>", b"<head>\n" + EMBED_HEAD, 1)
+            passed.pop("content-encoding", None)
         # the relayed page may not be framed by a foreign page (its WebSocket carries the cookie)
         passed["x-frame-options"] = "SAMEORIGIN"
         return Response(body, status_code=r.status_code, headers=passed)
@@ -95,7 +119,7 @@ def make_router(scene: Any) -> APIRouter:
                                          WebSocketDisconnect, RuntimeError):  # fmt: skip
                     await t
             await up.close()
-            with contextlib.suppress(RuntimeError):  # already closed by the browser
+            with contextlib.suppress(RuntimeError, WebSocketDisconnect):  # closed by the browser already
                 await websocket.close()
 
     @router.websocket(PREFIX)

@@ -37,7 +37,9 @@ PATH_SCALE_M_PER_MM = 0.01  # path ×10
 DEPTH_SCALE_M_PER_MM = 0.1  # depth ×100: the 0.2 mm steps of a_p become 2 cm
 FORCE_SCALE_M_PER_N = 0.012  # force arrow length per newton of mean force
 FORCE_ARROW_MAX_M = 0.45  # a spike or a fault must not draw an arrow across the whole scene
-DEFAULT_RATE_HZ = 30.0
+# the scene's update rate: viser's page renders a frame for every update it receives, and a browser
+# without a GPU (software WebGL) pays for each frame in CPU the loop on the same machine may need
+DEFAULT_RATE_HZ = 10.0
 
 SLIDE_HALF_WIDTH_M = 0.06  # half of the slide's extent in y (the gap direction)
 SLIDE_HALF_DEPTH_M = 0.06  # half of its extent in x

@@ -2,9 +2,9 @@
 how close it is to its travel limits, and what the tool is doing. What is drawn is computed in
 :mod:`app.scene.view`; this module owns the viser server and its handles.
 
-Threading. :class:`SlideScene` owns one updater thread that, about 30 times a second, reads the newest
-snapshot from ``state_fn`` (the live loop's latest state, never per control step), and — only while a
-browser is connected, and only when something visible changed — applies it in one short
+Threading. :class:`SlideScene` owns one updater thread that, ``rate_hz`` times a second (default 10),
+reads the newest snapshot from ``state_fn`` (the live loop's latest state, never per control step),
+and — only while a browser is connected, and only what visibly changed — applies it in one short
 ``server.atomic()`` block. Viser runs its own server thread; handle assignments queue messages to it.
 
 Starting it from the service (``millforce serve``)::
@@ -71,6 +71,18 @@ from controller import Scenario, builtin_names, load_scenario
 
 log = logging.getLogger(__name__)
 
+SAME_M = 1e-4  # a float property that moved less than this (scene m) is not sent again
+_UNSENT = object()
+
+
+def _same(a: Any, b: Any) -> bool:
+    """Equal, or nested floats all within SAME_M of each other (colours and texts compare exactly)."""
+    if isinstance(a, float) and isinstance(b, float):
+        return abs(a - b) <= SAME_M
+    if isinstance(a, tuple) and isinstance(b, tuple):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
+    return bool(a == b)
+
 
 
 
@@ -126,6 +138,7 @@ class SlideScene:
         self._thread: threading.Thread | None = None
         self._part_key: tuple[str, float] | None = None
         self._x_start_mm = 0.0
+        self._sent: dict[tuple[str, str], Any] = {}  # (handle key, attribute) → the value last sent
         self._build(exaggeration)
 
     # -- addresses ---------------------------------------------------------------------------------
@@ -285,48 +298,49 @@ class SlideScene:
             self.updates_applied += 1
             return True
 
+    def _set(self, key: str, attr: str, value: Any) -> None:
+        """Assign ``handles[key].attr = value`` unless the browser has it already: every assignment is a
+        message that viser encodes and every browser renders a frame for. Floats count as unchanged
+        within SAME_M (0.1 mm in the scene: far below a pixel at any view the dashboard shows)."""
+        was = self._sent.get((key, attr), _UNSENT)
+        if was is not _UNSENT and _same(was, value):
+            return
+        setattr(self.handles[key], attr, np.asarray(value, np.float32) if attr == "points" else value)
+        self._sent[(key, attr)] = value
+
     def _apply(self, v: SceneView) -> None:
-        h = self.handles
         zc = (SLIDE_Z_LO_M + SLIDE_Z_HI_M) / 2
-        h["slide"].position = (0.0, v.slide_y_m, 0.0)
-        h["slide/body"].color = v.slide_rgb
-        h["ghost"].position = (0.0, v.ghost_y_m, zc)
+        put = self._set
+        put("slide", "position", (0.0, v.slide_y_m, 0.0))
+        put("slide/body", "color", v.slide_rgb)
+        put("ghost", "position", (0.0, v.ghost_y_m, zc))
         for m, gap, rgb in zip(MAGNETS, v.gaps_um, v.gap_colours, strict=True):
             gap_m = exaggerated_m(gap, v.exaggeration)
             face = v.slide_y_m + m.side * SLIDE_HALF_WIDTH_M  # the slide's face towards this magnet
-            h[f"magnet/{m.name}"].position = (m.x_m, m.side * v.magnet_y_m, m.z_m)
-            h[f"magnet/{m.name}"].color = rgb
-            gap_box = h[f"gap/{m.name}"]
-            gap_box.position = (m.x_m, face + m.side * gap_m / 2, m.z_m)
-            gap_box.dimensions = (MAGNET_SIZE_M[0], max(gap_m, 1e-4), MAGNET_SIZE_M[2])
-            gap_box.color = rgb
+            put(f"magnet/{m.name}", "position", (m.x_m, m.side * v.magnet_y_m, m.z_m))
+            put(f"magnet/{m.name}", "color", rgb)
+            put(f"gap/{m.name}", "position", (m.x_m, face + m.side * gap_m / 2, m.z_m))
+            put(f"gap/{m.name}", "dimensions", (MAGNET_SIZE_M[0], max(gap_m, 1e-4), MAGNET_SIZE_M[2]))
+            put(f"gap/{m.name}", "color", rgb)
         for s, tag in ((1, "+y"), (-1, "-y")):
-            h[f"wall/{tag}"].position = (0.0, s * v.wall_y_m, zc)
-            h[f"envelope/{tag}"].position = (0.0, s * v.envelope_y_m, zc)
-            h[f"envelope/{tag}"].color = v.envelope_rgb
+            put(f"wall/{tag}", "position", (0.0, s * v.wall_y_m, zc))
+            put(f"envelope/{tag}", "position", (0.0, s * v.envelope_y_m, zc))
+            put(f"envelope/{tag}", "color", v.envelope_rgb)
         fz = self._force_z_m
-        h["force"].points = np.array([[[0.0, 0.0, fz], [0.0, -v.force_len_m, fz]]], np.float32)
-        h["reference"].points = np.array([[[0.0, 0.0, fz + 0.025], [0.0, -v.reference_len_m, fz + 0.025]]],
-                                         np.float32)  # fmt: skip
-        h["table"].position = (v.table_x_m, 0.0, 0.0)
-        trail = h["trail"]
-        trail.dimensions = (max(v.trail_len_m, 1e-4), 0.006, 0.006)
+        put("force", "points", (((0.0, 0.0, fz), (0.0, -v.force_len_m, fz)),))
+        put("reference", "points", (((0.0, 0.0, fz + 0.025), (0.0, -v.reference_len_m, fz + 0.025)),))
+        put("table", "position", (v.table_x_m, 0.0, 0.0))
+        put("trail", "dimensions", (max(v.trail_len_m, 1e-4), 0.006, 0.006))
         # the trail runs from the part's start to the present path position (part-local coordinates)
-        trail.position = (-v.table_x_m - v.trail_len_m / 2, 0.0, TOOL_TIP_Z_M)
-        last = {s.key: s for s in label_specs(self.last_view)} if self.last_view is not None else {}
-        for spec in label_specs(v):  # only what changed: each assignment is a message to every browser
-            was = last.get(spec.key)
-            lbl = h[spec.key]
-            if was is None or was.text != spec.text:
-                lbl.text = spec.text
-            if was is None or was.position != spec.position:
-                lbl.position = spec.position
-            if was is None or was.visible != spec.visible:
-                lbl.visible = spec.visible  # a label with nothing to say (no alarm) is not drawn at all
+        put("trail", "position", (-v.table_x_m - v.trail_len_m / 2, 0.0, TOOL_TIP_Z_M))
+        for spec in label_specs(v):
+            put(spec.key, "text", spec.text)
+            put(spec.key, "position", spec.position)
+            put(spec.key, "visible", spec.visible)  # a label with nothing to say (no alarm) is not drawn
 
     # -- the updater thread ------------------------------------------------------------------------
     def start(self) -> None:
-        """Start the ~30 Hz updater thread (idempotent)."""
+        """Start the updater thread (idempotent)."""
         if self._thread is not None and self._thread.is_alive():
             return
         self._stop.clear()

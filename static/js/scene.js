@@ -29,7 +29,8 @@ export async function loadScene() {
     const fr = document.createElement('iframe');
     fr.id = 'scene-frame';
     fr.title = '3D scene (viser): machine, slide and tool';
-    fr.src = withToken(sc.url);
+    // embedded=1: the relay keeps viser's desktop layout in this narrow frame (its panel a strip at the edge)
+    fr.src = withToken(sc.url + (sc.url.includes('?') ? '&' : '?') + 'embedded=1');
     fr.setAttribute('allow', 'fullscreen');
     box.appendChild(fr);
     ph.hidden = true;

@@ -240,7 +240,7 @@ def test_updates_are_coalesced(server: viser.ViserServer) -> None:
     assert sc.update_once(dict(snap, slide_um=21.0)) is True
 
 
-def test_thread_idles_without_clients_and_runs_at_about_30_hz_with_one(server: viser.ViserServer) -> None:
+def test_thread_idles_without_clients_and_runs_at_its_rate_with_one(server: viser.ViserServer) -> None:
     calls = [0]
     snap = demo_snapshot()
 
@@ -261,8 +261,9 @@ def test_thread_idles_without_clients_and_runs_at_about_30_hz_with_one(server: v
             c0, t0 = calls[0], time.monotonic()
             time.sleep(1.0)
             rate = (calls[0] - c0) / (time.monotonic() - t0)
-        assert 10.0 <= rate <= 35.0, rate  # ~30 Hz; a loaded 2-core machine may lose some ticks
-        assert sc.updates_applied >= 10
+        hz = view.DEFAULT_RATE_HZ
+        assert hz / 3 <= rate <= hz * 1.2, rate  # a loaded 2-core machine may lose some ticks
+        assert sc.updates_applied >= hz / 3  # every state differed: each read was applied
     finally:
         sc.stop()
     assert sc._thread is None
@@ -288,3 +289,34 @@ def test_port_is_read_back_when_busy() -> None:
 def test_needs_a_state_fn(server: viser.ViserServer) -> None:
     with pytest.raises(ValueError, match="state_fn"):
         viser_scene.SlideScene(server)
+
+
+def record_assignments(handle: Any, key: str, log: list[str]) -> None:
+    """Log "key.attr" for every later assignment to ``handle`` (a subclass of its own class, so viser's
+    classes stay as they are)."""
+    cls = type(handle)
+
+    def setattr_logged(self: Any, name: str, value: Any) -> None:
+        log.append(f"{key}.{name}")
+        cls.__setattr__(self, name, value)
+
+    handle.__class__ = type(cls.__name__, (cls,), {"__setattr__": setattr_logged})
+
+
+def test_only_what_changed_is_sent_again(server: viser.ViserServer) -> None:
+    snap = demo_snapshot(slide_um=20.0, command_um=20.0)
+    sc = viser_scene.SlideScene(server, lambda: snap)
+    sc.update_once()
+    h = sc.handles
+    sent: list[str] = []
+    for key in ("slide", "ghost", "label/slide", "label/force"):
+        record_assignments(h[key], key, sent)
+    # 0.004 µm further: the slide moves 4e-7 m in the scene (under SAME_M) and its label still reads +20.0
+    assert sc.update_once(dict(snap, slide_um=20.004, force_n=9.0)) is True
+    assert sent == ["label/force.text"]
+    assert h["label/force"].text.startswith("F 9.00 N")
+    assert y_of(h["slide"]) == pytest.approx(20e-6 * K)
+    sent.clear()
+    sc.update_once(dict(snap, slide_um=25.0, force_n=9.0))  # 5 µm: 0.5 mm in the scene
+    assert "slide.position" in sent and "label/slide.text" in sent and "label/force.text" not in sent
+    assert y_of(h["slide"]) == pytest.approx(25e-6 * K)
