@@ -41,7 +41,9 @@ function renderStatusBar(st) {
   hEl.textContent = `${fmt(h.rtf, 2)}× / ${speed} · p99 ${fmt(h.lateness_p99_ms, 1)} ms · ${h.overruns ?? '—'} ovr`;
   hEl.style.color = lagging ? C('--warn') : '';
   hEl.title = `real-time factor ${fmt(h.rtf, 3)} (requested ${speed}); tick lateness p50 ${fmt(h.lateness_p50_ms, 2)} ms, ` +
-    `p99 ${fmt(h.lateness_p99_ms, 2)} ms; overruns ${h.overruns ?? '—'}` + lastOverrun(h.last_overruns) +
+    `p99 ${fmt(h.lateness_p99_ms, 2)} ms; overruns ${h.overruns ?? '—'} ("ovr": ticks of the loop, each 10 ms of ` +
+    'machine time, that woke more than one tick late, since the start; the samples due are caught up unless ' +
+    'the loop fell more than 100 ms behind)' + lastOverrun(h.last_overruns) +
     (lagging ? ' — the loop is not keeping up' : '');
 }
 

@@ -350,7 +350,7 @@ def test_an_overrun_shows_in_the_health_tooltip(dash: Dash) -> None:
         e = h["last_overruns"][-1]
         t = page.get_attribute("#st-health", "title") or ""
         want = f"last {e['late_ms']:.1f} ms late at t = {e['t_s']:.2f} s"
-        return t if want in t and f"overruns {h['overruns']}" in t else ""
+        return t if want in t and f"overruns {h['overruns']}" in t and '"ovr": ticks' in t else ""
 
     wait_for(tooltip_shows_the_latest, 5, "the latest overrun in the health tooltip")
     # the lagging-loop alarm in the banner names its kind once, not before every part of its message

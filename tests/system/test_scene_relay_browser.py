@@ -1,7 +1,7 @@
 """The 3D scene through the main port in a real browser (headless Chromium, software WebGL): the page
 the dashboard frames (``/viser/?embedded=1``) at the frame's size keeps the view free of viser's panel,
-and with tokens set (the server configured as beyond loopback, bound to 127.0.0.1) the relayed scene
-needs a token, and with one it connects to viser and draws.
+with tokens set (the server configured as beyond loopback, bound to 127.0.0.1) the relayed scene
+needs a token, and with one it connects to viser and draws; and the dashboard's login.
 
 Skipped only when /usr/bin/chromium is missing and MILLFORCE_REQUIRE_BROWSER is unset (set, it fails).
 """
@@ -114,5 +114,28 @@ def test_scene_through_the_relay_needs_a_token_and_draws_with_one(browser: Any, 
         wait_for_client(scene)  # viser's own WebSocket, authorised by the cookie the page load set
         std, green, warm = drawn(page, tmp_path / "relayed.png")
         assert std > 10 and green > 40 and warm > 20, f"scene not drawn, see {tmp_path / 'relayed.png'}"
+    finally:
+        server.stop()
+
+
+def test_dashboard_login_keeps_the_token_for_the_tab(browser: Any) -> None:
+    """Beyond loopback the page asks for a token, keeps it in sessionStorage and reads with it."""
+    server, _ = serve(token=OPERATOR, viewer_token=VIEWER)
+    try:
+        page = browser.new_page(viewport={"width": 1280, "height": 800})
+        page.goto(server.url + "/?scene=off", timeout=60_000)
+        page.locator("#login").wait_for(state="visible", timeout=60_000)
+        page.fill("#login-token", "wrong")
+        page.click("#login button")
+        page.wait_for_function("document.getElementById('login-msg').textContent.length > 0", timeout=30_000)
+        assert page.locator("#login").is_visible()
+        page.fill("#login-token", VIEWER)
+        page.click("#login button")
+        page.locator("#login").wait_for(state="hidden", timeout=30_000)
+        page.wait_for_function("document.getElementById('st-run').textContent === 'running'", timeout=60_000)
+        assert page.evaluate("sessionStorage.getItem('millforce_token')") == VIEWER
+        # the telemetry WebSocket carries it too: the link goes live
+        page.wait_for_function("document.getElementById('st-conn').textContent.includes('websocket')",
+                               timeout=60_000)  # fmt: skip
     finally:
         server.stop()
