@@ -2,9 +2,9 @@
 how close it is to its travel limits, and what the tool is doing. What is drawn is computed in
 :mod:`app.scene.view`; this module owns the viser server and its handles.
 
-Threading. :class:`SlideScene` owns one updater thread that, about 30 times a second, reads the newest
-snapshot from ``state_fn`` (the live loop's latest state, never per control step), and — only while a
-browser is connected, and only when something visible changed — applies it in one short
+Threading. :class:`SlideScene` owns one updater thread that, ``rate_hz`` times a second (default 10),
+reads the newest snapshot from ``state_fn`` (the live loop's latest state, never per control step),
+and — only while a browser is connected, and only what visibly changed — applies it in one short
 ``server.atomic()`` block. Viser runs its own server thread; handle assignments queue messages to it.
 
 Starting it from the service (``millforce serve``)::
@@ -36,6 +36,11 @@ import numpy as np
 import viser
 
 from app.scene.view import (
+    AXES_LENGTH_M,
+    AXES_ORIGIN_M,
+    CAMERA_LOOK_AT,
+    CAMERA_POSITION,
+    CAMERA_UP,
     DEFAULT_EXAGGERATION,
     DEFAULT_RATE_HZ,
     ENVELOPE_OK,
@@ -59,11 +64,24 @@ from app.scene.view import (
     SceneView,
     compute_view,
     exaggerated_m,
+    label_specs,
     snapshot_number,
 )
 from controller import Scenario, builtin_names, load_scenario
 
 log = logging.getLogger(__name__)
+
+SAME_M = 1e-4  # a float property that moved less than this (scene m) is not sent again
+_UNSENT = object()
+
+
+def _same(a: Any, b: Any) -> bool:
+    """Equal, or nested floats all within SAME_M of each other (colours and texts compare exactly)."""
+    if isinstance(a, float) and isinstance(b, float):
+        return abs(a - b) <= SAME_M
+    if isinstance(a, tuple) and isinstance(b, tuple):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
+    return bool(a == b)
 
 
 
@@ -84,9 +102,10 @@ class SlideScene:
     returns None the part is drawn flat from the snapshot's ap_mm / ae_mm.
     rate_hz: update rate of the scene (the loop's own rate does not matter: latest state wins).
 
-    ``handles`` maps names to viser handles (slide, ghost, magnet/Y+1, gap/Y+1, label/gap/Y+1, wall/+y,
-    envelope/+y, force, reference, table, part, trail, label/status, label/force, label/mode,
-    label/slide, label/cut, label/scale, label/envelope) so tests can read positions, colours and texts.
+    ``handles`` maps names to viser handles (slide, ghost, magnet/Y+1, gap/Y+1, wall/+y, envelope/+y,
+    force, reference, table, part, trail, and the labels of :func:`app.scene.view.label_specs`:
+    label/status, label/alarm, label/mode, label/slide, label/force, label/gap/+y, label/gap/-y, …) so
+    tests can read positions, colours and texts.
     """
 
     def __init__(
@@ -119,6 +138,7 @@ class SlideScene:
         self._thread: threading.Thread | None = None
         self._part_key: tuple[str, float] | None = None
         self._x_start_mm = 0.0
+        self._sent: dict[tuple[str, str], Any] = {}  # (handle key, attribute) → the value last sent
         self._build(exaggeration)
 
     # -- addresses ---------------------------------------------------------------------------------
@@ -139,21 +159,18 @@ class SlideScene:
     def _build(self, exaggeration: float) -> None:
         sc = self.server.scene
         h = self.handles
-        # the dashboard embeds the scene in a small iframe: a small panel docked at the right edge (the
-        # user can collapse it) leaves the view free. viser ≥ 1.1 docks through main_panel; before, the
-        # same came from control_layout="collapsible", which 1.1 deprecates.
+        # the dashboard embeds the scene in a small iframe: the panel (one slider) starts minimised to a
+        # strip at the right edge, leaving the whole view to the scene; a click expands it. viser ≥ 1.1
+        # docks and minimises through main_panel; before, control_layout="collapsible" came closest.
         gui = self.server.gui
         docks = hasattr(type(gui), "main_panel")
         gui.configure_theme(control_layout="floating" if docks else "collapsible", control_width="small",
                             dark_mode=True, show_share_button=False)  # fmt: skip
         if docks:
             gui.main_panel.dock_right()
+            gui.main_panel.minimize()
         cam = self.server.initial_camera
-        # from the front (+x), a little to the −y side and above: y (the gap direction) runs across the
-        # screen, so the two rows of gaps sit left and right of the slide
-        cam.position = (1.35, -0.45, 0.95)
-        cam.look_at = (0.0, 0.04, 0.5)
-        cam.up = (0.0, 0.0, 1.0)
+        cam.position, cam.look_at, cam.up = CAMERA_POSITION, CAMERA_LOOK_AT, CAMERA_UP
 
         lo, hi = EXAGGERATION_RANGE
         h["gui/exaggeration"] = self.server.gui.add_slider(
@@ -165,19 +182,13 @@ class SlideScene:
         sc.add_light_directional("/light/key", intensity=1.6, position=(1.5, -1.0, 2.0))
         sc.add_grid("/floor", width=2.0, height=2.0, cell_size=0.1, section_size=0.5,
                     position=(0.0, 0.0, -0.06))  # fmt: skip
-        # the machine's axes: X (path, the table moves), Y (width of cut, + towards the material), Z (spindle)
-        sc.add_frame("/axes", axes_length=0.18, axes_radius=0.006, position=(-0.75, -0.45, -0.05))
-        for name, pos in (("X path", (-0.55, -0.45, -0.05)), ("+Y towards material", (-0.75, -0.25, -0.05)),
-                          ("Z spindle", (-0.75, -0.45, 0.15))):  # fmt: skip
-            sc.add_label(f"/axes/label/{name}", name, position=pos, font_screen_scale=0.8)
+        sc.add_frame("/axes", axes_length=AXES_LENGTH_M, axes_radius=0.006, position=AXES_ORIGIN_M)
         for s in (-1, 1):  # X rails under the table, Y rails above the guide carrying the Z housing
             sc.add_box(f"/rail/x{s:+d}", color=(90, 95, 105), dimensions=(1.9, 0.04, 0.03),
                        position=(0.0, 0.1 + s * 0.2, -0.045))  # fmt: skip
             sc.add_box(f"/rail/y{s:+d}", color=(90, 95, 105), dimensions=(0.04, 1.2, 0.04),
                        position=(s * 0.16, 0.0, 1.21))  # fmt: skip
         sc.add_box("/carriage/y", color=(110, 115, 125), dimensions=(0.40, 0.36, 0.06), position=(0, 0, 1.15))
-        sc.add_label("/carriage/y/label", "Y carriage (Z-axis housing)", position=(0.0, -0.2, 0.05),
-                     font_screen_scale=0.7)  # fmt: skip
 
         # the slide assembly moves as one node: body, spindle, tool and force arrows are its children
         h["slide"] = sc.add_frame("/slide", show_axes=False)
@@ -199,19 +210,12 @@ class SlideScene:
             dimensions=(2 * SLIDE_HALF_DEPTH_M + 0.004, 2 * SLIDE_HALF_WIDTH_M,
                         SLIDE_Z_HI_M - SLIDE_Z_LO_M + 0.004),
         )  # fmt: skip
-        h["label/ghost"] = sc.add_label("/ghost/label", "commanded", font_screen_scale=0.7,
-                                        position=(0.0, 0.0, SLIDE_Z_HI_M - zc + 0.03),
-                                        anchor="bottom-center")  # fmt: skip
 
         for m in MAGNETS:
             h[f"magnet/{m.name}"] = sc.add_box(f"/magnet/{m.name}", color=GREEN, dimensions=MAGNET_SIZE_M)
             h[f"gap/{m.name}"] = sc.add_box(
                 f"/gap/{m.name}", color=GREEN, opacity=0.45, cast_shadow=False,
                 dimensions=(MAGNET_SIZE_M[0], 0.01, MAGNET_SIZE_M[2]),
-            )  # fmt: skip
-            h[f"label/gap/{m.name}"] = sc.add_label(
-                f"/label/gap/{m.name}", m.name, font_screen_scale=0.65,
-                anchor="center-left" if m.side > 0 else "center-right",
             )  # fmt: skip
         wall_dims = (2 * SLIDE_HALF_DEPTH_M + 0.04, 0.002, SLIDE_Z_HI_M - SLIDE_Z_LO_M + 0.06)
         env_dims = (2 * SLIDE_HALF_DEPTH_M + 0.02, 0.002, SLIDE_Z_HI_M - SLIDE_Z_LO_M + 0.03)
@@ -235,19 +239,13 @@ class SlideScene:
         h["table"] = sc.add_frame("/table", show_axes=False)
         h["trail"] = sc.add_box("/table/trail", color=(235, 110, 30), dimensions=(0.001, 0.006, 0.006))
 
-        zt = SLIDE_Z_HI_M + 0.22
-        h["label/status"] = sc.add_label("/label/status", "starting", position=(0.0, 0.0, zt + 0.08),
-                                         font_screen_scale=1.4, anchor="bottom-center")  # fmt: skip
-        h["label/mode"] = sc.add_label("/label/mode", "mode", position=(0.0, 0.0, zt), anchor="bottom-center")
-        h["label/slide"] = sc.add_label("/label/slide", "slide", position=(0.0, 0.0, zt - 0.06),
-                                        anchor="bottom-center")  # fmt: skip
-        h["label/scale"] = sc.add_label("/label/scale", "air gap", position=(0.0, 0.0, SLIDE_Z_LO_M - 0.03),
-                                        font_screen_scale=0.8, anchor="top-center")  # fmt: skip
-        h["label/envelope"] = sc.add_label("/label/envelope", "travel", font_screen_scale=0.7,
-                                           anchor="bottom-left")  # fmt: skip
-        h["label/force"] = sc.add_label("/slide/force_label", "F", position=(0.0, -0.05, fz + 0.04),
-                                        anchor="bottom-right")  # fmt: skip
-        h["label/cut"] = sc.add_label("/label/cut", "x", position=(0.0, 0.0, -0.04), anchor="top-center")
+        # every label stands at its world position in one flat group (view.label_specs places them so
+        # that none overlaps another at the default camera); texts and positions follow each update
+        start = compute_view({}, exaggeration)
+        for spec in label_specs(start):
+            h[spec.key] = sc.add_label("/" + spec.key, spec.text, position=spec.position,
+                                       font_screen_scale=spec.font_screen_scale, anchor=spec.anchor,
+                                       visible=spec.visible)  # type: ignore[arg-type]  # fmt: skip
 
     def _ensure_part(self, scenario: str, snap: Mapping[str, Any], k: float) -> None:
         """(Re)build the workpiece mesh when the scenario or the exaggeration changes (its wall depends
@@ -300,50 +298,49 @@ class SlideScene:
             self.updates_applied += 1
             return True
 
+    def _set(self, key: str, attr: str, value: Any) -> None:
+        """Assign ``handles[key].attr = value`` unless the browser has it already: every assignment is a
+        message that viser encodes and every browser renders a frame for. Floats count as unchanged
+        within SAME_M (0.1 mm in the scene: far below a pixel at any view the dashboard shows)."""
+        was = self._sent.get((key, attr), _UNSENT)
+        if was is not _UNSENT and _same(was, value):
+            return
+        setattr(self.handles[key], attr, np.asarray(value, np.float32) if attr == "points" else value)
+        self._sent[(key, attr)] = value
+
     def _apply(self, v: SceneView) -> None:
-        h = self.handles
         zc = (SLIDE_Z_LO_M + SLIDE_Z_HI_M) / 2
-        h["slide"].position = (0.0, v.slide_y_m, 0.0)
-        h["slide/body"].color = v.slide_rgb
-        h["ghost"].position = (0.0, v.ghost_y_m, zc)
-        for m, gap, rgb, text in zip(MAGNETS, v.gaps_um, v.gap_colours, v.gap_texts, strict=True):
+        put = self._set
+        put("slide", "position", (0.0, v.slide_y_m, 0.0))
+        put("slide/body", "color", v.slide_rgb)
+        put("ghost", "position", (0.0, v.ghost_y_m, zc))
+        for m, gap, rgb in zip(MAGNETS, v.gaps_um, v.gap_colours, strict=True):
             gap_m = exaggerated_m(gap, v.exaggeration)
             face = v.slide_y_m + m.side * SLIDE_HALF_WIDTH_M  # the slide's face towards this magnet
-            h[f"magnet/{m.name}"].position = (m.x_m, m.side * v.magnet_y_m, m.z_m)
-            h[f"magnet/{m.name}"].color = rgb
-            gap_box = h[f"gap/{m.name}"]
-            gap_box.position = (m.x_m, face + m.side * gap_m / 2, m.z_m)
-            gap_box.dimensions = (MAGNET_SIZE_M[0], max(gap_m, 1e-4), MAGNET_SIZE_M[2])
-            gap_box.color = rgb
-            lbl = h[f"label/gap/{m.name}"]
-            # front and back magnets share y and z: lift the back label so the two texts never overlap
-            lbl.position = (m.x_m, m.side * (v.magnet_y_m + MAGNET_SIZE_M[1]), m.z_m + m.x_m)
-            lbl.text = text
+            put(f"magnet/{m.name}", "position", (m.x_m, m.side * v.magnet_y_m, m.z_m))
+            put(f"magnet/{m.name}", "color", rgb)
+            put(f"gap/{m.name}", "position", (m.x_m, face + m.side * gap_m / 2, m.z_m))
+            put(f"gap/{m.name}", "dimensions", (MAGNET_SIZE_M[0], max(gap_m, 1e-4), MAGNET_SIZE_M[2]))
+            put(f"gap/{m.name}", "color", rgb)
         for s, tag in ((1, "+y"), (-1, "-y")):
-            h[f"wall/{tag}"].position = (0.0, s * v.wall_y_m, zc)
-            h[f"envelope/{tag}"].position = (0.0, s * v.envelope_y_m, zc)
-            h[f"envelope/{tag}"].color = v.envelope_rgb
-        h["label/envelope"].position = (SLIDE_HALF_DEPTH_M, v.envelope_y_m, SLIDE_Z_HI_M + 0.02)
-        h["label/envelope"].text = v.envelope_text
+            put(f"wall/{tag}", "position", (0.0, s * v.wall_y_m, zc))
+            put(f"envelope/{tag}", "position", (0.0, s * v.envelope_y_m, zc))
+            put(f"envelope/{tag}", "color", v.envelope_rgb)
         fz = self._force_z_m
-        h["force"].points = np.array([[[0.0, 0.0, fz], [0.0, -v.force_len_m, fz]]], np.float32)
-        h["reference"].points = np.array([[[0.0, 0.0, fz + 0.025], [0.0, -v.reference_len_m, fz + 0.025]]],
-                                         np.float32)  # fmt: skip
-        h["table"].position = (v.table_x_m, 0.0, 0.0)
-        trail = h["trail"]
-        trail.dimensions = (max(v.trail_len_m, 1e-4), 0.006, 0.006)
+        put("force", "points", (((0.0, 0.0, fz), (0.0, -v.force_len_m, fz)),))
+        put("reference", "points", (((0.0, 0.0, fz + 0.025), (0.0, -v.reference_len_m, fz + 0.025)),))
+        put("table", "position", (v.table_x_m, 0.0, 0.0))
+        put("trail", "dimensions", (max(v.trail_len_m, 1e-4), 0.006, 0.006))
         # the trail runs from the part's start to the present path position (part-local coordinates)
-        trail.position = (-v.table_x_m - v.trail_len_m / 2, 0.0, TOOL_TIP_Z_M)
-        h["label/status"].text = v.status
-        h["label/mode"].text = v.mode_text
-        h["label/slide"].text = v.slide_text
-        h["label/force"].text = v.force_text
-        h["label/cut"].text = v.cut_text
-        h["label/scale"].text = v.scale_text
+        put("trail", "position", (-v.table_x_m - v.trail_len_m / 2, 0.0, TOOL_TIP_Z_M))
+        for spec in label_specs(v):
+            put(spec.key, "text", spec.text)
+            put(spec.key, "position", spec.position)
+            put(spec.key, "visible", spec.visible)  # a label with nothing to say (no alarm) is not drawn
 
     # -- the updater thread ------------------------------------------------------------------------
     def start(self) -> None:
-        """Start the ~30 Hz updater thread (idempotent)."""
+        """Start the updater thread (idempotent)."""
         if self._thread is not None and self._thread.is_alive():
             return
         self._stop.clear()

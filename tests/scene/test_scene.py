@@ -134,9 +134,9 @@ def test_slide_at_plus_150(server: viser.ViserServer) -> None:
     assert y_of(h["ghost"]) == pytest.approx(160e-6 * K)
     wall = y_of(h["wall/+y"])
     assert wall == pytest.approx(view.SLIDE_HALF_WIDTH_M + 700e-6 * K)
+    assert h["label/gap/+y"].text == "Y+ gaps 550 µm" and h["label/gap/-y"].text == "Y− gaps 850 µm"
     for m in view.MAGNETS:
         expect_um = 700.0 - 150.0 if m.side > 0 else 700.0 + 150.0
-        assert h[f"label/gap/{m.name}"].text == f"{m.name} {expect_um:.0f} µm"
         gap = h[f"gap/{m.name}"]
         assert gap.dimensions[1] == pytest.approx(expect_um * 1e-6 * K)
         # the coloured gap fills exactly the space between the slide's face and the magnet's pole face
@@ -173,9 +173,8 @@ def test_real_simulator_at_the_limit_saturates(server: viser.ViserServer) -> Non
     assert "SATURATED" in h["label/status"].text
     assert tuple(h["envelope/+y"].color) == view.RED and tuple(h["envelope/-y"].color) == view.RED
     # the +y magnets at the critical gap 700 − 200 = 500 µm: red; the −y ones at 900 µm: green
+    assert h["label/gap/+y"].text == f"Y+ gaps {700.0 - snap['slide_um']:.0f} µm"
     for m in view.MAGNETS:
-        expect = 700.0 - m.side * snap["slide_um"]
-        assert h[f"label/gap/{m.name}"].text == f"{m.name} {expect:.0f} µm"
         assert tuple(h[f"magnet/{m.name}"].color) == (view.RED if m.side > 0 else view.GREEN)
     # the slide's +y face sits on the travel limit
     assert y_of(h["slide"]) + view.SLIDE_HALF_WIDTH_M == pytest.approx(y_of(h["envelope/+y"]), abs=1e-5)
@@ -187,16 +186,38 @@ def test_fault_tints_and_labels(server: viser.ViserServer) -> None:
     sc = viser_scene.SlideScene(server, lambda: snap)
     sc.update_once()
     h = sc.handles
-    assert h["label/status"].text == "FAULT — dynamometer dropout"
+    assert h["label/status"].text == "FAULT"
+    assert h["label/alarm"].text == "fault: dynamometer dropout" and h["label/alarm"].visible
     assert tuple(h["slide/body"].color) == view.SLIDE_FAULT
     assert h["label/force"].text.startswith("F — N")
     assert float(abs(h["force"].points[0, 1, 1] - h["force"].points[0, 0, 1])) == 0.0
     # −40 µm: the −y magnets close in (660 µm), the +y ones open (740 µm)
-    assert h["label/gap/Y-1"].text == "Y-1 660 µm" and h["label/gap/Y+1"].text == "Y+1 740 µm"
+    assert h["label/gap/-y"].text == "Y− gaps 660 µm" and h["label/gap/+y"].text == "Y+ gaps 740 µm"
     # clearing the fault restores the body colour
     snap2 = dict(snap, run="running", alarms=[])
     sc.update_once(snap2)
     assert tuple(h["slide/body"].color) == view.SLIDE_OK and h["label/status"].text == "running"
+    assert not h["label/alarm"].visible  # the alarm's label goes with the alarm
+
+
+def test_alarm_label_goes_when_acknowledged_or_inactive(server: viser.ViserServer) -> None:
+    lag = {"kind": "lagging_loop", "message": "104 ms of machine time dropped", "t_s": 3.0,
+           "acknowledged": False, "active": True}  # fmt: skip
+    snap = demo_snapshot(alarms=[lag])
+    sc = viser_scene.SlideScene(server, lambda: snap)
+    sc.update_once()
+    h = sc.handles
+    assert h["label/alarm"].visible
+    assert h["label/alarm"].text == "lagging_loop: 104 ms of machine time dropped"
+    sc.update_once(dict(snap, alarms=[dict(lag, acknowledged=True)]))
+    assert not h["label/alarm"].visible and h["label/status"].text == "running"
+    sc.update_once(snap)
+    assert h["label/alarm"].visible
+    sc.update_once(dict(snap, alarms=[dict(lag, active=False)]))
+    assert not h["label/alarm"].visible
+    # a long message is cut to one short line (the dashboard's banner shows it whole)
+    sc.update_once(dict(snap, alarms=[dict(lag, message="x" * 200)]))
+    assert len(h["label/alarm"].text) == view.ALARM_TEXT_MAX_CHARS and h["label/alarm"].text.endswith("…")
 
 
 def test_exaggeration_slider_rescales_and_relabels(server: viser.ViserServer) -> None:
@@ -219,7 +240,7 @@ def test_updates_are_coalesced(server: viser.ViserServer) -> None:
     assert sc.update_once(dict(snap, slide_um=21.0)) is True
 
 
-def test_thread_idles_without_clients_and_runs_at_about_30_hz_with_one(server: viser.ViserServer) -> None:
+def test_thread_idles_without_clients_and_runs_at_its_rate_with_one(server: viser.ViserServer) -> None:
     calls = [0]
     snap = demo_snapshot()
 
@@ -240,8 +261,9 @@ def test_thread_idles_without_clients_and_runs_at_about_30_hz_with_one(server: v
             c0, t0 = calls[0], time.monotonic()
             time.sleep(1.0)
             rate = (calls[0] - c0) / (time.monotonic() - t0)
-        assert 10.0 <= rate <= 35.0, rate  # ~30 Hz; a loaded 2-core machine may lose some ticks
-        assert sc.updates_applied >= 10
+        hz = view.DEFAULT_RATE_HZ
+        assert hz / 3 <= rate <= hz * 1.2, rate  # a loaded 2-core machine may lose some ticks
+        assert sc.updates_applied >= hz / 3  # every state differed: each read was applied
     finally:
         sc.stop()
     assert sc._thread is None
@@ -267,3 +289,34 @@ def test_port_is_read_back_when_busy() -> None:
 def test_needs_a_state_fn(server: viser.ViserServer) -> None:
     with pytest.raises(ValueError, match="state_fn"):
         viser_scene.SlideScene(server)
+
+
+def record_assignments(handle: Any, key: str, log: list[str]) -> None:
+    """Log "key.attr" for every later assignment to ``handle`` (a subclass of its own class, so viser's
+    classes stay as they are)."""
+    cls = type(handle)
+
+    def setattr_logged(self: Any, name: str, value: Any) -> None:
+        log.append(f"{key}.{name}")
+        cls.__setattr__(self, name, value)
+
+    handle.__class__ = type(cls.__name__, (cls,), {"__setattr__": setattr_logged})
+
+
+def test_only_what_changed_is_sent_again(server: viser.ViserServer) -> None:
+    snap = demo_snapshot(slide_um=20.0, command_um=20.0)
+    sc = viser_scene.SlideScene(server, lambda: snap)
+    sc.update_once()
+    h = sc.handles
+    sent: list[str] = []
+    for key in ("slide", "ghost", "label/slide", "label/force"):
+        record_assignments(h[key], key, sent)
+    # 0.004 µm further: the slide moves 4e-7 m in the scene (under SAME_M) and its label still reads +20.0
+    assert sc.update_once(dict(snap, slide_um=20.004, force_n=9.0)) is True
+    assert sent == ["label/force.text"]
+    assert h["label/force"].text.startswith("F 9.00 N")
+    assert y_of(h["slide"]) == pytest.approx(20e-6 * K)
+    sent.clear()
+    sc.update_once(dict(snap, slide_um=25.0, force_n=9.0))  # 5 µm: 0.5 mm in the scene
+    assert "slide.position" in sent and "label/slide.text" in sent and "label/force.text" not in sent
+    assert y_of(h["slide"]) == pytest.approx(25e-6 * K)
