@@ -6,26 +6,25 @@ Policy (docs/api.md, "Security"):
   needs the operator token (``--token`` or the environment variable ``MILLFORCE_TOKEN``); without one the
   CLI refuses to start (:func:`check_bind`).
 - **Two roles.** The *operator* token (``--token``) reads and writes; the optional *viewer* token
-  (``--viewer-token`` or ``MILLFORCE_VIEWER_TOKEN``) only reads. With a token set, every request to the
-  data — :data:`GUARDED_PREFIXES`: the REST API (state, telemetry, events, exports), the WebSockets and
-  the relayed 3D scene under ``/viser`` — needs one of the two; every *write* (any method other than GET,
-  HEAD, OPTIONS) needs the operator's. The page itself (HTML, scripts, styles, the API docs page) stays
-  open, so that a browser can show its login. A token is accepted as the header
-  ``Authorization: Bearer <token>``, as the query parameter ``?token=<token>`` (WebSockets and links,
-  since a browser cannot set headers on those) or as the cookie ``millforce_token``. A request that
-  carries a valid ``?token=`` gets that cookie set (HttpOnly, SameSite=Strict), which is how the relayed
-  scene's own WebSocket (opened by viser's page, which knows no token) is authorised.
-  Missing or wrong token: 401 with ``WWW-Authenticate: Bearer``; the viewer's token on a write: 403; a
-  WebSocket is refused before the handshake completes. Tokens are compared in constant time.
-- **CORS.** Same origin only, unless ``allowed_origins`` lists others. A preflight (OPTIONS with
-  ``Access-Control-Request-Method``) from a foreign origin gets 403; a write or a WebSocket whose
-  ``Origin`` header names a foreign origin gets 403 (against cross-site request forgery from a page the
-  operator happens to have open, which a token in a cookie would otherwise not stop). A foreign read gets
-  its answer without ``Access-Control-Allow-Origin``, so a foreign page cannot read it.
-- **Size.** A request body larger than ``max_body_bytes`` (default 64 KiB) gets 413, by its
-  Content-Length or, when it streams, as soon as the limit is passed.
-- **Errors.** Unhandled exceptions give a generic JSON 500 without a stack trace (installed only when
-  the app has no handler for ``Exception`` yet; app/api/errors.py has one).
+  (``--viewer-token`` or ``MILLFORCE_VIEWER_TOKEN``) only reads. With a token set, every request to the data
+  — :data:`GUARDED_PREFIXES`: the REST API (state, telemetry, events, exports), the WebSockets, the relayed
+  3D scene under ``/viser`` and the Prometheus ``/metrics`` — needs one of the two; every *write* (any
+  method other than GET, HEAD, OPTIONS) needs the operator's. The page itself (HTML, scripts, styles, the
+  API docs page) stays open, so that a browser can show its login. A token is accepted as the header
+  ``Authorization: Bearer <token>``, as the query parameter ``?token=<token>`` (WebSockets and links, since
+  a browser cannot set headers on those) or as the cookie ``millforce_token``. A request that carries a
+  valid ``?token=`` gets that cookie set (HttpOnly, SameSite=Strict), which is how the relayed scene's own
+  WebSocket (opened by viser's page, which knows no token) is authorised. Missing or wrong token: 401 with
+  ``WWW-Authenticate: Bearer``; the viewer's token on a write: 403; a WebSocket is refused before the
+  handshake completes. Tokens are compared in constant time. - **CORS.** Same origin only, unless
+  ``allowed_origins`` lists others. A preflight (OPTIONS with ``Access-Control-Request-Method``) from a
+  foreign origin gets 403; a write or a WebSocket whose ``Origin`` header names a foreign origin gets 403
+  (against cross-site request forgery from a page the operator happens to have open, which a token in a
+  cookie would otherwise not stop). A foreign read gets its answer without ``Access-Control-Allow-Origin``,
+  so a foreign page cannot read it. - **Size.** A request body larger than ``max_body_bytes`` (default 64
+  KiB) gets 413, by its Content-Length or, when it streams, as soon as the limit is passed. - **Errors.**
+  Unhandled exceptions give a generic JSON 500 without a stack trace (installed only when the app has no
+  handler for ``Exception`` yet; app/api/errors.py has one).
 
 Implemented as one pure ASGI middleware so that it sees WebSockets and streamed bodies as well.
 """
@@ -49,7 +48,7 @@ log = logging.getLogger("millforce.security")
 TOKEN_ENV = "MILLFORCE_TOKEN"
 VIEWER_TOKEN_ENV = "MILLFORCE_VIEWER_TOKEN"
 # the data behind the page: these need a token for reads too (when tokens are set)
-GUARDED_PREFIXES = ("/api", "/ws", "/viser")
+GUARDED_PREFIXES = ("/api", "/ws", "/viser", "/metrics")
 OPERATOR, VIEWER = "operator", "viewer"
 COOKIE = "millforce_token"
 MAX_BODY_BYTES = 64 * 1024

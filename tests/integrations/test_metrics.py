@@ -109,8 +109,11 @@ def test_websocket_clients_are_counted_while_open(metrics_server: Callable[..., 
 def test_metrics_follow_the_token_rules_of_the_api(metrics_server: Callable[..., Any]) -> None:
     srv, _ = metrics_server("demo", token="s3cret")
     with httpx.Client(base_url=srv.url) as http:
-        # a read, like /api/state: open without the token; a write needs it
-        assert http.get("/metrics").status_code == http.get("/api/state").status_code == 200
+        # a read, like /api/state: with a token set it needs one (the operator's here); a write too
+        assert http.get("/metrics").status_code == http.get("/api/state").status_code == 401
+        auth = {"Authorization": "Bearer s3cret"}
+        assert http.get("/metrics", headers=auth).status_code == 200
+        assert http.get("/api/state", headers=auth).status_code == 200
         assert http.post("/metrics").status_code == 401
-        foreign = http.get("/metrics", headers={"Origin": "http://evil.example"})
+        foreign = http.get("/metrics", headers={**auth, "Origin": "http://evil.example"})
         assert "access-control-allow-origin" not in foreign.headers
