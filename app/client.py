@@ -47,10 +47,14 @@ class Estimator(TypedDict):
 
 
 class Alarm(TypedDict, total=False):
+    id: int  # unique in one alarm list: the machine's 1, 2, …; the loop's from 1_000_000
     kind: str
+    severity: str  # "critical" | "warning" | "notice"
     message: str
     t_s: float
+    reaction: str
     acknowledged: bool
+    active: bool
 
 
 class State(TypedDict, total=False):
@@ -176,13 +180,16 @@ class MillforceClient:
         """{"ts_s": sample time (s), "channels": [{name, unit, dtype, no_value, label}, ...]}."""
         return self._json("GET", "/api/channels")
 
-    def events(self, since: int | None = None, limit: int | None = None) -> list[Event]:
-        """Events with ``id > since``, oldest first (the server returns at most ``limit``, default 1000)."""
-        return self.events_page(since, limit)["events"]
+    def events(self, since: int | None = None, limit: int | None = None,
+               order: str | None = None) -> list[Event]:  # fmt: skip
+        """Events with ``id > since``, oldest first; at most ``limit`` (default 1000) of them, the newest
+        (``order="oldest"``: the oldest, to page forward with ``since``)."""
+        return self.events_page(since, limit, order)["events"]
 
-    def events_page(self, since: int | None = None, limit: int | None = None) -> dict[str, Any]:
+    def events_page(self, since: int | None = None, limit: int | None = None,
+                    order: str | None = None) -> dict[str, Any]:  # fmt: skip
         """The whole ``GET /api/events`` answer (``events`` plus ``oldest_id``/``newest_id`` if served)."""
-        return self._json("GET", "/api/events", params={"since": since, "limit": limit})
+        return self._json("GET", "/api/events", params={"since": since, "limit": limit, "order": order})
 
     def scenarios(self) -> list[ScenarioInfo]:
         return self._json("GET", "/api/scenarios")["scenarios"]
@@ -222,6 +229,15 @@ class MillforceClient:
 
     def pause(self) -> State:
         return self.run("pause")
+
+    def acknowledge(self, ids: list[int] | None = None) -> State:
+        """Acknowledge the alarms ``ids`` (None: every alarm)."""
+        return self._json("POST", "/api/alarms/ack", json_body={} if ids is None else {"ids": ids})
+
+    def recover(self, mode: str) -> State:
+        """Resume the cut after a retract or feed hold with controller ``mode`` (409 while an alarm is
+        unacknowledged)."""
+        return self._json("POST", "/api/alarms/recover", json_body={"mode": mode})
 
     def resume(self) -> State:
         return self.run("resume")

@@ -3,13 +3,16 @@
     {"detail": [{"field": "wn_rad_s", "message": "must lie in [1, 500]", "allowed": "[1, 500]",
                  "loc": ["body", "wn_rad_s"], "type": "less_than_equal", "input": 900}]}
 
-422: validation (pydantic, or the core's TuningError / ScenarioError); 409: the command does not fit the
-run state; 503: the loop is not running or is overloaded; 500: a bug (no stack trace is sent).
+422: validation (pydantic, or the core's TuningError / ScenarioError / AlarmError), also for a number too
+long for Python's integer parser (it is out of every allowed range); 415: a body sent with a content type
+that is not JSON; 409: the command does not fit the run state; 503: the loop is not running or is
+overloaded; 500: a bug (no stack trace is sent).
 """
 
 from __future__ import annotations
 
 import functools
+import json
 import logging
 import math
 import typing
@@ -17,13 +20,14 @@ from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
-from pydantic import BaseModel
+from pydantic import BaseModel, ValidationError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from app.api.deps import JSONText
 from app.api.schemas import FIELD_RANGES, INTEGER_FIELDS
 from app.live.loop import LoopConflictError, LoopUnavailableError
 from controller import ScenarioError, TuningError
+from controller.simulator import AlarmError
 
 log = logging.getLogger("millforce.api")
 
@@ -121,16 +125,66 @@ def describe(err: dict[str, Any]) -> dict[str, Any]:
 
 
 @functools.lru_cache(maxsize=256)
-def _body_fields(endpoint: Any) -> list[str]:
-    """The field names of the endpoint's request-body model (for 'unknown field; allowed: …')."""
+def _body_model(endpoint: Any) -> type[BaseModel] | None:
+    """The endpoint's request-body model (an optional body's too), or None."""
     try:
         hints = typing.get_type_hints(endpoint)
     except Exception:
-        return []
+        return None
     for h in hints.values():
-        if isinstance(h, type) and issubclass(h, BaseModel):
-            return list(h.model_fields)
-    return []
+        for t in (h, *typing.get_args(h)):
+            if isinstance(t, type) and issubclass(t, BaseModel):
+                return t
+    return None
+
+
+def _body_fields(endpoint: Any) -> list[str]:
+    """The field names of the endpoint's request-body model (for 'unknown field; allowed: …')."""
+    model = _body_model(endpoint)
+    return list(model.model_fields) if model is not None else []
+
+
+def _is_json(content_type: str) -> bool:
+    main = content_type.split(";", 1)[0].strip().lower()
+    return main == "application/json" or (main.startswith("application/") and main.endswith("+json"))
+
+
+INT_DIGITS_MAX = 4300  # Python's limit for parsing an integer literal (sys.get_int_max_str_digits)
+
+
+def _long_number_errors(body: bytes, model: type[BaseModel] | None) -> list[dict[str, Any]]:
+    """The refusal of a body holding an integer literal longer than Python parses: the body read again
+    with such literals as ±inf and validated by the endpoint's model, so the field and its range are
+    named; an infinite input is reported as the literal's length."""
+    lengths: dict[float, int] = {}
+
+    def parse_int(text: str) -> float | int:
+        digits = len(text.lstrip("-"))
+        if digits <= INT_DIGITS_MAX:
+            return int(text)
+        v = float("-inf") if text.startswith("-") else float("inf")
+        lengths[v] = digits
+        return v
+
+    items: list[dict[str, Any]] = []
+    try:
+        obj = json.loads(body, parse_int=parse_int)
+        if model is not None:
+            model.model_validate(obj)
+    except ValidationError as exc:
+        items = [describe({**e, "loc": ("body", *e["loc"])}) for e in exc.errors()]
+    except ValueError:
+        items = []
+    for it in items:
+        v = it.get("input")
+        if isinstance(v, str) and v in ("inf", "-inf"):
+            it["input"] = f"a number of {lengths.get(float(v), INT_DIGITS_MAX + 1)} digits"
+            if it.get("allowed"):
+                it["message"] = f"must lie in {it['allowed']}"
+    if not items:
+        items = [{"field": "body", "message": f"holds a number of more than {INT_DIGITS_MAX} digits: "
+                  "outside every allowed range", "loc": ["body"], "type": "number_too_long"}]  # fmt: skip
+    return items
 
 
 def _tuning_message(exc: TuningError) -> str:
@@ -162,6 +216,12 @@ def install(app: FastAPI) -> None:
 
     @app.exception_handler(RequestValidationError)
     async def _validation(request: Request, exc: RequestValidationError) -> JSONText:
+        ctype = request.headers.get("content-type")
+        if ctype and not _is_json(ctype) and await request.body():  # FastAPI left the body unparsed
+            body = error_body("content-type", f"the body must be sent as JSON, not {ctype}",
+                              type_="unsupported_media_type", allowed="application/json", value=ctype)
+            body["detail"][0]["loc"] = ["header", "content-type"]
+            return JSONText(body, status_code=415)
         items = [describe(e) for e in exc.errors()]
         # an extra field: say which fields the endpoint does take
         known = _body_fields(request.scope.get("endpoint"))
@@ -174,6 +234,10 @@ def install(app: FastAPI) -> None:
     async def _tuning(request: Request, exc: TuningError) -> JSONText:
         return JSONText(error_body(exc.field, _tuning_message(exc), type_="tuning_error",
                                    allowed=exc.allowed, value=exc.value), status_code=422)  # fmt: skip
+
+    @app.exception_handler(AlarmError)
+    async def _alarm(request: Request, exc: AlarmError) -> JSONText:
+        return JSONText(error_body("ids", str(exc), type_="alarm_error"), status_code=422)
 
     @app.exception_handler(ScenarioError)
     async def _scenario(request: Request, exc: ScenarioError) -> JSONText:
@@ -189,6 +253,10 @@ def install(app: FastAPI) -> None:
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, exc: StarletteHTTPException) -> JSONText:
+        cause = exc.__cause__
+        if exc.status_code == 400 and isinstance(cause, ValueError) and "digits" in str(cause):
+            items = _long_number_errors(await request.body(), _body_model(request.scope.get("endpoint")))
+            return JSONText({"detail": items}, status_code=422)
         detail = exc.detail if isinstance(exc.detail, str) else "error"
         return JSONText({"detail": [{"field": None, "message": detail, "type": "http"}]},
                         status_code=exc.status_code, headers=getattr(exc, "headers", None))  # fmt: skip

@@ -6,7 +6,7 @@ from __future__ import annotations
 from fastapi import APIRouter
 
 from app.api.deps import JSONText, LoopDep
-from app.api.schemas import ControllerIn, RunIn, ScenarioIn, SetpointIn, SpeedIn, TuningIn
+from app.api.schemas import AckIn, ControllerIn, RecoverIn, RunIn, ScenarioIn, SetpointIn, SpeedIn, TuningIn
 from app.live.loop import resolve_scenario
 
 router = APIRouter(prefix="/api", tags=["control"])
@@ -29,10 +29,13 @@ def put_controller(body: ControllerIn, loop: LoopDep) -> JSONText:
 
 @router.put("/scenario", response_class=JSONText, summary="Switch scenario (built-in or inline)")
 def put_scenario(body: ScenarioIn, loop: LoopDep) -> JSONText:
-    """A new run from t = 0. The user's tuning and mode are kept except what the scenario sets itself."""
+    """A new run from t = 0 with the scenario's own tuning and mode (the product defaults for what it
+    does not set); with ``keep_tuning`` the present tuning and mode stay except what the scenario sets."""
     spec = body.name if body.name is not None else body.scenario
     assert spec is not None  # the schema requires one of them
     sc, explicit_tuning, explicit_mode = resolve_scenario(spec)
+    if not body.keep_tuning:
+        explicit_tuning, explicit_mode = None, True
     return JSONText(
         loop.set_scenario(sc, explicit_tuning=explicit_tuning, explicit_mode=explicit_mode, seed=body.seed)
     )
@@ -48,8 +51,16 @@ def put_speed(body: SpeedIn, loop: LoopDep) -> JSONText:
     return JSONText(loop.set_speed(body.factor))
 
 
-@router.post("/alarms/ack", response_class=JSONText, summary="Acknowledge every alarm")
-def post_alarms_ack(loop: LoopDep) -> JSONText:
-    """Latched alarms are acknowledged (an overload latch or a feed hold is released); a loop fault
-    stays active until ``reset``."""
-    return JSONText(loop.acknowledge_alarms())
+@router.post("/alarms/ack", response_class=JSONText, summary="Acknowledge alarms (by id, or all)")
+def post_alarms_ack(loop: LoopDep, body: AckIn | None = None) -> JSONText:
+    """The alarms ``ids`` (no body or no ``ids``: every alarm) are acknowledged (an overload latch or a
+    feed hold is released); a loop fault stays active until ``reset``. An unknown id: 422 naming it,
+    nothing acknowledged."""
+    return JSONText(loop.acknowledge_alarms(None if body is None else body.ids))
+
+
+@router.post("/alarms/recover", response_class=JSONText, summary="Resume the cut after an alarm")
+def post_alarms_recover(body: RecoverIn, loop: LoopDep) -> JSONText:
+    """After a retract or a feed hold: clears the injected faults and starts controller ``mode`` from
+    the present command. 409 (``alarms``) while any alarm is unacknowledged or the loop is in fault."""
+    return JSONText(loop.recover(body.mode.value))

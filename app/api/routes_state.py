@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Literal
 
 from fastapi import APIRouter, Query, Response
 
@@ -36,9 +36,13 @@ def get_channels(loop: LoopDep) -> JSONText:
 async def get_events(
     loop: LoopDep,
     since: Annotated[int, Query(ge=0, description="return events with id > since")] = 0,
-    limit: Annotated[int, Query(ge=1, le=10_000, description="at most this many (the oldest)")] = 1000,
+    limit: Annotated[int, Query(ge=1, le=10_000, description="at most this many (see order)")] = 1000,
+    order: Annotated[Literal["newest", "oldest"], Query(
+        description="which events a limit keeps: the newest (default) or the oldest after since")] = "newest",
 ) -> JSONText:
-    evs = loop.events(since, limit)
+    """Events with ``id > since``, always listed oldest first; when more than ``limit`` match, the
+    newest ``limit`` of them (``order=oldest``: the oldest, to page forward with ``since``)."""
+    evs = loop.events(since, limit, newest=order == "newest")
     oldest, newest = loop.event_ids
     return JSONText({"events": evs, "oldest_id": oldest, "newest_id": newest})
 

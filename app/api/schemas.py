@@ -115,12 +115,26 @@ class ScenarioIn(Strict):
     seed: Annotated[int, Field(ge=SEED_RANGE[0], le=SEED_RANGE[1], strict=True)] | None = Field(
         default=None, description="noise seed (default: keep the present one)"
     )
+    keep_tuning: bool = Field(default=False, strict=True, description=(
+        "keep the present tuning and mode except what the scenario sets (default: the scenario's own "
+        "tuning and mode, the product defaults for what it does not set)"))  # fmt: skip
 
     @model_validator(mode="after")
     def _one_of(self) -> ScenarioIn:
         if (self.name is None) == (self.scenario is None):
             raise ValueError("give exactly one of 'name' (built-in) and 'scenario' (an inline table)")
         return self
+
+
+class AckIn(Strict):
+    """The alarms to acknowledge, by the ids the state lists (machine and loop alarms alike)."""
+
+    ids: list[Annotated[int, Field(ge=0, strict=True)]] | None = Field(
+        default=None, max_length=1000, description="alarm ids (default: every alarm)")  # fmt: skip
+
+
+class RecoverIn(Strict):
+    mode: Mode = Field(description="the controller to resume with: " + ", ".join(MODES))
 
 
 class RunIn(Strict):

@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 
 from app.jsonvalues import jsonable
-from app.live.events import Alarm, EventLog
+from app.live.events import LOOP_ALARM_ID_BASE, Alarm, EventLog
 from app.live.health import HealthStats
 from app.live.priority import set_thread_priority
 from app.live.ring import STORED, Ring
@@ -61,6 +61,7 @@ from controller import (
 from controller.adaptive import AdaptiveController
 from controller.recording import N_CHANNELS, fill
 from controller.scenario import check_fault
+from controller.simulator import AlarmError
 from controller.tuning import TuningError, check_mode
 
 TICK_S = 0.01  # wall period of the paced loop
@@ -276,9 +277,11 @@ class LiveLoop:
         with self._alarm_lock:
             return [a.as_dict() for a in self._alarms]
 
-    def events(self, since: int = 0, limit: int | None = None) -> list[dict[str, Any]]:
-        """Events with ``id > since``, oldest first (at most ``limit``, the oldest of them)."""
-        return self.event_log.since(since, limit)
+    def events(self, since: int = 0, limit: int | None = None, *,
+               newest: bool = False) -> list[dict[str, Any]]:  # fmt: skip
+        """Events with ``id > since``, oldest first (at most ``limit``: the oldest of them, or the newest
+        when ``newest``)."""
+        return self.event_log.since(since, limit, newest=newest)
 
     @property
     def event_ids(self) -> tuple[int, int]:
@@ -326,18 +329,26 @@ class LiveLoop:
         explicit_mode: bool = True,
         seed: int | None = None,
     ) -> dict[str, Any]:
-        """Switch to another scenario: a new simulator from t = 0. The user's tuning is kept except for
-        the keys the scenario sets (``explicit_tuning``; None: take all of the scenario's tuning); the
-        user's mode is kept unless the scenario sets one (``explicit_mode``). The run state is kept
-        (``finished`` and ``fault`` become ``paused``)."""
+        """Switch to another scenario: a new simulator from t = 0. By default the scenario's own tuning
+        and mode (what it does not set is the product default). ``explicit_tuning``: keep the user's
+        tuning except these keys (None: all of the scenario's); ``explicit_mode`` False: keep the user's
+        mode. What changed is logged (event ``scenario``). The run state is kept (``finished`` and
+        ``fault`` become ``paused``)."""
         if seed is not None and not (isinstance(seed, int) and seed >= 0):
             raise TuningError("seed", seed, "a whole number ≥ 0")
 
         def apply() -> None:
+            old_tuning, old_mode = self.sim.tuning.as_dict(), self.sim.mode
             tuning = merge_tuning(self.sim.tuning, scenario.tuning, explicit_tuning)
             mode = scenario.mode if explicit_mode else self.sim.mode
             sim = Simulator(scenario, mode=mode, seed=self.sim.seed if seed is None else seed, tuning=tuning)
             self._install(sim, log=True)
+            new_tuning = tuning.as_dict()
+            changed = [f"{k} {old_tuning[k]} → {v}" for k, v in new_tuning.items() if old_tuning.get(k) != v]
+            if mode != old_mode:
+                changed.append(f"mode {old_mode} → {mode}")
+            if changed:
+                self._log("scenario", "changed by the scenario: " + ", ".join(changed))
             self._clear_fault()
             if self.run_state in (FINISHED, FAULT):
                 self.run_state = PAUSED
@@ -414,17 +425,57 @@ class LiveLoop:
 
         return self._call(apply)
 
-    def acknowledge_alarms(self) -> dict[str, Any]:
-        """Acknowledge every alarm: the machine's (releases an overload latch or a feed hold, see
-        ``Simulator.acknowledge_alarms``) and the loop's (a loop fault stays until ``reset``)."""
+    def acknowledge_alarms(self, ids: Collection[int] | None = None) -> dict[str, Any]:
+        """Acknowledge the alarms ``ids`` as the state lists them (every alarm when None): the machine's
+        (releases an overload latch or a feed hold, see ``Simulator.acknowledge_alarms``) and the loop's
+        (ids from ``LOOP_ALARM_ID_BASE``; a loop fault stays until ``reset``). An unknown id raises
+        :class:`controller.simulator.AlarmError` naming it, and nothing is acknowledged."""
 
         def apply() -> None:
-            ack = getattr(self.sim, "acknowledge_alarms", None)
-            if ack is not None:
-                ack()
             with self._alarm_lock:
-                for a in self._alarms:
-                    a.acknowledged = True
+                if ids is None:
+                    mine = list(self._alarms)
+                    machine: list[int] | None = None
+                else:
+                    loop_ids = {LOOP_ALARM_ID_BASE + a.id: a for a in self._alarms}
+                    machine_ids = {a["id"] for a in self.sim.alarms}
+                    unknown = [i for i in ids if i not in loop_ids and i not in machine_ids]
+                    if unknown:
+                        listed = ", ".join(str(i) for i in sorted(machine_ids | set(loop_ids))) or "none"
+                        raise AlarmError(f"no alarm with id {unknown[0]} (alarms now: {listed})")
+                    mine = [loop_ids[i] for i in ids if i in loop_ids]
+                    machine = [i for i in ids if i in machine_ids]
+                for a in mine:
+                    if not a.acknowledged:
+                        a.acknowledged = True
+                        api_id = LOOP_ALARM_ID_BASE + a.id
+                        self._append_event(self.sim.t_s, "alarm", f"alarm {api_id} ({a.kind}) acknowledged")
+            if machine is None or machine:
+                self.sim.acknowledge_alarms(machine)
+
+        return self._call(apply)
+
+    def recover(self, mode: str) -> dict[str, Any]:
+        """Resume the cut after an alarm stopped it (retract, feed hold) with controller ``mode``
+        (``Simulator.recover``: clears the injected faults, starts ``mode`` from the present command).
+        Refused (:class:`LoopConflictError` on ``alarms``, nothing changes) while any alarm is
+        unacknowledged, and in the ``fault`` run state (the simulator raised: only ``reset`` leaves it)."""
+        check_mode(mode)
+
+        def apply() -> None:
+            with self._alarm_lock:
+                pending = [LOOP_ALARM_ID_BASE + a.id for a in self._alarms if not a.acknowledged]
+            pending += [a["id"] for a in self.sim.alarms if not a["acknowledged"]]
+            if pending:
+                ids = ", ".join(str(i) for i in sorted(pending))
+                msg = f"acknowledge every alarm before resuming (unacknowledged: {ids})"
+                raise LoopConflictError("alarms", msg)
+            if self.run_state == FAULT:
+                raise LoopConflictError("alarms", "the loop is in fault (the simulator raised); 'reset' it")
+            try:
+                self.sim.recover(mode)
+            except AlarmError as exc:
+                raise LoopConflictError("alarms", str(exc)) from None
 
         return self._call(apply)
 

@@ -173,7 +173,7 @@ def run_live(client: MillforceClient, session: Session, controller: str, *, seed
     page = client.events_page()
     ev0 = int(page["newest_id"]) if "newest_id" in page else max([0, *(e["id"] for e in page["events"])])
     while "newest_id" not in page and page["events"]:  # a server without newest_id: page to the end
-        page = client.events_page(since=ev0)
+        page = client.events_page(since=ev0, order="oldest")
         ev0 = max([ev0, *(e["id"] for e in page["events"])])
     st = client.set_scenario(scenario=d, seed=session.seed if seed is None else seed)
     seq0 = int(st["seq"])
@@ -207,7 +207,7 @@ def run_live(client: MillforceClient, session: Session, controller: str, *, seed
         raise SessionError(f"live server returned {len(cols['t_s'])} samples for a run of {n}")
     events: list[tuple[float, str, str]] = []
     while True:  # the server pages its event log
-        page = client.events(since=ev0)
+        page = client.events(since=ev0, order="oldest")
         if not page:
             break
         events += [(float(e["t_s"]), str(e["kind"]), str(e.get("detail", ""))) for e in page]

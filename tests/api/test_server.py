@@ -62,8 +62,12 @@ def test_controller_and_scenario_switch_live(live_server: LiveServer) -> None:
     with httpx.Client(base_url=live_server.url, timeout=5) as http:
         st = http.put("/api/controller", json={"mode": "paper"}).json()
         assert st["mode"] == "paper" and st["mode_label"].startswith("paper")
+        # the scenario brings its own mode (robust, the product default: paper-fig8 sets none)
         st = http.put("/api/scenario", json={"name": "paper-fig8"}).json()
-        assert st["scenario"] == "paper-fig8" and st["mode"] == "paper" and st["run"] == "running"
+        assert st["scenario"] == "paper-fig8" and st["mode"] == "robust" and st["run"] == "running"
+        st = http.put("/api/controller", json={"mode": "paper"}).json()
+        st = http.put("/api/scenario", json={"name": "paper-fig8", "keep_tuning": True}).json()
+        assert st["mode"] == "paper" and st["run"] == "running"  # kept on request
         assert _wait_for(lambda: http.get("/api/state").json()["t_s"] > 0.05)
 
 

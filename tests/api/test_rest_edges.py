@@ -1,0 +1,115 @@
+"""The REST API at its edges: a body that is not JSON, a number too long to parse, which events a limit
+keeps, and docs/api.md naming every route the app serves."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+from fastapi.testclient import TestClient
+from starlette.routing import BaseRoute, Route, WebSocketRoute
+
+from app.live.loop import LiveLoop
+from app.main import create_app
+from conftest import free_port
+
+DOCS = Path(__file__).resolve().parents[2] / "docs" / "api.md"
+
+
+@pytest.mark.parametrize("ctype", ["text/plain", "application/x-www-form-urlencoded",
+                                   "text/html; charset=utf-8"])  # fmt: skip
+def test_a_json_body_without_a_json_content_type_is_a_415_naming_the_header(client: TestClient,
+                                                                             ctype: str) -> None:  # fmt: skip
+    before = client.get("/api/state").json()["tuning"]
+    r = client.patch("/api/tuning", content=b'{"wn_rad_s": 55}', headers={"Content-Type": ctype})
+    assert r.status_code == 415, r.text
+    (item,) = r.json()["detail"]
+    assert item["field"] == "content-type" and item["allowed"] == "application/json"
+    assert item["loc"] == ["header", "content-type"] and item["input"] == ctype
+    assert "JSON" in item["message"] and "pydantic" not in r.text
+    assert client.get("/api/state").json()["tuning"] == before
+    # the same body as JSON (and as +json, and without any content type) is taken
+    for ok in ("application/json", "application/merge-patch+json"):
+        r = client.patch("/api/tuning", content=b'{"wn_rad_s": 55}', headers={"Content-Type": ok})
+        assert r.status_code == 200 and r.json()["tuning"]["wn_rad_s"] == 55
+
+
+@pytest.mark.parametrize("digits", [4301, 5000, 60_000])
+@pytest.mark.parametrize(("method", "path", "field", "template", "allowed"), [
+    ("patch", "/api/tuning", "wn_rad_s", '{"wn_rad_s": %s}', "[1, 500]"),
+    ("put", "/api/setpoint", "force_n", '{"force_n": -%s}', None),
+    ("post", "/api/run", "steps", '{"action": "step", "steps": %s}', "[1, 50000]"),
+])  # fmt: skip
+def test_a_number_of_any_length_out_of_range_is_a_422_naming_the_field(
+    client: TestClient, digits: int, method: str, path: str, field: str, template: str, allowed: str | None
+) -> None:
+    before = client.get("/api/state").json()
+    body = (template % ("9" * digits)).encode()
+    r = client.request(method.upper(), path, content=body, headers={"Content-Type": "application/json"})
+    assert r.status_code == 422, r.text[:300]
+    (item,) = r.json()["detail"]
+    assert item["field"] == field and item["loc"] == ["body", field]
+    assert item["input"] == f"a number of {digits} digits"
+    lo, hi = client.get("/api/state").json()["tuning_ranges"]["reference_n"]
+    want = allowed or f"[{lo:g}, {hi:g}]"
+    assert item["allowed"] == want and item["message"] == f"must lie in {want}"
+    after = client.get("/api/state").json()
+    assert after["tuning"] == before["tuning"] and after["k"] == before["k"]
+
+
+def test_a_long_number_in_a_field_without_a_range_names_the_field(client: TestClient) -> None:
+    r = client.post("/api/alarms/ack", content=b'{"ids": [%s]}' % (b"1" * 5000),
+                    headers={"Content-Type": "application/json"})  # fmt: skip
+    assert r.status_code == 422, r.text[:300]
+    assert r.json()["detail"][0]["field"] == "ids[0]"
+
+
+def test_events_limit_returns_the_newest_unless_asked_for_the_oldest(client: TestClient) -> None:
+    client.post("/api/run", json={"action": "step", "steps": 5000})  # 1 s of the demo: dozens of events
+    full = client.get("/api/events?limit=10000").json()
+    ids = [e["id"] for e in full["events"]]
+    assert len(ids) > 20 and ids == list(range(ids[0], ids[0] + len(ids)))
+    newest = client.get("/api/events?limit=5").json()
+    assert [e["id"] for e in newest["events"]] == ids[-5:]  # the newest five, oldest first
+    assert newest["newest_id"] == ids[-1]
+    assert [e["id"] for e in client.get("/api/events?limit=5&order=newest").json()["events"]] == ids[-5:]
+    oldest = client.get("/api/events?limit=5&order=oldest").json()
+    assert [e["id"] for e in oldest["events"]] == ids[:5]
+    # paging forward with order=oldest visits every id once
+    seen: list[int] = []
+    since = 0
+    while page := client.get(f"/api/events?since={since}&limit=7&order=oldest").json()["events"]:
+        seen += [e["id"] for e in page]
+        since = page[-1]["id"]
+    assert seen[: len(ids)] == ids
+    # since and the newest limit together: the newest after since
+    mid = ids[len(ids) // 2]
+    assert [e["id"] for e in client.get(f"/api/events?since={mid}&limit=3").json()["events"]] == ids[-3:]
+    r = client.get("/api/events?order=middle")
+    assert r.status_code == 422 and r.json()["detail"][0]["field"] == "order"
+
+
+def _operations(routes: list[BaseRoute]) -> list[str]:
+    """'METHOD /path' of every HTTP route and 'WS /path' of every WebSocket route, included routers too."""
+    out: list[str] = []
+    for route in routes:
+        inner = getattr(route, "original_router", None)
+        if inner is not None:
+            out += _operations(inner.routes)
+        elif isinstance(route, Route):
+            out += [f"{m} {route.path}" for m in sorted((route.methods or set()) - {"HEAD"})]
+        elif isinstance(route, WebSocketRoute) or type(route).__name__ == "APIWebSocketRoute":
+            out.append(f"WS {route.path}")  # type: ignore[attr-defined]
+    return out
+
+
+def test_docs_name_every_route_the_app_serves(tmp_path: Path) -> None:
+    loop = LiveLoop("demo", running=False, ring_capacity=1000)  # never started: only the routes are read
+    app = create_app(loop, runs_root=tmp_path, viser_port=free_port())
+    docs = DOCS.read_text("utf-8")
+    served = list(_operations(app.routes))
+    assert {"GET /api/runs", "GET /api/recording", "POST /api/recording", "GET /api/scene",
+            "POST /api/alarms/recover"} <= set(served), served  # fmt: skip
+    missing = [s for s in served if not re.search(re.escape(s) + r"(?![\w/{-])", docs)]
+    assert missing == [], f"docs/api.md does not document {missing}"
