@@ -1,5 +1,5 @@
-/* The control forms: reference force, tuning, controller mode, scenario, run/step, speed, CSV export,
- * chart window and pause. Each form checks its input against the ranges the server reports (or the
+/* The control forms: reference force, tuning, controller mode, scenario (and what loading it changed),
+ * run/step, speed, the resume action after a retract or feed hold, CSV export, chart window and pause. Each form checks its input against the ranges the server reports (or the
  * input's own min/max) before sending, shows the server's answer or refusal in its output line, and
  * follows the server's values while the operator is not editing it. */
 
@@ -83,6 +83,28 @@ export function renderControls(st) {
   bs.title = st.run === 'fault' ? 'the loop is in fault: reset first' : '';
   $('btn-pause').disabled = st.run !== 'running';
   $('btn-step').disabled = st.run === 'finished' || st.run === 'fault';
+  const open = (st.alarms || []).filter((a) => !a.acknowledged).map((a) => a.id);
+  const br = $('btn-recover');
+  br.disabled = open.length > 0;
+  br.title = open.length ? `acknowledge the open alarm${open.length > 1 ? 's' : ''} (${open.join(', ')}) first` : '';
+  setRecoverLabel();
+}
+
+function setRecoverLabel() {
+  const txt = `Resume with ${$('in-recover-mode').value}`;
+  if ($('btn-recover').textContent !== txt) $('btn-recover').textContent = txt;
+}
+
+/** What loading a scenario changed of the tuning and the mode: "λ 0.95 → 0.99, mode off → robust". */
+export function scenarioChanges(before, after) {
+  if (!before || !after) return '';
+  const t0 = before.tuning || {}, t1 = after.tuning || {};
+  const same = (a, b) => JSON.stringify(a) === JSON.stringify(b);
+  const show = (v) => (Array.isArray(v) ? `[${v.map((x) => sig(x, 6)).join(', ')}]` : typeof v === 'number' ? sig(v, 6) : String(v));
+  const parts = Object.keys(t1).filter((k) => k in t0 && !same(t0[k], t1[k]))
+    .map((k) => `${FIELD_LABEL[k] || k} ${show(t0[k])} → ${show(t1[k])}`);
+  if (before.mode !== after.mode) parts.push(`mode ${before.mode} → ${after.mode}`);
+  return parts.length ? 'the scenario changed ' + parts.join(', ') : 'tuning and mode unchanged';
 }
 
 function markDirty(ev) {
@@ -222,7 +244,13 @@ export function wireForms() {
   $('f-scenario').addEventListener('submit', (ev) => {
     ev.preventDefault();
     submitWith(ev.target, $('err-scenario'), () => ({ name: $('in-scenario').value }),
-      async (b) => { const st = await api('PUT', '/api/scenario', b); clearHistory(); return st; }, 'scenario loaded');
+      async (b) => {
+        const before = mf.state;
+        const st = await api('PUT', '/api/scenario', b);
+        clearHistory();
+        $('scenario-changes').textContent = scenarioChanges(before, st);
+        return st;
+      }, 'scenario loaded');
   });
   $('in-scenario').addEventListener('change', showScenarioDesc);
 
@@ -237,6 +265,13 @@ export function wireForms() {
     try { steps = readNumber($('in-steps'), 'steps', ownRange($('in-steps'))); } catch (e) { showResult($('err-run'), e); return; }
     if (mf.validateClient && !Number.isInteger(steps)) { showResult($('err-run'), new Error('steps: must be a whole number')); return; }
     run('step', { steps });
+  });
+
+  $('in-recover-mode').addEventListener('change', setRecoverLabel);
+  $('f-recover').addEventListener('submit', (ev) => {
+    ev.preventDefault();
+    submitWith(ev.target, $('err-recover'), () => ({ mode: $('in-recover-mode').value }),
+      (b) => api('POST', '/api/alarms/recover', b), 'resumed');
   });
 
   $('in-speed-max').addEventListener('change', () => { $('in-speed').disabled = $('in-speed-max').checked; });

@@ -12,7 +12,7 @@ import { makeCharts, startRedrawing } from './charts.js';
 import { mf, onState } from './state.js';
 import { loadScene } from './scene.js';
 import { renderDesign } from './design.js';
-import { renderStatus } from './status.js';
+import { renderStatus, wireBanners } from './status.js';
 
 onState(renderStatus);
 onState(renderControls);
@@ -24,6 +24,7 @@ async function main() {
   makeCharts();
   buildEventFilters();
   wireForms();
+  wireBanners();
   await Promise.all([loadScenarios(), loadScene(), backfill()]);
   if (mf.state) syncControls(mf.state);
   connect();

@@ -1,9 +1,18 @@
 /* The state snapshot on the page outside the forms: status bar (run, scenario, controller, time, path,
- * loop health, alarms), the paper / reachability / alarm banners, and the readouts above the charts. */
+ * loop health, alarms), the one banner area (open alarms with their Acknowledge buttons, the resume
+ * action after a retract or feed hold, the reachability and paper notices: the most severe on top, the
+ * others under "+N more"), and the readouts above the charts. */
 
+import { api } from './api.js';
 import { $, cssVar as C, setPill } from './dom.js';
 import { esc, fmt, sig, signed } from './format.js';
+import { ingest } from './history.js';
 import { travelUm } from './state.js';
+
+// Most severe first (the server's controller.overload.SEVERITIES); at one severity alarms come before
+// the resume action, and both before the notices of the page's own (reachability, paper mode).
+const SEV_RANK = { critical: 0, warning: 1, notice: 2 };
+const GROUP = { alarm: 0, recover: 1, reach: 2, paper: 3 };
 
 const MODE_CLASS = { robust: 'pill-ok', paper: 'pill-warn', fixed: 'pill-info', off: 'pill-idle' };
 const RUN_CLASS = { running: 'pill-ok', paused: 'pill-idle', finished: 'pill-info', fault: 'pill-bad' };
@@ -29,9 +38,8 @@ function renderStatusBar(st) {
   setPill($('st-mode'), st.mode === 'paper' ? 'paper · unmodified' : (st.mode || '—'), MODE_CLASS[st.mode]);
   $('st-mode-label').textContent = st.mode_label || '';
   $('st-mode').title = st.mode_label || '';
-  $('paper-banner').hidden = st.mode !== 'paper';
-  if (st.mode === 'paper' && st.mode_label) $('paper-banner-text').textContent =
-    st.mode_label + ' — no plausibility guard, no covariance bound: expect bursts.';
+  if (st.mode === 'paper' && st.mode_label) setText($('paper-banner-text'),
+    st.mode_label + ' — no plausibility guard, no covariance bound: expect bursts.');
   $('st-time').textContent = fmt(st.t_s, 3) + (Number.isFinite(st.duration_s) ? ` / ${fmt(st.duration_s, 2)}` : '') + ' s';
   $('st-x').textContent = fmt(st.x_mm, 2) + ' mm';
   const h = st.health || {};
@@ -45,6 +53,97 @@ function renderStatusBar(st) {
     (lagging ? ' — the loop is not keeping up' : '');
 }
 
+function setText(el, text) { if (el.textContent !== text) el.textContent = text; }
+
+/** Whether the tool is out of the cut or broken: then no reachable force range is claimed. */
+export function noCut(st) {
+  return !!st.retracted || st.run === 'fault' || (st.faults_detected || []).includes('tool_breakage');
+}
+
+const alarmRows = new Map();   // alarm id → its banner row, kept while the alarm is open
+
+function alarmRow(a) {
+  let el = alarmRows.get(a.id);
+  if (!el) {
+    el = document.createElement('div');
+    el.dataset.alarmId = String(a.id);
+    el.innerHTML = '<span class="sev-tag"></span><span class="banner-text"></span>' +
+      `<button type="button" class="btn-ack" data-ack="${esc(String(a.id))}">Acknowledge</button>`;
+    alarmRows.set(a.id, el);
+  }
+  const sev = SEV_RANK[a.severity] !== undefined ? a.severity : 'critical';
+  const cls = `banner banner-alarm sev-${sev}`;
+  if (el.className !== cls) el.className = cls;
+  setText(el.firstChild, sev);
+  const text = el.children[1];
+  const html = `<strong>${esc(a.kind || 'alarm')}</strong> at ${fmt(a.t_s, 3)} s: ${esc(alarmText(a))}`;
+  if (text.dataset.html !== html) { text.innerHTML = html; text.dataset.html = html; text.title = alarmText(a); }
+  return el;
+}
+
+function recoverItem(st, open) {
+  const el = $('recover-banner');
+  if (!(st.retracted || st.feed_hold) || st.run === 'fault') return null;
+  const sev = st.retracted ? 'critical' : 'warning';
+  el.className = `banner banner-recover sev-${sev}`;
+  setText(el.firstElementChild, sev);
+  const what = st.retracted
+    ? `Cut stopped: tool retracted to ${signed(st.slide_um, 0)} µm, adaptation off.`
+    : 'Cut stopped: feed held.';
+  setText($('recover-text'), what + (open ? ' Acknowledge the alarm first, then resume.' : ' Remove the cause, then resume.'));
+  return { sev, group: GROUP.recover, el };
+}
+
+function reachItem(st) {
+  const r = st.reachable || {};
+  if (r.ok !== false || noCut(st)) return null;
+  const ref = st.reference_n;
+  const above = Number.isFinite(ref) && Number.isFinite(r.max_n) && ref > r.max_n;
+  setText($('reach-banner-title'), `Reference ${fmt(ref, 2)} N cannot be reached here.`);
+  setText($('reach-banner-text'),
+    `Within the ±${fmt(travelUm(st), 0)} µm slide travel the force at x = ${fmt(st.x_mm, 1)} mm ` +
+    `(a_p = ${fmt(st.ap_mm, 2)} mm) can only be ${fmt(r.min_n, 2)} – ${fmt(r.max_n, 2)} N` +
+    (above ? ` — ${fmt(ref - r.max_n, 2)} N short at full travel` : '') +
+    '. The slide will sit at its travel limit, the force below the reference (as in the paper\'s Fig. 8).');
+  return { sev: 'notice', group: GROUP.reach, el: $('reach-banner') };
+}
+
+let bannerOrder = '';   // the rows' order last placed: the DOM is only touched when it changes
+
+/** The one banner area: every item sorted most severe first; the first on top, the rest collapsed. */
+function renderBanners(st) {
+  const alarms = st.alarms || [];
+  const open = alarms.filter((a) => !a.acknowledged);
+  const items = open.map((a) => ({ sev: a.severity, group: GROUP.alarm, t: a.t_s, el: alarmRow(a) }));
+  for (const id of [...alarmRows.keys()]) if (!open.some((a) => a.id === id)) alarmRows.delete(id);
+  const rec = recoverItem(st, open.length > 0);
+  const reach = reachItem(st);
+  const paper = st.mode === 'paper' ? { sev: 'notice', group: GROUP.paper, el: $('paper-banner') } : null;
+  for (const it of [rec, reach, paper]) if (it) items.push(it);
+  const rank = (it) => SEV_RANK[it.sev] ?? 0;
+  items.sort((a, b) => rank(a) - rank(b) || a.group - b.group || (a.t ?? 0) - (b.t ?? 0));
+  const order = items.map((it) => it.el.id || it.el.dataset.alarmId).join(',');
+  if (order !== bannerOrder) {
+    bannerOrder = order;
+    const pool = $('banner-pool');
+    for (const el of [$('recover-banner'), $('reach-banner'), $('paper-banner')]) {
+      const shown = items.some((it) => it.el === el);
+      el.hidden = !shown;
+      if (!shown) pool.appendChild(el);   // out of the way, and still in the page for its next turn
+    }
+    $('banner-top').replaceChildren(...items.slice(0, 1).map((it) => it.el));
+    $('banner-list').replaceChildren(...items.slice(1).map((it) => it.el));
+  }
+  const rest = items.slice(1);
+  $('banner-more').hidden = rest.length === 0;
+  if (rest.length) {
+    const counts = Object.keys(SEV_RANK).map((s) => [s, rest.filter((it) => it.sev === s).length])
+      .filter(([, n]) => n).map(([s, n]) => `${n} ${s}`).join(', ');
+    setText($('banner-more-sum'), `+${rest.length} more (${counts})`);
+  } else $('banner-more').open = false;
+  $('banners').hidden = items.length === 0 && !$('err-banner').textContent;
+}
+
 function renderAlarms(st) {
   const alarms = st.alarms || [];
   const open = alarms.filter((a) => !a.acknowledged);
@@ -54,33 +153,43 @@ function renderAlarms(st) {
     aEl.textContent = `${open.length} open / ${alarms.length}`;
     aEl.style.color = open.length ? C('--bad') : '';
   }
-  const ab = $('alarm-banner');
-  if (open.length) {
-    ab.hidden = false;
-    ab.innerHTML = open.slice(-3).map((a) =>
-      `<span><strong>${esc(a.kind || 'alarm')}</strong> at ${fmt(a.t_s, 3)} s: ${esc(alarmText(a))}</span>`).join('');
-  } else ab.hidden = true;
+}
+
+/** The Acknowledge buttons of the banner area (once, at start): one alarm each, by its id. */
+export function wireBanners() {
+  $('banners').addEventListener('click', async (ev) => {
+    const b = ev.target.closest('[data-ack]');
+    if (!b) return;
+    b.disabled = true;
+    const out = $('err-banner');
+    try {
+      const st = await api('POST', '/api/alarms/ack', { ids: [Number(b.dataset.ack)] });
+      out.textContent = '';
+      if (st && typeof st === 'object' && 'seq' in st) ingest(st, null);
+    } catch (e) {
+      out.textContent = `Acknowledge refused: ${e.message}`;
+      b.disabled = false;
+    }
+  });
 }
 
 function renderReachability(st) {
   const r = st.reachable || {};
   const ref = st.reference_n;
-  const rb = $('reach-banner');
   const rangeTxt = `${fmt(r.min_n, 2)} – ${fmt(r.max_n, 2)} N`;
-  if (r.ok === false) {
-    rb.hidden = false;
-    const above = Number.isFinite(ref) && Number.isFinite(r.max_n) && ref > r.max_n;
-    $('reach-banner-title').textContent = `Reference ${fmt(ref, 2)} N cannot be reached here.`;
-    $('reach-banner-text').textContent =
-      `Within the ±${fmt(travelUm(st), 0)} µm slide travel the force at x = ${fmt(st.x_mm, 1)} mm ` +
-      `(a_p = ${fmt(st.ap_mm, 2)} mm) can only be ${rangeTxt}` +
-      (above ? ` — ${fmt(ref - r.max_n, 2)} N short at full travel` : '') +
-      '. The slide will sit at its travel limit, the force below the reference (as in the paper\'s Fig. 8).';
-  } else rb.hidden = true;
   const rh = $('reach-hint');
+  const roR = $('ro-reach');
+  if (noCut(st)) {   // the tool is out of the cut (or broken): no force range to claim
+    rh.textContent = 'reachable here: — (tool out of the cut)';
+    rh.style.color = '';
+    roR.textContent = '—';
+    roR.className = 'ro-v num';
+    $('ro-reach-s').textContent = st.retracted ? 'tool retracted: no cut' : 'no cut';
+    $('ro-reach-s').style.color = '';
+    return;
+  }
   rh.textContent = `reachable here: ${rangeTxt}` + (r.ok === false ? ' — NOT reachable' : '');
   rh.style.color = r.ok === false ? C('--bad') : '';
-  const roR = $('ro-reach');
   roR.textContent = rangeTxt;
   roR.className = 'ro-v num ' + (r.ok === false ? 'bad' : 'ok');
   $('ro-reach-s').textContent = r.ok === false ? `ref ${fmt(ref, 2)} N NOT reachable` : `ref ${fmt(ref, 2)} N reachable`;
@@ -106,6 +215,7 @@ function renderReadouts(st) {
 export function renderStatus(st) {
   renderStatusBar(st);
   renderAlarms(st);
+  renderBanners(st);
   renderReachability(st);
   renderReadouts(st);
 }

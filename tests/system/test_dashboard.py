@@ -311,7 +311,9 @@ def test_paper_fig8_shows_the_reachability_warning(dash: Dash) -> None:
     if dash.state()["run"] != "running":
         page.click("#btn-start")
     # 15.5 N requested; after the +0.5 mm step at x = 84 mm only ~14.3 N are possible
-    wait_for(lambda: page.locator("#reach-banner").is_visible(), 15, "the reachability warning")
+    # the notice is in the one banner area: on top, or under "+N more" below an alarm (a lagging loop)
+    shown = "() => !document.getElementById('reach-banner').hidden"
+    wait_for(lambda: dash.js(shown), 15, "the reachability notice")
     title = page.text_content("#reach-banner-title") or ""
     text = page.text_content("#reach-banner-text") or ""
     assert "15.50 N" in title and "cannot be reached" in title
@@ -322,7 +324,7 @@ def test_paper_fig8_shows_the_reachability_warning(dash: Dash) -> None:
     assert 13.5 < st["reachable"]["max_n"] < 15.0
     want = f"{st['reachable']['max_n']:.2f} N"
     wait_for(lambda: want in (page.text_content("#reach-banner-text") or ""), 3, f"{want} in the warning")
-    assert page.locator("#reach-banner").is_visible()
+    assert dash.js(shown)
     assert "NOT reachable" in (page.text_content("#ro-reach-s") or "")
 
 
@@ -355,7 +357,7 @@ def test_an_overrun_shows_in_the_health_tooltip(dash: Dash) -> None:
     wait_for(tooltip_shows_the_latest, 5, "the latest overrun in the health tooltip")
     # the lagging-loop alarm in the banner names its kind once, not before every part of its message
     def banner_text() -> str:
-        t = page.text_content("#alarm-banner") or ""
+        t = page.text_content("#banners") or ""
         return t if "lagging_loop at" in t else ""
 
     banner = wait_for(banner_text, 5, "the lagging_loop alarm in the banner")
