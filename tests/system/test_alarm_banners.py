@@ -10,39 +10,20 @@ MILLFORCE_REQUIRE_BROWSER is unset.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
 from typing import Any
 
 import pytest
-from playwright.sync_api import Page, sync_playwright
-from test_dashboard import ARGS, CHROMIUM, http_json, wait_for  # skips the module without a browser
+from test_dashboard import Dash, http_json, served_page, wait_for  # skips the module without a browser
 
-from app.api.server import Server
 from app.live.loop import LiveLoop
-from app.main import create_app
-from conftest import free_port
 from controller import Tuning
 
 WAIT_S = 30.0  # for anything the page must show
 
 
-@dataclass
-class Page1:
-    url: str
-    page: Page
-    loop: LiveLoop
-    errors: list[str] = field(default_factory=list)
-
-    def state(self) -> dict[str, Any]:
-        status, st = http_json(self.url + "/api/state")
-        assert status == 200, st
-        return st
-
-    def js(self, expr: str) -> Any:
-        return self.page.evaluate(expr)
+class Page1(Dash):
+    """The shared page, with the waits and the banner rows of these tests."""
 
     def wait(self, pred: Callable[[], Any], timeout: float, what: str) -> Any:
         """wait_for, and on a timeout what the server and the page hold."""
@@ -53,7 +34,7 @@ class Page1:
                 document.getElementById('btn-recover').disabled, document.getElementById('btn-recover').title,
                 document.getElementById('err-recover').textContent]})""")
             raise AssertionError(f"{exc}; server alarms {self.state()['alarms']}; page {page}; "
-                                 f"banners {self.banners()}; errors {self.errors[:3]}") from None
+                                 f"banners {self.banners()}; errors {self.console_errors[:3]}") from None
 
     def banners(self) -> list[str]:
         """The banner rows shown, most severe first: the top row, then those under "+N more". Without
@@ -67,26 +48,14 @@ class Page1:
 @pytest.fixture(scope="module")
 def ui() -> Iterator[Page1]:
     loop = LiveLoop("demo", speed=1.0, running=True, ring_capacity=50_000)
-    os.environ.setdefault("MILLFORCE_RUNS_DIR", tempfile.mkdtemp(prefix="millforce-alarm-runs-"))
-    app = create_app(loop, scene=False, viser_port=free_port(), manage_loop=True)
-    server = Server(app, "127.0.0.1", 0).start()
-    try:
-        with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
-            try:
-                page = browser.new_page(viewport={"width": 1280, "height": 800})
-                page.set_default_timeout(60_000)
-                page.goto(server.url + "/?scene=off", timeout=60_000)
-                u = Page1(server.url, page, loop)
-                page.on("console", lambda m: u.errors.append(m.text) if m.type == "error" else None)
-                page.on("pageerror", lambda e: u.errors.append(f"uncaught: {e}"))
-                wait_for(lambda: u.js("() => window.millforce.conn") == "live", 60, "the websocket")
-                yield u
-            finally:
-                browser.close()
-    finally:
-        server.stop(2.0)
-        loop.stop(2.0)
+    with served_page(loop, scene=False) as (url, _, page):
+        page.set_default_timeout(60_000)
+        u = Page1(url, page, loop)
+        page.on("console", lambda m: u.console_errors.append(m.text) if m.type == "error" else None)
+        page.on("pageerror", lambda e: u.console_errors.append(f"uncaught: {e}"))
+        page.goto(url + "/?scene=off", timeout=60_000)
+        wait_for(lambda: u.js("() => window.millforce.conn") == "live", 60, "the websocket")
+        yield u
 
 
 def test_loading_a_scenario_resets_lambda_and_mode_and_says_so(ui: Page1) -> None:
@@ -167,4 +136,4 @@ def test_tool_breakage_acknowledge_then_resume_with_the_chosen_controller(ui: Pa
 
 
 def test_no_console_errors(ui: Page1) -> None:
-    assert ui.errors == [], ui.errors[:5]
+    assert ui.console_errors == [], ui.console_errors[:5]

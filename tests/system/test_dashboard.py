@@ -17,6 +17,7 @@ import urllib.error
 import urllib.parse
 import urllib.request
 from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -88,31 +89,38 @@ class Dash:
         return self.page.evaluate(expr)
 
 
-@pytest.fixture(scope="module")
-def dash() -> Iterator[Dash]:
-    loop = LiveLoop("demo", speed=1.0, running=True, ring_capacity=50_000)
-    # composed as `millforce serve` composes it: the runs API and the viser scene on a free port
+@contextmanager
+def served_page(loop: LiveLoop, **app_kw: Any) -> Iterator[tuple[str, Any, Page]]:
+    """``loop`` behind a real server on a free loopback port, composed as ``millforce serve`` composes it
+    (the runs API, the viser scene on a free port; ``app_kw`` for create_app), and a 1280×800 page of
+    headless Chromium not yet opened: (server url, browser, page). Stops all of them at the end."""
     os.environ.setdefault("MILLFORCE_RUNS_DIR", tempfile.mkdtemp(prefix="millforce-dash-runs-"))
-    app = create_app(loop, viser_port=free_port(), manage_loop=True)
+    app = create_app(loop, viser_port=free_port(), manage_loop=True, **app_kw)
     server = Server(app, "127.0.0.1", 0).start()
     try:
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
             try:
-                page = browser.new_page(viewport={"width": 1280, "height": 800})
-                d = Dash(server.url, page, loop)
-                page.on("console", lambda m: d.console_errors.append(m.text) if m.type == "error" else None)
-                page.on("pageerror", lambda e: d.console_errors.append(f"uncaught: {e}"))
-                # the shared page leaves the 3D scene out: its software-rendered WebGL at 30 Hz starves
-                # the page on 2 cores; test_viser_scene_renders_inside_the_page opens its own page
-                page.goto(server.url + "/?scene=off", timeout=60_000)
-                d.browser = browser
-                yield d
+                yield server.url, browser, browser.new_page(viewport={"width": 1280, "height": 800})
             finally:
                 browser.close()
     finally:
         server.stop(2.0)
         loop.stop(2.0)
+
+
+@pytest.fixture(scope="module")
+def dash() -> Iterator[Dash]:
+    loop = LiveLoop("demo", speed=1.0, running=True, ring_capacity=50_000)
+    with served_page(loop) as (url, browser, page):
+        d = Dash(url, page, loop)
+        page.on("console", lambda m: d.console_errors.append(m.text) if m.type == "error" else None)
+        page.on("pageerror", lambda e: d.console_errors.append(f"uncaught: {e}"))
+        # the shared page leaves the 3D scene out: its software-rendered WebGL at 30 Hz starves
+        # the page on 2 cores; test_viser_scene_renders_inside_the_page opens its own page
+        page.goto(url + "/?scene=off", timeout=60_000)
+        d.browser = browser
+        yield d
 
 
 def force_points(d: Dash) -> int:
