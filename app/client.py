@@ -138,13 +138,17 @@ class MillforceClient:
         """The sample time ``ts_s`` (s) and the channels (name, unit, dtype, no_value, label)."""
         return self._get(ChannelsOut, "GET", "/api/channels")
 
-    def events(self, since: int | None = None, limit: int | None = None) -> list[EventOut]:
-        """Events with ``id > since``, oldest first (the server returns at most ``limit``, default 1000)."""
-        return self.events_page(since, limit).events
+    def events(self, since: int | None = None, limit: int | None = None,
+               order: str | None = None) -> list[EventOut]:  # fmt: skip
+        """Events with ``id > since``, oldest first; at most ``limit`` (default 1000) of them, the newest
+        (``order="oldest"``: the oldest, to page forward with ``since``)."""
+        return self.events_page(since, limit, order).events
 
-    def events_page(self, since: int | None = None, limit: int | None = None) -> EventsOut:
+    def events_page(self, since: int | None = None, limit: int | None = None,
+                    order: str | None = None) -> EventsOut:  # fmt: skip
         """The whole ``GET /api/events`` answer: ``events``, ``oldest_id``, ``newest_id``."""
-        return self._get(EventsOut, "GET", "/api/events", params={"since": since, "limit": limit})
+        return self._get(EventsOut, "GET", "/api/events",
+                         params={"since": since, "limit": limit, "order": order})  # fmt: skip
 
     def scenarios(self) -> list[ScenarioInfo]:
         return self._get(ScenariosOut, "GET", "/api/scenarios").scenarios
@@ -184,6 +188,15 @@ class MillforceClient:
 
     def pause(self) -> StateOut:
         return self.run("pause")
+
+    def acknowledge(self, ids: list[int] | None = None) -> StateOut:
+        """Acknowledge the alarms ``ids`` (None: every alarm)."""
+        return self._get(StateOut, "POST", "/api/alarms/ack", json_body={} if ids is None else {"ids": ids})
+
+    def recover(self, mode: str) -> StateOut:
+        """Resume the cut after a retract or feed hold with controller ``mode`` (409 while an alarm is
+        unacknowledged)."""
+        return self._get(StateOut, "POST", "/api/alarms/recover", json_body={"mode": mode})
 
     def resume(self) -> StateOut:
         return self.run("resume")

@@ -118,12 +118,26 @@ class ScenarioIn(Strict):
     seed: Annotated[int, Field(ge=SEED_RANGE[0], le=SEED_RANGE[1], strict=True)] | None = Field(
         default=None, description="noise seed (default: keep the present one)"
     )
+    keep_tuning: bool = Field(default=False, strict=True, description=(
+        "keep the present tuning and mode except what the scenario sets (default: the scenario's own "
+        "tuning and mode, the product defaults for what it does not set)"))  # fmt: skip
 
     @model_validator(mode="after")
     def _one_of(self) -> ScenarioIn:
         if (self.name is None) == (self.scenario is None):
             raise ValueError("give exactly one of 'name' (built-in) and 'scenario' (an inline table)")
         return self
+
+
+class AckIn(Strict):
+    """The alarms to acknowledge, by the ids the state lists (machine and loop alarms alike)."""
+
+    ids: list[Annotated[int, Field(ge=0, strict=True)]] | None = Field(
+        default=None, max_length=1000, description="alarm ids (default: every alarm)")  # fmt: skip
+
+
+class RecoverIn(Strict):
+    mode: Mode = Field(description="the controller to resume with: " + ", ".join(MODES))
 
 
 class RunIn(Strict):
@@ -306,7 +320,7 @@ class DesignOut(Out):
 
 
 class _AlarmOut(Out):
-    id: int
+    id: int = Field(description="unique in the state's list: the machine's 1, 2, …; the loop's from 1000000")
     message: str
     t_s: float = Field(description="machine time it was raised (s)")
     acknowledged: bool
@@ -326,7 +340,9 @@ class LoopAlarmOut(_AlarmOut):
     """An alarm of the live loop itself: a fault inside a step (active until reset)."""
 
     kind: Literal["fault"]
+    severity: Literal["critical", "warning", "notice"]
     reaction: Literal["retract"]
+    condition: Literal[""] = Field(description="always '' (no detector condition)")
     source: Literal["loop"]
 
 

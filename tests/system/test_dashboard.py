@@ -17,6 +17,7 @@ import urllib.error
 import urllib.parse
 import urllib.request
 from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -90,31 +91,38 @@ class Dash:
         return self.page.evaluate(expr)
 
 
-@pytest.fixture(scope="module")
-def dash() -> Iterator[Dash]:
-    loop = LiveLoop("demo", speed=1.0, running=True, ring_capacity=50_000)
-    # composed as `millforce serve` composes it: the runs API and the viser scene on a free port
+@contextmanager
+def served_page(loop: LiveLoop, **app_kw: Any) -> Iterator[tuple[str, Any, Page]]:
+    """``loop`` behind a real server on a free loopback port, composed as ``millforce serve`` composes it
+    (the runs API, the viser scene on a free port; ``app_kw`` for create_app), and a 1280×800 page of
+    headless Chromium not yet opened: (server url, browser, page). Stops all of them at the end."""
     os.environ.setdefault("MILLFORCE_RUNS", tempfile.mkdtemp(prefix="millforce-dash-runs-"))
-    app = create_app(loop, viser_port=free_port(), manage_loop=True)
+    app = create_app(loop, viser_port=free_port(), manage_loop=True, **app_kw)
     server = Server(app, "127.0.0.1", 0).start()
     try:
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
             try:
-                page = browser.new_page(viewport={"width": 1280, "height": 800})
-                d = Dash(server.url, page, loop)
-                page.on("console", lambda m: d.console_errors.append(m.text) if m.type == "error" else None)
-                page.on("pageerror", lambda e: d.console_errors.append(f"uncaught: {e}"))
-                # the shared page leaves the 3D scene out: its software-rendered WebGL at 30 Hz starves
-                # the page on 2 cores; test_viser_scene_renders_inside_the_page opens its own page
-                page.goto(server.url + "/?scene=off", timeout=60_000)
-                d.browser = browser
-                yield d
+                yield server.url, browser, browser.new_page(viewport={"width": 1280, "height": 800})
             finally:
                 browser.close()
     finally:
         server.stop(2.0)
         loop.stop(2.0)
+
+
+@pytest.fixture(scope="module")
+def dash() -> Iterator[Dash]:
+    loop = LiveLoop("demo", speed=1.0, running=True, ring_capacity=50_000)
+    with served_page(loop) as (url, browser, page):
+        d = Dash(url, page, loop)
+        page.on("console", lambda m: d.console_errors.append(m.text) if m.type == "error" else None)
+        page.on("pageerror", lambda e: d.console_errors.append(f"uncaught: {e}"))
+        # the shared page leaves the 3D scene out: its software-rendered WebGL at 30 Hz starves
+        # the page on 2 cores; test_viser_scene_renders_inside_the_page opens its own page
+        page.goto(url + "/?scene=off", timeout=60_000)
+        d.browser = browser
+        yield d
 
 
 def force_points(d: Dash) -> int:
@@ -313,7 +321,9 @@ def test_paper_fig8_shows_the_reachability_warning(dash: Dash) -> None:
     if dash.state()["run"] != "running":
         page.click("#btn-start")
     # 15.5 N requested; after the +0.5 mm step at x = 84 mm only ~14.3 N are possible
-    wait_for(lambda: page.locator("#reach-banner").is_visible(), 15, "the reachability warning")
+    # the notice is in the one banner area: on top, or under "+N more" below an alarm (a lagging loop)
+    shown = "() => !document.getElementById('reach-banner').hidden"
+    wait_for(lambda: dash.js(shown), 15, "the reachability notice")
     title = page.text_content("#reach-banner-title") or ""
     text = page.text_content("#reach-banner-text") or ""
     assert "15.50 N" in title and "cannot be reached" in title
@@ -324,7 +334,7 @@ def test_paper_fig8_shows_the_reachability_warning(dash: Dash) -> None:
     assert 13.5 < st["reachable"]["max_n"] < 15.0
     want = f"{st['reachable']['max_n']:.2f} N"
     wait_for(lambda: want in (page.text_content("#reach-banner-text") or ""), 3, f"{want} in the warning")
-    assert page.locator("#reach-banner").is_visible()
+    assert dash.js(shown)
     assert "NOT reachable" in (page.text_content("#ro-reach-s") or "")
 
 
@@ -357,7 +367,7 @@ def test_an_overrun_shows_in_the_health_tooltip(dash: Dash) -> None:
     wait_for(tooltip_shows_the_latest, 5, "the latest overrun in the health tooltip")
     # the lagging-loop alarm in the banner names its kind once, not before every part of its message
     def banner_text() -> str:
-        t = page.text_content("#alarm-banner") or ""
+        t = page.text_content("#banners") or ""
         return t if "lagging_loop at" in t else ""
 
     banner = wait_for(banner_text, 5, "the lagging_loop alarm in the banner")
