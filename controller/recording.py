@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 from .adaptive import AdaptiveController
+from .gain_adaptive import GainAdaptiveController
 from .simulator import Simulator
 
 # per-sample arrays of a result, in this order (units in the names; theta is [a1, a2, b0, b1])
@@ -51,6 +52,13 @@ def record(sim: Simulator, n: int) -> dict[str, list[float]]:
             c_b0[i] = th[2]
             c_b1[i] = th[3]
             c_tr[i] = est.trace_p()
+            c_g[i] = 1.0 if ctrl.guard_ok else 0.0
+        elif isinstance(ctrl, GainAdaptiveController):  # θ = [g, c] in theta_a1, theta_a2
+            c_act[i] = 0.0
+            c_a1[i] = ctrl.g
+            c_a2[i] = ctrl.c
+            c_b0[i] = c_b1[i] = math.nan
+            c_tr[i] = ctrl.p00 + ctrl.p11
             c_g[i] = 1.0 if ctrl.guard_ok else 0.0
         else:
             c_a1[i] = c_a2[i] = c_b0[i] = c_b1[i] = c_tr[i] = math.nan

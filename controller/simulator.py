@@ -18,6 +18,7 @@ from .adaptive import AdaptiveController
 from .baseline import FixedGainController, OffController
 from .design import RSTDesign
 from .faults import FaultDetectors
+from .gain_adaptive import GainAdaptiveController
 from .machine import Machine
 from .overload import Alarm, OverloadMonitor
 from .poles import desired_poles
@@ -25,7 +26,7 @@ from .safety import safe_command
 from .scenario import Scenario
 from .tuning import MODE_LABELS, Tuning, check_mode, ranges
 
-Controller = AdaptiveController | FixedGainController | OffController
+Controller = AdaptiveController | GainAdaptiveController | FixedGainController | OffController
 
 SPIKE_N: Final = 25.0  # size of an injected dynamometer spike
 INCLUSION_K: Final = 1.8  # coefficient scale of an injected hard inclusion
@@ -41,8 +42,16 @@ FAULT_ALARMS = {
 }
 
 
-def make_controller(mode: str, tuning: Tuning, ts_s: float) -> Controller:
+def make_controller(mode: str, tuning: Tuning, ts_s: float, machine: Machine | None = None) -> Controller:
+    """The controller of ``mode``; ``robust`` with ``tuning.known_plant`` needs the ``machine`` whose
+    guide and revolution it knows."""
     check_mode(mode)
+    if mode == "robust" and tuning.known_plant:
+        if machine is None:
+            raise ValueError("the known-plant controller needs the machine")
+        return GainAdaptiveController(tuning, ts_s, tau_mag_s=machine.params.guide.tau_mag_s,
+                                      dead_steps=machine.guide.delay_steps,
+                                      samples_per_rev=machine.samples_per_rev)  # fmt: skip
     if mode == "robust":
         return AdaptiveController(tuning, ts_s, robust=True)
     if mode == "paper":
@@ -67,7 +76,7 @@ class Simulator:
         self.ts_s = scenario.machine.ts_s
         self.rng = np.random.default_rng(self.seed)
         self.machine = Machine(scenario.machine, scenario.workpiece, scenario.operating, self.rng)
-        self.controller = make_controller(self.mode, self.tuning, self.ts_s)
+        self.controller = make_controller(self.mode, self.tuning, self.ts_s, self.machine)
         self.events: list[tuple[float, str, str]] = []
         # issue 7: overload monitor and fault detectors (thresholds from the scenario's [safety] table)
         self.safety = scenario.safety
@@ -82,6 +91,8 @@ class Simulator:
         self.rng = np.random.default_rng(self.seed)
         self.machine.dynamometer.rng = self.rng
         self.force_n = self.machine.reset()
+        if isinstance(self.controller, GainAdaptiveController):
+            self.controller.set_revolution(self.machine.samples_per_rev)
         self.controller.reset()
         self.controller.events.clear()
         self.k = 0
@@ -109,11 +120,20 @@ class Simulator:
     def set_tuning(self, **changes: Any) -> Tuning:
         """Validated change of tunables (TuningError names the field); applied from the next sample."""
         new = self.tuning.replace(**changes)
+        old = self.tuning
         self.tuning = new
         self._travel_um = new.travel_um
         self._reference_n = new.reference_n
-        self.controller.set_tuning(new)
+        if self.mode == "robust" and new.known_plant != old.known_plant:  # another controller class
+            self._new_controller(self.mode)
+        else:
+            self.controller.set_tuning(new)
         return new
+
+    def _new_controller(self, mode: str) -> None:
+        """A controller for ``mode`` that starts from the slide's present command (bumpless)."""
+        self.controller = make_controller(mode, self.tuning, self.ts_s, self.machine)
+        self.controller.reset(start_um=self.command_um)
 
     def set_mode(self, mode: str) -> None:
         """Switch controller; the new one starts from the slide's present command (bumpless)."""
@@ -122,8 +142,7 @@ class Simulator:
         if mode == self.mode:
             return
         self.mode = mode
-        self.controller = make_controller(mode, self.tuning, self.ts_s)
-        self.controller.reset(start_um=self.command_um)
+        self._new_controller(mode)
         self.log("command", f"controller mode {mode}")
 
     def log(self, kind: str, detail: str) -> None:
@@ -173,6 +192,8 @@ class Simulator:
                 self.set_mode(changes["mode"])
             if "spindle_rpm" in changes:
                 self.machine.set_spindle(changes["spindle_rpm"])
+                if isinstance(self.controller, GainAdaptiveController):
+                    self.controller.set_revolution(self.machine.samples_per_rev)
                 self.detectors.set_revolution(self.machine.samples_per_rev)
                 self.detectors.rebase(self.force_n)
             if "feed_mm_s" in changes:

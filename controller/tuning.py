@@ -45,7 +45,15 @@ RANGES: dict[str, tuple[float, float]] = {
     "ki_um_per_ns": (0.0, 1e5),
     "trace_p_max": (1e-3, 1e12),
     "slew_um": (0.01, 400.0),
+    "gain0_n_per_um": (1e-4, 10.0),
+    "gain_min_n_per_um": (1e-5, 1e-2),  # disjoint ranges: the projection interval is never empty
+    "gain_max_n_per_um": (1e-2, 100.0),
+    "gain_drift": (0.0, 0.1),
+    "offset_drift_n": (0.0, 10.0),
+    "force_noise_n": (1e-4, 10.0),
+    "dead_zone_n": (0.0, 10.0),
 }
+_BOOLEAN = ("integral", "known_plant")
 _INTEGER = {"reset_steps", "d"}
 THETA_BOUND = 1e6
 
@@ -57,11 +65,19 @@ class Tuning:
     p0: P(0) = p0·I; theta0: θ(0) = [a1, a2, b0, b1]; d: dead time of the design (samples);
     travel_um: command limit ± (≤ the machine's 200 µm); ki_um_per_ns: integral gain of ``fixed``
     (µm per N·s); trace_p_max: covariance bound of ``robust`` (trace P); slew_um: largest command
-    change per sample of ``robust`` (µm)."""
+    change per sample of ``robust`` (µm).
+
+    ``robust`` on the known plant structure (controller/gain_adaptive.py; θ = [g, c]): known_plant:
+    estimate only the process gain g and offset c on top of the known guide and revolution mean
+    (False: the ARX model of ``paper`` with the plausibility guard); integral: R contains (1 − q⁻¹);
+    gain0_n_per_um: ĝ(0) (N/µm); gain_min/max_n_per_um: projection interval of ĝ; gain_drift: random
+    walk of ĝ per sample, relative to ĝ; offset_drift_n: random walk of ĉ per sample (N);
+    force_noise_n: standard deviation of the measured mean force the estimator assumes (N);
+    dead_zone_n: prediction errors up to this size do not update the estimate (N)."""
 
     reference_n: float = 10.5
-    wn_rad_s: float = 40.0
-    xi: float = 0.95
+    wn_rad_s: float = 80.0
+    xi: float = 0.9
     lam: float = 0.99
     reset_steps: int = 500
     p0: float = 1e5
@@ -71,8 +87,20 @@ class Tuning:
     ki_um_per_ns: float = 1500.0
     trace_p_max: float = 1e6
     slew_um: float = 2.0
+    known_plant: bool = True
+    integral: bool = True
+    gain0_n_per_um: float = 0.05
+    gain_min_n_per_um: float = 1e-3
+    gain_max_n_per_um: float = 1.0
+    gain_drift: float = 1e-4
+    offset_drift_n: float = 0.01
+    force_noise_n: float = 0.1
+    dead_zone_n: float = 0.0
 
     def __post_init__(self) -> None:
+        for name in _BOOLEAN:
+            if not isinstance(getattr(self, name), bool):
+                raise TuningError(name, getattr(self, name), "true or false")
         for name, (lo, hi) in RANGES.items():
             v = getattr(self, name)
             problem = range_problem(v, lo, hi, integer=name in _INTEGER)

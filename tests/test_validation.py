@@ -101,7 +101,7 @@ def test_guard_events_are_rate_limited_and_end_in_the_true_state():
     from controller import simulate
     from controller.adaptive import GUARD_EVENT_GAP
 
-    r = simulate("demo", controller="robust", seed=0, duration_s=6.0)
+    r = simulate("demo", controller="robust", seed=0, duration_s=6.0, known_plant=False)  # the ARX guard
     guard = [e for e in r.events if e[1] in ("guard_trip", "guard_clear")]
     times = [t for t, _, _ in guard]
     gap_s = GUARD_EVENT_GAP * 2e-4

@@ -1,0 +1,146 @@
+"""The known part of the force plant and the pole-placement design built on it (not on the hot path).
+
+Polynomials here are in ascending powers of the backward shift q⁻¹: ``[c0, c1, …]`` is c0 + c1 q⁻¹ + ….
+
+Plant, from the applied slide command u (µm) to the measured revolution-mean force F (N):
+
+    F(k) = g · x(k) + c,        x = B1(q⁻¹) / A1(q⁻¹) · u
+
+with the unknown process gain g = dF/dy (N/µm, the small-signal slope at the operating point) and offset
+c (N), and the known dynamics
+
+    A1 = 1 − α q⁻¹,   B1 = q^−(d_guide+1) · [(1 − w) + (w(1 − α) − α(1 − w)) q⁻¹] · M(q⁻¹)
+
+where α = e^(−Ts/τ_mag) and w = τ_mag/Ts·(1 − α) describe the guide's first-order lag as the cut sees it
+(the mean slide position over each interval, exact for a zero-order-held command), d_guide its dead time
+in samples, the extra q⁻¹ the sample between command and measurement, and M the mean per revolution:
+(1/N)(1 + q⁻¹ + … + q^−(n−1) + f q^−n) for N = n + f samples per revolution. B1(1) = A1(1)·1: x has
+the DC gain of the slide, so g is dF/dy.
+
+Design (Åström & Wittenmark, pole placement): with the estimate ĝ the model is ĝ·B1/A1, and
+
+    A1 · R + ĝ · B1 · S = Am,     Am = 1 + m1 q⁻¹ + m2 q⁻²  (the rest of the closed-loop poles at 0)
+
+Because ĝ multiplies B1 only, S = S1/ĝ with A1·R + B1·S1 = Am: R does not depend on ĝ, and the
+Sylvester solve runs once per (ωn, ξ, revolution, integral flag), not per sample. With integral action
+R = (1 − q⁻¹)·R' and (1 − q⁻¹)·A1·R' + B1·S1 = Am: R(1) = 0, so a constant disturbance (the offset c, a
+wrong ĝ) leaves no steady-state error. T = T1/ĝ with T1 = Am(1)/B1(1) (a constant) gives the promised
+closed loop F/F_ref = B1·Am(1)/Am, of DC gain 1, when ĝ = g.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal
+
+
+class KnownPlantError(ValueError):
+    """A known-plant description that admits no design (non-positive time constant, window < 1)."""
+
+
+def guide_polys(tau_mag_s: float, dead_steps: int, ts_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """(A_g, B_g): interval-mean slide position over command, including the dead time and the one
+    sample between command and measurement, ascending powers of q⁻¹."""
+    if not (tau_mag_s > 0 and ts_s > 0 and dead_steps >= 0):
+        raise KnownPlantError(f"need tau_mag_s, ts_s > 0, dead_steps ≥ 0: {tau_mag_s}, {ts_s}, {dead_steps}")
+    alpha = math.exp(-ts_s / tau_mag_s)
+    w = tau_mag_s / ts_s * -math.expm1(-ts_s / tau_mag_s)
+    num = [1.0 - w, w * (1.0 - alpha) - alpha * (1.0 - w)]
+    return np.array([1.0, -alpha]), np.concatenate([np.zeros(dead_steps + 1), num])
+
+
+def revolution_mean_poly(samples_per_rev: float) -> np.ndarray:
+    """M(q⁻¹): the mean over one revolution of N = n + f samples (the boundary sample weighted f)."""
+    if not (math.isfinite(samples_per_rev) and samples_per_rev >= 1.0):
+        raise KnownPlantError(f"samples_per_rev must be ≥ 1, got {samples_per_rev}")
+    n = math.floor(samples_per_rev + 1e-9)
+    frac = samples_per_rev - n
+    coef = [1.0] * n + ([frac] if frac > 1e-9 else [])
+    return np.array(coef) / samples_per_rev
+
+
+def known_plant(
+    tau_mag_s: float, dead_steps: int, ts_s: float, samples_per_rev: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """(A1, B1) of the module docstring, ascending powers of q⁻¹."""
+    a_g, b_g = guide_polys(tau_mag_s, dead_steps, ts_s)
+    return a_g, np.convolve(b_g, revolution_mean_poly(samples_per_rev))
+
+
+def diophantine(a: np.ndarray, b: np.ndarray, acl: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Solve A·R + B·S = Acl (ascending powers of q⁻¹) with R monic of degree deg B − 1 and S of
+    degree deg A − 1, b[0] = 0 (a delayed plant). The unique solution when A and B are coprime and
+    deg Acl ≤ deg A + deg B − 1; a Sylvester system solved by numpy (design time only)."""
+    na, nb = len(a) - 1, len(b) - 1
+    if b[0] != 0.0:
+        raise KnownPlantError("B must start with a delay (b[0] = 0)")
+    if len(acl) > na + nb:
+        raise KnownPlantError(f"deg Acl = {len(acl) - 1} exceeds deg A + deg B − 1 = {na + nb - 1}")
+    nr, ns = nb - 1, na  # unknowns r1 … r_(nb−1) and s0 … s_(na−1)
+    n = na + nb  # powers q⁰ … q^−(na+nb−1); the power 0 reads 1 = 1 (b0 = 0)
+    mat = np.zeros((n, nr + ns))
+    for j in range(nr):
+        mat[j + 1 : j + 2 + na, j] = a
+    for j in range(ns):
+        mat[j : j + nb + 1, nr + j] = b
+    rhs = np.zeros(n)
+    rhs[: len(acl)] = acl
+    rhs[: na + 1] -= a  # the leading 1 of R times A
+    sol = np.linalg.solve(mat[1:], rhs[1:])
+    return np.concatenate([[1.0], sol[:nr]]), sol[nr:]
+
+
+def am_poly(m1: float, m2: float) -> np.ndarray:
+    return np.array([1.0, m1, m2])
+
+
+@dataclass(frozen=True)
+class KnownDesign:
+    """R, S1, T1 for the model ĝ·B1/A1 (ascending powers of q⁻¹); the controller uses S = S1/ĝ,
+    T = T1/ĝ: R·u = T·(F_ref − ĉ) − S·(F − ĉ)."""
+
+    a1: np.ndarray
+    b1: np.ndarray
+    r: np.ndarray
+    s1: np.ndarray
+    t1: float
+    am: np.ndarray
+    integral: bool
+
+    def closed_loop(self, gain_ratio: float = 1.0) -> np.ndarray:
+        """A1·R + (g/ĝ)·B1·S1: the closed-loop polynomial when the true gain is gain_ratio × ĝ."""
+        ar = np.convolve(self.a1, self.r)
+        bs = np.convolve(self.b1, self.s1) * gain_ratio
+        n = max(len(ar), len(bs))
+        return np.pad(ar, (0, n - len(ar))) + np.pad(bs, (0, n - len(bs)))
+
+    def promised_step(self, n: int) -> np.ndarray:
+        """The step response F/F_ref = B1·T1/Am the design promises (n samples, from k = 0)."""
+        return signal.lfilter(self.b1 * self.t1, self.am, np.ones(n))
+
+
+def design_known(a1: np.ndarray, b1: np.ndarray, m1: float, m2: float, *, integral: bool) -> KnownDesign:
+    """Pole placement for ĝ·B1/A1 with Am = 1 + m1 q⁻¹ + m2 q⁻², with or without integral action."""
+    am = am_poly(m1, m2)
+    a = np.convolve(a1, [1.0, -1.0]) if integral else np.asarray(a1, dtype=float)
+    r, s1 = diophantine(a, np.asarray(b1, dtype=float), am)
+    if integral:
+        r = np.convolve(r, [1.0, -1.0])
+    # T1 = Am(1)/B1(1); Am(1) ≈ 6e-5 at 5 kHz, so take it as (1 + m1 + m2) of the precise poles' caller
+    t1 = float((1.0 + m1 + m2) / np.sum(b1))
+    return KnownDesign(np.asarray(a1, float), np.asarray(b1, float), r, s1, t1, am, integral)
+
+
+def rise_time_s(step: np.ndarray, ts_s: float, level: float = 0.9) -> float:
+    """First time the step response reaches ``level`` of its final value 1 (linear interpolation)."""
+    idx = np.nonzero(step >= level)[0]
+    if not len(idx):
+        return math.nan
+    i = int(idx[0])
+    if i == 0:
+        return 0.0
+    y0, y1 = step[i - 1], step[i]
+    return (i - 1 + (level - y0) / (y1 - y0)) * ts_s
