@@ -116,6 +116,7 @@ class AdaptiveController:
         self.guard_ok = True
         self.guard_reason = ""
         self.guard_transitions = 0  # every trip and clear, logged or folded
+        self.rejections = 0  # samples whose estimate the guard (or the design) rejected
         self._guard_logged_k = -1
         self._guard_logged_kind = ""
         self._guard_folded = 0
@@ -153,6 +154,7 @@ class AdaptiveController:
                 reason = "non-finite design"
         if force and not hasattr(self, "r"):
             raise DesignError(f"no design for theta0 = {list(theta)}: {reason}")
+        self.rejections += 1
         if self.guard_ok:
             self._guard_event("guard_trip" if self.robust else "design_failed", reason)
         self.guard_ok = False

@@ -70,6 +70,19 @@ def known_plant(
     return a_g, np.convolve(b_g, revolution_mean_poly(samples_per_rev))
 
 
+def gain_at(num: np.ndarray, den: np.ndarray, w_rad_s: float, ts_s: float) -> float:
+    """|num/den| at z = e^(jωTs) for polynomials in ascending powers of q⁻¹."""
+    q = np.exp(-1j * w_rad_s * ts_s)
+    return float(abs(np.polyval(np.asarray(num)[::-1], q) / np.polyval(np.asarray(den)[::-1], q)))
+
+
+def arx_polys(theta: tuple[float, ...] | list[float], d: int) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of the ARX model of eq. 3, θ = [a1, a2, b0, b1]: F(k) = −a1 F(k−1) − a2 F(k−2) +
+    b0 u(k−d−1) + b1 u(k−d−2), in ascending powers of q⁻¹."""
+    a1, a2, b0, b1 = theta
+    return np.array([1.0, a1, a2]), np.concatenate([np.zeros(d + 1), [b0, b1]])
+
+
 def diophantine(a: np.ndarray, b: np.ndarray, acl: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Solve A·R + B·S = Acl (ascending powers of q⁻¹) with R monic of degree deg B − 1 and S of
     degree deg A − 1, b[0] = 0 (a delayed plant). The unique solution when A and B are coprime and
@@ -116,6 +129,15 @@ class KnownDesign:
         bs = np.convolve(self.b1, self.s1) * gain_ratio
         n = max(len(ar), len(bs))
         return np.pad(ar, (0, n - len(ar))) + np.pad(bs, (0, n - len(bs)))
+
+    def poles(self, gain_ratio: float = 1.0) -> np.ndarray:
+        """Roots in z of the closed-loop polynomial. Coefficients below 1e-12 of the largest are
+        rounding of exact zeros: dropped (as roots at the origin), since the roots of a polynomial with
+        a multiple root at 0 are ill-conditioned (np.roots would scatter them on a ring of radius ~0.5)."""
+        cl = self.closed_loop(gain_ratio)
+        cl = np.where(np.abs(cl) > 1e-12 * np.max(np.abs(cl)), cl, 0.0)
+        core = np.trim_zeros(cl, "b")
+        return np.concatenate([np.roots(core), np.zeros(len(cl) - len(core))])
 
     def promised_step(self, n: int) -> np.ndarray:
         """The step response F/F_ref = B1·T1/Am the design promises (n samples, from k = 0)."""

@@ -184,6 +184,12 @@ class Machine:
             k_scale=self.k_scale * self.faults.k_scale * self.faults.force_scale,
         )
 
+    def small_signal_gain(self, slide_um: float, step_um: float = 1.0) -> float:
+        """dF/dy of the steady revolution mean here and now at slide_um (N/µm), central difference."""
+        hi = self.steady_force(slide_um + step_um)[2]
+        lo = self.steady_force(slide_um - step_um)[2]
+        return (hi - lo) / (2.0 * step_um)
+
     def reachable_range(self, travel_um: float | None = None) -> tuple[float, float]:
         """(min, max) of the steady mean force F over the slide travel here and now (N)."""
         lim = self.params.guide.travel_um if travel_um is None else travel_um

@@ -12,7 +12,10 @@ from .simulator import Simulator
 # per-sample arrays of a result, in this order (units in the names; theta is [a1, a2, b0, b1])
 FIELDS = ("t_s", "x_mm", "reference_n", "force_n", "ff_n", "ffn_n", "command_um", "slide_um",
           "saturated", "active", "theta_a1", "theta_a2", "theta_b0", "theta_b1", "trace_p", "guard_ok",
-          "ap_mm", "nominal_ae_mm", "k_scale", "fz_mm")  # fmt: skip
+          "ap_mm", "nominal_ae_mm", "k_scale", "fz_mm", "model_gain_wn_n_per_um", "true_gain_wn_n_per_um",
+          "rejections")  # fmt: skip
+# the gains at ωn (Simulator.gains_at_wn) cost ~0.1 ms: evaluated every GAIN_EVERY samples, held between
+GAIN_EVERY = 50
 
 
 def record(sim: Simulator, n: int) -> dict[str, list[float]]:
@@ -25,8 +28,10 @@ def record(sim: Simulator, n: int) -> dict[str, list[float]]:
     c_a1, c_a2, c_b0, c_b1 = cols["theta_a1"], cols["theta_a2"], cols["theta_b0"], cols["theta_b1"]
     c_tr, c_g = cols["trace_p"], cols["guard_ok"]
     c_ap, c_ae, c_k, c_fz = cols["ap_mm"], cols["nominal_ae_mm"], cols["k_scale"], cols["fz_mm"]
+    c_mg, c_tg, c_rej = cols["model_gain_wn_n_per_um"], cols["true_gain_wn_n_per_um"], cols["rejections"]
     m = sim.machine
     guide = m.guide
+    mg = tg = math.nan
     for i in range(n):
         sim.step()
         ctrl = sim.controller
@@ -43,6 +48,10 @@ def record(sim: Simulator, n: int) -> dict[str, list[float]]:
         c_ae[i] = m.nominal_ae_mm
         c_k[i] = m.k_scale
         c_fz[i] = m.fz_mm
+        if i % GAIN_EVERY == 0:
+            mg, tg = sim.gains_at_wn()
+        c_mg[i] = mg
+        c_tg[i] = tg
         if isinstance(ctrl, AdaptiveController):
             est = ctrl.estimators[ctrl.active]
             th = est.theta
@@ -53,6 +62,7 @@ def record(sim: Simulator, n: int) -> dict[str, list[float]]:
             c_b1[i] = th[3]
             c_tr[i] = est.trace_p()
             c_g[i] = 1.0 if ctrl.guard_ok else 0.0
+            c_rej[i] = ctrl.rejections
         elif isinstance(ctrl, GainAdaptiveController):  # θ = [g, c] in theta_a1, theta_a2
             c_act[i] = 0.0
             c_a1[i] = ctrl.g
@@ -60,6 +70,7 @@ def record(sim: Simulator, n: int) -> dict[str, list[float]]:
             c_b0[i] = c_b1[i] = math.nan
             c_tr[i] = ctrl.p00 + ctrl.p11
             c_g[i] = 1.0 if ctrl.guard_ok else 0.0
+            c_rej[i] = ctrl.rejections
         else:
             c_a1[i] = c_a2[i] = c_b0[i] = c_b1[i] = c_tr[i] = math.nan
             c_act[i] = -1.0

@@ -19,6 +19,8 @@ from .baseline import FixedGainController, OffController
 from .design import RSTDesign
 from .faults import FaultDetectors
 from .gain_adaptive import GainAdaptiveController
+from .known_plant import arx_polys, gain_at, known_plant
+from .loop_analysis import loop_analysis
 from .machine import Machine
 from .overload import Alarm, OverloadMonitor
 from .poles import desired_poles
@@ -313,6 +315,52 @@ class Simulator:
         r, s, t = ctrl.design_polys()
         return RSTDesign(tuple(r), tuple(s), tuple(t), ctrl.design_theta, self.tuning.d)
 
+    def known_plant_polys(self) -> tuple[np.ndarray, np.ndarray]:
+        """(A1, B1) of the known guide and revolution mean at the present spindle speed
+        (controller.known_plant)."""
+        m = self.machine
+        return known_plant(m.params.guide.tau_mag_s, m.guide.delay_steps, self.ts_s, m.samples_per_rev)
+
+    def true_gain_n_per_um(self) -> float:
+        """The plant's small-signal gain dF/dy at the present operating point and slide position (N/µm),
+        by finite differences of the cutting model (the simulation's truth, unknown to a real machine)."""
+        m = self.machine
+        return m.small_signal_gain(m.slide_um)
+
+    def gains_at_wn(self) -> tuple[float, float]:
+        """(model, true): |G(e^(jωnTs))| of the active model and of the linearised true plant (N/µm).
+        The true plant is dF/dy times the known guide and revolution mean; NaN for a model-free mode."""
+        a1, b1 = self.known_plant_polys()
+        wn = self.tuning.wn_rad_s
+        known = gain_at(b1, a1, wn, self.ts_s)
+        true = self.true_gain_n_per_um() * known
+        ctrl = self.controller
+        if isinstance(ctrl, GainAdaptiveController):
+            return ctrl.g * known, true
+        if isinstance(ctrl, AdaptiveController):
+            a, b = arx_polys(ctrl.theta, self.tuning.d)
+            return gain_at(b, a, wn, self.ts_s), true
+        return math.nan, true
+
+    def loop_polys(self) -> tuple[np.ndarray, ...] | None:
+        """(A, B, R, S, T) of the loop in use with the active estimate as plant, ascending powers of q⁻¹
+        (controller.loop_analysis); None for a model-free mode."""
+        ctrl = self.controller
+        if isinstance(ctrl, GainAdaptiveController):
+            des = ctrl.design
+            g = ctrl.g
+            return des.a1, des.b1 * g, des.r, des.s1 / g, np.array([des.t1 / g])
+        if isinstance(ctrl, AdaptiveController):
+            a, b = arx_polys(ctrl.design_theta, self.tuning.d)
+            r, s, t = ctrl.design_polys()
+            return a, b, np.array(r), np.array(s[:2]), np.array([0.0, t[0]])
+        return None
+
+    def loop_analysis(self, **kw: Any) -> dict[str, Any] | None:
+        """:func:`controller.loop_analysis.loop_analysis` of the design in use (None: no model)."""
+        polys = self.loop_polys()
+        return None if polys is None else loop_analysis(*polys, self.ts_s, **kw)
+
     def snapshot(self) -> dict[str, Any]:
         """The state as docs/api.md describes it (without the live loop's health, run state, alarms)."""
         m = self.machine
@@ -336,6 +384,26 @@ class Simulator:
             "alarms": [dict(a) for a in self.alarms],
             "feed_hold": self._feed_held is not None, "retracted": self.retracted,
         }  # fmt: skip
+        model_wn, true_wn = self.gains_at_wn()
+        rej = ctrl.rejections if isinstance(ctrl, AdaptiveController | GainAdaptiveController) else 0
+        snap["estimate"] = {
+            "model_gain_wn_n_per_um": model_wn, "true_gain_wn_n_per_um": true_wn,
+            "ratio": model_wn / true_wn if true_wn > 0 else math.nan,
+            "rejections": rej, "rejections_per_s": rej / self.t_s if self.t_s > 0 else 0.0,
+        }  # fmt: skip
+        if isinstance(ctrl, GainAdaptiveController):
+            snap["estimators"] = [{"theta": ctrl.theta, "trace_p": ctrl.p00 + ctrl.p11, "last_reset_step": 0}]
+            snap["active"] = 0
+            des = ctrl.design
+            g = ctrl.g
+            m1, m2 = desired_poles(self.tuning.wn_rad_s, self.tuning.xi, self.ts_s)
+            snap["design"] = {
+                "r": list(des.r), "s": list(des.s1 / g), "t": [des.t1 / g],
+                "poles": [[float(p.real), float(p.imag)] for p in des.poles()],
+                "desired_poles": [[float(p.real), float(p.imag)] for p in np.roots([1.0, m1, m2])],
+                "guard_ok": ctrl.guard_ok, "guard_reason": "" if ctrl.guard_ok else "gain projected",
+                "structure": "known plant", "integral": des.integral,
+            }  # fmt: skip
         if isinstance(ctrl, AdaptiveController):
             snap["estimators"] = [
                 {"theta": list(e.theta), "trace_p": e.trace_p(), "last_reset_step": ctrl.last_reset[i]}

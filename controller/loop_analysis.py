@@ -1,0 +1,61 @@
+"""Analysis of an RST loop on a linear plant model: what the design in use promises.
+
+All polynomials in ascending powers of q⁻¹: plant B/A, controller R·u = T·F_ref − S·F. The open loop is
+L = B·S/(A·R) (the loop broken at the plant input), the sensitivity 1/(1 + L), and the closed loop
+F/F_ref = B·T/(A·R + B·S). Frequencies in rad/s up to the Nyquist frequency π/Ts.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from scipy import signal
+
+
+def _padd(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    n = max(len(a), len(b))
+    return np.pad(a, (0, n - len(a))) + np.pad(b, (0, n - len(b)))
+
+
+def _freqz(num: np.ndarray, den: np.ndarray, w_rad_s: np.ndarray, ts_s: float) -> np.ndarray:
+    _, h = signal.freqz(num, den, worN=w_rad_s * ts_s)
+    return h
+
+
+def loop_analysis(a: np.ndarray, b: np.ndarray, r: np.ndarray, s: np.ndarray, t: np.ndarray, ts_s: float, *,
+                  n_freq: int = 4000, step_s: float = 0.3) -> dict[str, Any]:  # fmt: skip
+    """Open-loop frequency response, gain margin (factor) and phase margin (degrees) with their
+    crossover frequencies, the peak of the sensitivity |1/(1 + L)| and the promised step response of
+    F/F_ref (``step_s`` seconds)."""
+    a, b, r, s, t = (np.asarray(v, dtype=float) for v in (a, b, r, s, t))
+    w = np.logspace(0.0, math.log10(math.pi / ts_s), n_freq)
+    lnum, lden = np.convolve(b, s), np.convolve(a, r)
+    loop = _freqz(lnum, lden, w, ts_s)
+    mag = np.abs(loop)
+    phase = np.unwrap(np.angle(loop))
+    sens = 1.0 / (1.0 + loop)
+    # gain margin: where the phase crosses −180° (mod 360°) with |L| < 1 … the smallest such factor
+    gm, w_gm = math.inf, math.nan
+    ph = (phase + math.pi) / (2.0 * math.pi)
+    cross = np.nonzero(np.floor(ph[1:]) != np.floor(ph[:-1]))[0]
+    for i in cross:
+        g = 1.0 / mag[i]
+        if g < gm:
+            gm, w_gm = float(g), float(w[i])
+    pm, w_pm = math.inf, math.nan
+    down = np.nonzero((mag[:-1] >= 1.0) & (mag[1:] < 1.0))[0]
+    for i in down:
+        m = float(np.degrees(phase[i]) % 360.0 - 180.0)
+        if abs(m) < abs(pm):
+            pm, w_pm = m, float(w[i])
+    acl = _padd(lden, lnum)
+    n = max(2, round(step_s / ts_s))
+    step = signal.lfilter(np.convolve(b, t), acl, np.ones(n))
+    return {
+        "w_rad_s": w, "open_loop": loop, "open_loop_mag": mag, "open_loop_phase_deg": np.degrees(phase),
+        "gain_margin": gm, "gain_margin_w_rad_s": w_gm, "phase_margin_deg": pm, "phase_margin_w_rad_s": w_pm,
+        "sensitivity_peak": float(np.max(np.abs(sens))),
+        "step_t_s": np.arange(n) * ts_s, "step": step,
+    }  # fmt: skip
