@@ -25,6 +25,7 @@ from .params import (
     check_feed,
     check_rpm,
 )
+from .teach import check_teach
 from .tuning import MODES, Tuning, TuningError, check_mode, field_names
 from .workpiece import MaterialZone, Profile, Workpiece
 
@@ -36,6 +37,7 @@ class ScenarioError(ValueError):
 # keys a schedule entry may set besides at_s: tunables, the mode, the operating point and faults
 SCHEDULE_MACHINE_KEYS = ("spindle_rpm", "feed_mm_s")
 SCHEDULE_FAULT_KEYS = ("fault",)
+SCHEDULE_TEACH_KEYS = ("teach_in",)  # teach_in = factor: a teach-in cut (controller/teach.py)
 FAULTS = ("dropout", "stale", "spike", "stuck", "tool_breakage", "inclusion", "clear")
 
 
@@ -69,6 +71,9 @@ class Scenario:
     metrics: MetricsSpec = field(default_factory=MetricsSpec)
     # overload limits and fault-detector thresholds (issue 7; controller/overload.py)
     safety: SafetyParams = field(default_factory=SafetyParams)
+    # names under which a teach-in stores its model (controller/teach.py)
+    tool: str = "D10 z2 end mill"
+    material: str = "Al7075-T6"
 
     def with_tuning(self, **changes: Any) -> Scenario:
         return dataclasses.replace(self, tuning=self.tuning.replace(**changes))
@@ -100,7 +105,8 @@ def _profile(v: Any, where: str) -> Profile:
 def _schedule(entries: Any) -> tuple[ScheduleEvent, ...]:
     if not isinstance(entries, list):
         raise ScenarioError("[[schedule]] must be an array of tables")
-    allowed = set(field_names()) | {"mode", *SCHEDULE_MACHINE_KEYS, *SCHEDULE_FAULT_KEYS}
+    allowed = set(field_names()) | {"mode", *SCHEDULE_MACHINE_KEYS, *SCHEDULE_FAULT_KEYS,
+                                    *SCHEDULE_TEACH_KEYS}  # fmt: skip
     out = []
     for i, e in enumerate(entries):
         where = f"schedule[{i}]"
@@ -122,6 +128,8 @@ def _schedule(entries: Any) -> tuple[ScheduleEvent, ...]:
                     check_feed(v)
                 elif k == "fault":
                     check_fault(v)
+                elif k == "teach_in":
+                    check_teach(v)
             except (TypeError, ValueError) as exc:
                 raise ScenarioError(f"{where}.{k}: {exc}") from None
         tun = {k: v for k, v in changes.items() if k in field_names()}
@@ -141,7 +149,8 @@ def check_fault(v: Any) -> str:
 
 
 TOP_KEYS = {"name", "description", "endless", "duration_s", "default_duration_s", "mode", "machine",
-            "operating", "workpiece", "tuning", "schedule", "metrics", "safety"}  # fmt: skip
+            "operating", "workpiece", "tuning", "schedule", "metrics", "safety", "tool",
+            "material"}  # fmt: skip
 
 
 def scenario_from_dict(d: Mapping[str, Any], *, name: str | None = None) -> Scenario:
@@ -196,6 +205,12 @@ def scenario_from_dict(d: Mapping[str, Any], *, name: str | None = None) -> Scen
     if mode not in MODES:
         raise ScenarioError(f"mode must be one of {', '.join(MODES)}")
     default_duration = float(d.get("default_duration_s", duration or 1.0))
+    names = {}
+    for key in ("tool", "material"):
+        if key in d:
+            if not (isinstance(d[key], str) and d[key].strip() and len(d[key]) <= 100):
+                raise ScenarioError(f"{key} must be a non-empty name of at most 100 characters")
+            names[key] = d[key]
     return Scenario(
         name=nm,
         description=str(d.get("description", "")),
@@ -209,6 +224,7 @@ def scenario_from_dict(d: Mapping[str, Any], *, name: str | None = None) -> Scen
         schedule=_schedule(d.get("schedule", [])),
         metrics=_table(d.get("metrics", {}), MetricsSpec, "metrics"),
         safety=_table(d.get("safety", {}), SafetyParams, "safety"),  # errors name [safety] and the key
+        **names,
     )
 
 

@@ -26,6 +26,7 @@ from .overload import Alarm, OverloadMonitor
 from .poles import desired_poles
 from .safety import safe_command
 from .scenario import Scenario
+from .teach import TaughtModel, TeachError, check_teach
 from .tuning import MODE_LABELS, Tuning, check_mode, ranges
 
 Controller = AdaptiveController | GainAdaptiveController | FixedGainController | OffController
@@ -114,6 +115,11 @@ class Simulator:
         self._hold_input = False  # stale signal or stuck slide: the controller gets NaN, i.e. holds
         self._feed_held: float | None = None  # feed (mm/s) to restore on acknowledgement
         self.retracted = False  # retract reaction: mode "off" at −travel until the operator sets a mode
+        self._teach_left = 0  # samples of the teach-in's hold still to go (0: no teach-in running)
+        self._teach_sum = 0.0
+        self._teach_n = 0
+        self._teach_factor = 1.0
+        self.taught_reference_n: float | None = None
 
     @property
     def reference_n(self) -> float:
@@ -157,7 +163,10 @@ class Simulator:
         ctrl = self.controller
         travel = self._travel_um
         f_in = math.nan if self._hold_input else self.force_n  # NaN: the controller holds its command
-        u = safe_command(ctrl.step(f_in, self._reference_n), self.command_um, travel)
+        if self._teach_left:
+            u = self._teach_step(f_in)
+        else:
+            u = safe_command(ctrl.step(f_in, self._reference_n), self.command_um, travel)
         sat = u >= travel or u <= -travel
         if sat != self.saturated:
             self.saturated = sat
@@ -206,8 +215,69 @@ class Simulator:
                     self.detectors.rebase(self.force_n)
             if "fault" in changes:
                 self.inject_fault(changes["fault"])
+            if "teach_in" in changes:
+                self.teach_in(changes["teach_in"])
             self.log("scenario", ", ".join(f"{k}={v}" for k, v in changes.items()))
         self._next_at = sched[self._sched_i].at_s if self._sched_i < len(sched) else math.inf
+
+    # -- teach-in (controller/teach.py) -------------------------------------------------------
+    def teach_in(self, factor: float = 1.0, revolutions: int = 3) -> None:
+        """Start a teach-in cut: hold the slide for ``revolutions`` spindle revolutions, then set the
+        reference to ``factor`` × the mean force over them and run the controller from there (its
+        estimator from θ0). TeachError names a bad argument and changes nothing."""
+        factor, revolutions = check_teach(factor, revolutions)
+        self._teach_left = max(1, math.ceil(revolutions * self.machine.samples_per_rev))
+        self._teach_sum = 0.0
+        self._teach_n = 0
+        self._teach_factor = factor
+        self.log("teach_in", f"teach-in: {revolutions} revolution(s) at the programmed feed, "
+                             f"factor {factor:g}")  # fmt: skip
+
+    @property
+    def teaching(self) -> bool:
+        return self._teach_left > 0
+
+    def _teach_step(self, force_n: float) -> float:
+        if force_n - force_n == 0.0:
+            self._teach_sum += force_n
+            self._teach_n += 1
+        self._teach_left -= 1
+        if not self._teach_left:
+            if not self._teach_n:
+                self.log("teach_in", "teach-in failed: no valid force sample")
+            else:
+                ref = self._teach_factor * self._teach_sum / self._teach_n
+                try:
+                    self.set_tuning(reference_n=ref)
+                except ValueError as exc:  # a mean force outside the reference range
+                    self.log("teach_in", f"teach-in failed: {exc}")
+                else:
+                    self.taught_reference_n = ref
+                    self.log("teach_in", f"teach-in: reference {ref:.3f} N learned")
+            self.controller.reset(start_um=self.command_um)
+        return self.command_um
+
+    def taught_model(self) -> TaughtModel:
+        """The model for this scenario's tool and material as the known-plant estimator has it now,
+        with the taught reference (or the present one). TeachError without such an estimator."""
+        ctrl = self.controller
+        if not isinstance(ctrl, GainAdaptiveController):
+            raise TeachError("mode must be robust with known_plant = true to teach a model")
+        ref = self.taught_reference_n if self.taught_reference_n is not None else self._reference_n
+        return TaughtModel(self.scenario.tool, self.scenario.material, ref,
+                           self._teach_factor, ctrl.g, ctrl.c, self.t_s)  # fmt: skip
+
+    def use_model(self, model: TaughtModel) -> None:
+        """Start the known-plant estimator from ``model`` (its gain; the offset comes from the first
+        sample, as it depends on the depth and width at the start) at the next reset, and now if the
+        controller has not run yet."""
+        ctrl = self.controller
+        if not isinstance(ctrl, GainAdaptiveController):
+            raise TeachError("mode must be robust with known_plant = true to use a taught model")
+        ctrl.set_initial_model(model.gain_n_per_um)
+        if ctrl.k == 0:
+            ctrl.reset(start_um=self.command_um)
+        self.log("teach_in", f"estimator starts from the taught gain {model.gain_n_per_um:.4g} N/µm")
 
     def inject_fault(self, fault: str) -> None:
         """dropout, stale, spike, stuck, tool_breakage, inclusion, or clear (ends all)."""

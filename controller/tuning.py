@@ -93,7 +93,7 @@ class Tuning:
     gain_min_n_per_um: float = 1e-3
     gain_max_n_per_um: float = 1.0
     gain_drift: float = 1e-4
-    offset_drift_n: float = 0.01
+    offset_drift_n: float = 0.03
     force_noise_n: float = 0.1
     dead_zone_n: float = 0.0
 
