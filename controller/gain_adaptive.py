@@ -6,12 +6,17 @@ sees it), and the force is modelled as F(k) = g·x(k) + c: g the process gain dF
 (N). θ = [g, c] in that order everywhere. Per sample k, with F(k) just measured (+ force, u + towards
 the material):
 
-1. x(k) = Σ b1_i u(k−i) from the *applied* (clamped) commands;
-2. a two-state Kalman estimator of θ with random-walk drift: P += Q, then the least-squares update with
-   φ = [x, 1]; Q = diag((q_g·ĝ)², q_c²): the gain drifts by a fraction q_g per sample, the offset by q_c N
-   per sample. Since the offset changes with the depth, width and material much faster than the gain,
-   an unexplained change of F is taken as an offset change unless x moved with it: the estimate of g
-   follows only the part of F that x explains. ĝ is projected onto [g_min, g_max] (a rejection);
+1. x(k) = α·x(k−1) + Σ b1_i u(k−i) (A1 = 1 − α q⁻¹) from the *applied* (clamped) commands;
+2. a two-state recursive estimator of θ with random-walk drift, P += Q, Q = diag((q_g·ĝ)², (q_c·F)²) (the
+   gain drifts by a fraction q_g of itself per sample, the offset by a fraction q_c of the force), then
+   the instrumental-variable update with regressor φ = [x, 1] and instrument ζ = [z, 1], z = Am(1)/Am·F_ref
+   started at the first force (the response the design promises, noise-free):
+   K = Pζ/(σ² + φᵀPζ), θ += K·(F − φᵀθ), P −= K·φᵀP. With ζ = φ (``instrumental`` false) this is the
+   Kalman filter of a random-walk θ, i.e. least squares. In closed loop the noise of F reaches x through
+   the controller, so least squares is biased (measured: +30 % at the nominal gain, several times at a
+   quarter of it); the instrument is uncorrelated with that noise. Without excitation (a constant
+   reference) the instrument carries no information and the estimate stays where it is. ĝ is
+   projected onto [g_min, g_max] (a rejection);
 3. u(k) = (T1·(F_ref(k) − ĉ) − Σ s1_j (F(k−j) − ĉ)) / ĝ − Σ_{i≥1} r_i u(k−i), slew limited and clamped to
    [lo, hi]; the clamped value re-enters the R recursion (Åström–Wittenmark anti-windup with A0 = 1).
 
@@ -57,6 +62,8 @@ class GainAdaptiveController:
         self.b1: list[float] = [0.0]
         self.t1 = 0.0
         self._alpha = 0.0
+        self._m1 = self._m2 = self._am1 = 0.0
+        self._z1 = self._z2 = 0.0
         self.u_hist: list[float] = []
         self.f_hist: list[float] = []
         self._apply_tuning(tuning)
@@ -67,23 +74,26 @@ class GainAdaptiveController:
     def _apply_tuning(self, t: Tuning) -> None:
         self._slew_um = t.slew_um
         self._q_gain = t.gain_drift
-        self._q_offset = t.offset_drift_n
+        self._q_offset = t.offset_drift
         self._noise_var = t.force_noise_n * t.force_noise_n
         self._gmin = t.gain_min_n_per_um
         self._gmax = t.gain_max_n_per_um
         self._dead_zone = t.dead_zone_n
+        self._instrumental = t.instrumental
 
     def _redesign(self) -> None:
         t = self.tuning
         a1, b1 = known_plant(self.tau_mag_s, self.dead_steps, self.ts_s, self.samples_per_rev)
         m1, m2 = desired_poles(t.wn_rad_s, t.xi, self.ts_s)
+        self._m1, self._m2 = m1, m2
+        self._am1 = am_at_one(t.wn_rad_s, t.xi, self.ts_s)
         des = design_known(a1, b1, m1, m2, integral=t.integral)
         self.design = des
         self.r = [float(v) for v in des.r]
         self.s1 = [float(v) for v in des.s1]
         self.b1 = [float(v) for v in b1]
         self._alpha = -float(a1[1])
-        self.t1 = am_at_one(t.wn_rad_s, t.xi, self.ts_s) / float(sum(self.b1))
+        self.t1 = self._am1 / float(sum(self.b1))
         # a running controller keeps its past; a longer history is extended with its oldest value
         n = max(len(self.r), len(self.b1))
         if self.u_hist and len(self.u_hist) != n:
@@ -140,7 +150,7 @@ class GainAdaptiveController:
         self.g = g0
         self.c = self.offset0
         self.p00 = (_P_GAIN0_REL * g0) ** 2
-        self.p01 = 0.0
+        self.p01 = self.p10 = 0.0
         self.p11 = _P_OFFSET0_N**2
 
     # -- the step ------------------------------------------------------------------------------
@@ -159,6 +169,7 @@ class GainAdaptiveController:
                     self.c = force_n - self.g * x
                 for j in range(len(self.f_hist)):
                     self.f_hist[j] = force_n
+                self._z1 = self._z2 = force_n
         if self.c - self.c != 0.0:
             self.c = 0.0 if force_n - force_n != 0.0 else force_n - self.g * x
         f_hist = self.f_hist
@@ -169,8 +180,13 @@ class GainAdaptiveController:
             self._hold -= 1
             u = u_hist[0]
         else:
+            # instrument: the reference through Am(1)/Am, started at the first force: noise-free, so the
+            # estimate is not biased by the noise the loop feeds back into x (closed-loop identification)
+            z = self._am1 * reference_n - self._m1 * self._z1 - self._m2 * self._z2
+            self._z2 = self._z1
+            self._z1 = z
             if self.adapt:
-                self._estimate(x, force_n)
+                self._estimate(x, force_n, z if self._instrumental else x)
             g = self.g
             c = self.c
             s1 = self.s1
@@ -198,27 +214,34 @@ class GainAdaptiveController:
         self.k += 1
         return u
 
-    def _estimate(self, x: float, force_n: float) -> None:
+    def _estimate(self, x: float, force_n: float, v: float) -> None:
+        """One update with regressor φ = [x, 1] and instrument ζ = [v, 1] (v = x: least squares)."""
         g = self.g
         q = self._q_gain * g
         p00 = self.p00 + q * q
         p01 = self.p01
-        p11 = self.p11 + self._q_offset * self._q_offset
+        p10 = self.p10
+        qc = self._q_offset * force_n
+        p11 = self.p11 + qc * qc
         e = force_n - g * x - self.c
         if abs(e) <= self._dead_zone:  # no information beyond the noise: only the drift grows P
             self.p00, self.p11 = p00, p11
             return
-        h0 = p00 * x + p01  # P φ
-        h1 = p01 * x + p11
+        h0 = p00 * v + p01  # P ζ
+        h1 = p10 * v + p11
+        w0 = x * p00 + p10  # φᵀ P
+        w1 = x * p01 + p11
         s = self._noise_var + x * h0 + h1
         k0 = h0 / s
         k1 = h1 / s
         g += k0 * e
         c = self.c + k1 * e
-        self.p00 = p00 - k0 * h0
-        self.p01 = p01 - k0 * h1
-        self.p11 = p11 - k1 * h1
-        if not (math.isfinite(g) and math.isfinite(c) and math.isfinite(self.p00 + self.p01 + self.p11)):
+        self.p00 = p00 - k0 * w0
+        self.p01 = p01 - k0 * w1
+        self.p10 = p10 - k1 * w0
+        self.p11 = p11 - k1 * w1
+        p_sum = self.p00 + self.p01 + self.p10 + self.p11
+        if not (math.isfinite(g) and math.isfinite(c) and math.isfinite(p_sum)):
             self.events.append((self.k, "estimator_fault", "non-finite estimate, re-initialised"))
             self._reset_estimator()
             self.c = force_n - self.g * x

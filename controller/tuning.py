@@ -49,11 +49,11 @@ RANGES: dict[str, tuple[float, float]] = {
     "gain_min_n_per_um": (1e-5, 1e-2),  # disjoint ranges: the projection interval is never empty
     "gain_max_n_per_um": (1e-2, 100.0),
     "gain_drift": (0.0, 0.1),
-    "offset_drift_n": (0.0, 10.0),
+    "offset_drift": (0.0, 0.1),
     "force_noise_n": (1e-4, 10.0),
     "dead_zone_n": (0.0, 10.0),
 }
-_BOOLEAN = ("integral", "known_plant")
+_BOOLEAN = ("integral", "known_plant", "instrumental")
 _INTEGER = {"reset_steps", "d"}
 THETA_BOUND = 1e6
 
@@ -71,8 +71,9 @@ class Tuning:
     estimate only the process gain g and offset c on top of the known guide and revolution mean
     (False: the ARX model of ``paper`` with the plausibility guard); integral: R contains (1 − q⁻¹);
     gain0_n_per_um: ĝ(0) (N/µm); gain_min/max_n_per_um: projection interval of ĝ; gain_drift: random
-    walk of ĝ per sample, relative to ĝ; offset_drift_n: random walk of ĉ per sample (N);
+    walk of ĝ per sample, relative to ĝ; offset_drift: random walk of ĉ per sample, relative to F;
     force_noise_n: standard deviation of the measured mean force the estimator assumes (N);
+    instrumental: instrumental variables (the reference through Am(1)/Am) instead of least squares;
     dead_zone_n: prediction errors up to this size do not update the estimate (N)."""
 
     reference_n: float = 10.5
@@ -89,11 +90,12 @@ class Tuning:
     slew_um: float = 2.0
     known_plant: bool = True
     integral: bool = True
+    instrumental: bool = True
     gain0_n_per_um: float = 0.05
     gain_min_n_per_um: float = 1e-3
     gain_max_n_per_um: float = 1.0
     gain_drift: float = 1e-4
-    offset_drift_n: float = 0.03
+    offset_drift: float = 1e-4
     force_noise_n: float = 0.1
     dead_zone_n: float = 0.0
 
