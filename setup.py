@@ -24,6 +24,7 @@ NATIVE_MODULES = [
     "controller/design.py",
     "controller/dynamometer.py",
     "controller/faults.py",
+    "controller/gain_adaptive.py",
     "controller/guide.py",
     "controller/machine.py",
     "controller/overload.py",

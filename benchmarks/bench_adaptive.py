@@ -157,8 +157,8 @@ def section_estimate(seeds: int) -> None:
             print(f"| {name} | {label} | {ratio:.2f} | {rej:.1f} |")
 
 
-def _startup_rms(name: str, seed: int, model: object | None) -> float:
-    sim = Simulator(load_scenario(name), seed=seed)
+def _startup_rms(sc: object, seed: int, model: object | None) -> float:
+    sim = Simulator(sc, seed=seed)  # type: ignore[arg-type]
     if model is not None:
         sim.use_model(model)  # type: ignore[arg-type]
     cols = record(sim, round(0.3 / sim.ts_s))
@@ -169,21 +169,22 @@ def _startup_rms(name: str, seed: int, model: object | None) -> float:
 def section_teach(seeds: int) -> None:
     print(f"\n## Teach-in: start-up error, RMS of the first 0.3 s (medians over {seeds} seeds)\n")
     print("teach-in cut: the same scenario, factor 1.3 over 3 revolutions, model read after 1 s; "
-          "the runs compared use other seeds\n")
+          "the runs compared use other seeds; gain ×0.25: the gains section's plant without its step\n")
     print("| scenario | taught reference (N) | taught gain (N/µm) | from θ0 (N) | "
           "from the taught model (N) |")
     print("|---|---|---|---|---|")
-    for name in ("paper-fig7", "material-zone"):
+    cases = (("paper-fig7", load_scenario("paper-fig7")), ("gain ×0.25", _gain_scenario(0.25, step=False)[0]))
+    for name, sc in cases:
         refs, gains, cold, warm = [], [], [], []
         for s in range(seeds):
-            sim = Simulator(load_scenario(name), seed=1000 + s)
+            sim = Simulator(sc, seed=1000 + s)
             sim.teach_in(1.3)
             record(sim, round(1.0 / sim.ts_s))
             model = sim.taught_model()
             refs.append(model.reference_n)
             gains.append(model.gain_n_per_um)
-            cold.append(_startup_rms(name, s, None))
-            warm.append(_startup_rms(name, s, model))
+            cold.append(_startup_rms(sc, s, None))
+            warm.append(_startup_rms(sc, s, model))
         print(f"| {name} | {np.median(refs):.3f} | {np.median(gains):.4f} | {np.median(cold):.3f} | "
               f"{np.median(warm):.3f} |")
 

@@ -87,13 +87,13 @@ class GainAdaptiveController:
         m1, m2 = desired_poles(t.wn_rad_s, t.xi, self.ts_s)
         self._m1, self._m2 = m1, m2
         self._am1 = am_at_one(t.wn_rad_s, t.xi, self.ts_s)
-        des = design_known(a1, b1, m1, m2, integral=t.integral)
+        des = design_known(a1, b1, m1, m2, integral=t.integral, am1=self._am1)
         self.design = des
         self.r = [float(v) for v in des.r]
         self.s1 = [float(v) for v in des.s1]
         self.b1 = [float(v) for v in b1]
         self._alpha = -float(a1[1])
-        self.t1 = self._am1 / float(sum(self.b1))
+        self.t1 = des.t1
         # a running controller keeps its past; a longer history is extended with its oldest value
         n = max(len(self.r), len(self.b1))
         if self.u_hist and len(self.u_hist) != n:

@@ -144,15 +144,16 @@ class KnownDesign:
         return signal.lfilter(self.b1 * self.t1, self.am, np.ones(n))
 
 
-def design_known(a1: np.ndarray, b1: np.ndarray, m1: float, m2: float, *, integral: bool) -> KnownDesign:
-    """Pole placement for ĝ·B1/A1 with Am = 1 + m1 q⁻¹ + m2 q⁻², with or without integral action."""
+def design_known(a1: np.ndarray, b1: np.ndarray, m1: float, m2: float, *, integral: bool,
+                 am1: float | None = None) -> KnownDesign:  # fmt: skip
+    """Pole placement for ĝ·B1/A1 with Am = 1 + m1 q⁻¹ + m2 q⁻², with or without integral action.
+    ``am1``: Am(1) computed precisely (:func:`controller.poles.am_at_one`); default 1 + m1 + m2."""
     am = am_poly(m1, m2)
     a = np.convolve(a1, [1.0, -1.0]) if integral else np.asarray(a1, dtype=float)
     r, s1 = diophantine(a, np.asarray(b1, dtype=float), am)
     if integral:
         r = np.convolve(r, [1.0, -1.0])
-    # T1 = Am(1)/B1(1); Am(1) ≈ 6e-5 at 5 kHz, so take it as (1 + m1 + m2) of the precise poles' caller
-    t1 = float((1.0 + m1 + m2) / np.sum(b1))
+    t1 = float((1.0 + m1 + m2 if am1 is None else am1) / np.sum(b1))
     return KnownDesign(np.asarray(a1, float), np.asarray(b1, float), r, s1, t1, am, integral)
 
 

@@ -1,0 +1,199 @@
+"""The known-plant design and loop: the Diophantine identity with and without the integrator, the
+closed-loop poles, the exact-plant loop against scipy, the estimator against batch (IV) least squares,
+and the loop analysis against direct computation."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy import signal
+
+from controller import Tuning
+from controller.gain_adaptive import GainAdaptiveController
+from controller.known_plant import design_known, diophantine, known_plant, revolution_mean_poly
+from controller.loop_analysis import loop_analysis
+from controller.poles import am_at_one, desired_poles
+
+TS = 2e-4
+
+
+def _pad(a: np.ndarray, n: int) -> np.ndarray:
+    return np.pad(a, (0, n - len(a)))
+
+
+@settings(max_examples=60, deadline=None)
+@given(tau=st.floats(5e-4, 0.05), dead=st.integers(0, 10), spr=st.floats(3.0, 80.0),
+       wn=st.floats(5.0, 300.0), xi=st.floats(0.3, 1.5), integral=st.booleans())  # fmt: skip
+def test_identity_and_poles_over_random_known_plants(tau, dead, spr, wn, xi, integral):
+    a1, b1 = known_plant(tau, dead, TS, spr)
+    m1, m2 = desired_poles(wn, xi, TS)
+    des = design_known(a1, b1, m1, m2, integral=integral)
+    cl = des.closed_loop()
+    am = _pad(np.array([1.0, m1, m2]), len(cl))
+    assert np.max(np.abs(cl - am)) < 1e-9
+    assert des.r[0] == 1.0
+    if integral:
+        assert abs(np.sum(des.r)) < 1e-9  # R(1) = 0: the factor (1 − q⁻¹)
+    # the closed-loop poles are those of Am, the rest at the origin
+    poles = des.poles()
+    want = np.roots([1.0, m1, m2])
+    for p in want:
+        assert np.min(np.abs(poles - p)) < 1e-6
+    assert np.sum(np.abs(poles) > 1e-6) == 2
+
+
+@settings(max_examples=60, deadline=None)
+@given(na=st.integers(1, 4), nb=st.integers(2, 9), seed=st.integers(0, 2**31))
+def test_diophantine_solves_random_coprime_pairs(na, nb, seed):
+    rng = np.random.default_rng(seed)
+    a = np.concatenate([[1.0], rng.normal(size=na)])
+    b = np.concatenate([[0.0], rng.normal(size=nb)])
+    acl = np.concatenate([[1.0], rng.normal(size=min(na + nb - 1, 3))])
+    r, s = diophantine(a, b, acl)
+    assert len(r) == nb and len(s) == na
+    lhs = np.convolve(a, r)
+    n = max(len(lhs), len(b) + len(s) - 1)
+    lhs = _pad(lhs, n) + _pad(np.convolve(b, s), n)
+    assert np.max(np.abs(lhs - _pad(acl, n))) < 1e-8 * max(1.0, np.max(np.abs(r)), np.max(np.abs(s)))
+
+
+def test_revolution_mean_weights_a_fractional_window():
+    m = revolution_mean_poly(37.5)
+    assert len(m) == 38 and m[-1] == pytest.approx(0.5 / 37.5) and np.sum(m) == pytest.approx(1.0)
+
+
+def _exact_loop(integral: bool, n: int, spr: float = 50.0) -> tuple[np.ndarray, np.ndarray]:
+    """The controller (no adaptation, ĝ = g, ĉ = c) on the exact plant F = g·B1/A1·u + c; returns the
+    force and the step the design promises for a unit reference step."""
+    g, c = 0.019, 7.76
+    tun = Tuning(integral=integral, slew_um=400.0, gain0_n_per_um=g)
+    ctrl = GainAdaptiveController(tun, TS, tau_mag_s=0.005, dead_steps=5, samples_per_rev=spr, adapt=False)
+    ctrl.set_initial_model(g, c)
+    ctrl.reset()
+    a1, b1 = known_plant(0.005, 5, TS, spr)
+    zi = np.zeros(max(len(a1), len(b1) - 1) - 1)
+    f = np.empty(n)
+    force = c
+    for k in range(n):
+        f[k] = force
+        u = ctrl.step(force, c + 1.0)
+        # F(k+1) = g·x(k+1) + c with x(k+1) = α x(k) + Σ_{i≥1} b1_i u(k+1−i): filter u(k) through b1[1:]
+        x, zi = signal.lfilter(b1[1:], a1, [u], zi=zi)
+        force = g * float(x[0]) + c
+    promised = ctrl.design.promised_step(n)
+    return f - c, promised
+
+
+@pytest.mark.parametrize("integral", [True, False])
+def test_exact_plant_loop_equals_the_designed_transfer_function(integral):
+    f, promised = _exact_loop(integral, 1500)
+    assert np.max(np.abs(f - promised)) < 1e-10
+    assert f[-1] == pytest.approx(1.0, abs=1e-3)
+    # independent of lfilter: dlsim of the closed loop in transfer-function form, z-domain
+    a1, b1 = known_plant(0.005, 5, TS, 50.0)
+    m1, m2 = desired_poles(Tuning().wn_rad_s, Tuning().xi, TS)
+    des = design_known(a1, b1, m1, m2, integral=integral, am1=am_at_one(Tuning().wn_rad_s, Tuning().xi, TS))
+    num = b1 * des.t1
+    den = _pad(des.am, len(num))
+    _, yd = signal.dlsim((num, den, TS), np.ones(1500))
+    assert np.max(np.abs(f - yd[:, 0])) < 1e-10
+
+
+def test_exact_plant_loop_at_a_fractional_revolution():
+    f, promised = _exact_loop(True, 800, spr=37.5)
+    assert np.max(np.abs(f - promised)) < 1e-10
+
+
+def _random_data(n: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    z = 50.0 + 30.0 * np.sin(np.arange(n) / 17.0)  # the noise-free part of x: the instrument
+    x = z + rng.normal(0, 5.0, n)
+    f = 0.02 * x + 7.7 + rng.normal(0, 0.1, n)
+    return x, z, f
+
+
+@pytest.mark.parametrize("instrumental", [False, True])
+def test_estimator_equals_batch_least_squares_or_iv(instrumental):
+    """Without drift and dead zone the recursion is the regularised batch estimate:
+    θ = (P0⁻¹ + Σ ζφᵀ/σ²)⁻¹ (P0⁻¹ θ0 + Σ ζ F/σ²), with ζ = φ for least squares."""
+    tun = Tuning(gain_drift=0.0, offset_drift=0.0, dead_zone_n=0.0, force_noise_n=0.1,
+                 gain_min_n_per_um=1e-5, gain_max_n_per_um=100.0)  # fmt: skip
+    ctrl = GainAdaptiveController(tun, TS, tau_mag_s=0.005, dead_steps=5, samples_per_rev=50.0)
+    ctrl.set_initial_model(0.025, 7.5)
+    ctrl.reset()
+    x, z, f = _random_data(400, 4)  # a record on which the early IV steps keep g > 0
+    for k in range(len(x)):
+        ctrl._estimate(float(x[k]), float(f[k]), float(z[k] if instrumental else x[k]))
+    assert ctrl.rejections == 0  # the projection never acted: the recursion is the unconstrained one
+    phi = np.c_[x, np.ones_like(x)]
+    zeta = np.c_[z, np.ones_like(z)] if instrumental else phi
+    p0_inv = np.diag([1.0 / 0.025**2, 1.0 / 10.0**2])
+    sig2 = 0.01
+    lhs = p0_inv + zeta.T @ phi / sig2
+    rhs = p0_inv @ np.array([0.025, 7.5]) + zeta.T @ f / sig2
+    want = np.linalg.solve(lhs, rhs)
+    assert ctrl.theta == pytest.approx(list(want), rel=1e-8)
+
+
+def test_projection_keeps_the_gain_in_its_interval_and_counts():
+    tun = Tuning(gain_min_n_per_um=0.01, gain_max_n_per_um=0.02, instrumental=False)
+    ctrl = GainAdaptiveController(tun, TS, tau_mag_s=0.005, dead_steps=5, samples_per_rev=50.0)
+    ctrl.set_initial_model(0.015, 0.0)
+    ctrl.reset()
+    for k in range(200):
+        x = float(k % 20)
+        ctrl._estimate(x, 0.5 * x, x)  # a gain of 0.5 N/µm: far above the interval
+    assert ctrl.g == 0.02 and ctrl.rejections > 0 and not ctrl.guard_ok
+
+
+def test_set_limits_clamps_from_the_next_sample():
+    ctrl = GainAdaptiveController(Tuning(), TS, tau_mag_s=0.005, dead_steps=5, samples_per_rev=50.0)
+    for _ in range(50):
+        ctrl.step(5.0, 10.5)  # far below the reference: the command runs up
+    ctrl.set_limits(-20.0, 30.0)
+    us = [ctrl.step(5.0, 10.5) for _ in range(200)]
+    assert max(us) <= 30.0 and min(us) >= -20.0 and us[-1] == 30.0
+    with pytest.raises(ValueError):
+        ctrl.set_limits(5.0, -5.0)
+
+
+def test_non_finite_force_holds_and_keeps_the_estimate_finite():
+    ctrl = GainAdaptiveController(Tuning(), TS, tau_mag_s=0.005, dead_steps=5, samples_per_rev=50.0)
+    for _ in range(20):
+        ctrl.step(9.0, 10.5)
+    u_before = ctrl.step(9.0, 10.5)
+    held = [ctrl.step(math.nan, 10.5) for _ in range(5)]
+    assert held == [u_before] * 5
+    ctrl.step(9.0, 10.5)
+    assert all(math.isfinite(v) for v in ctrl.theta)
+
+
+def _stable(den: np.ndarray) -> bool:
+    y = signal.lfilter([1.0], den, np.r_[1.0, np.zeros(60000)])
+    return bool(np.max(np.abs(y[-5000:])) < 1e-6)
+
+
+@pytest.mark.parametrize("integral", [True, False])
+def test_loop_analysis_margins_match_direct_computation(integral):
+    a1, b1 = known_plant(0.005, 5, TS, 50.0)
+    m1, m2 = desired_poles(80.0, 0.9, TS)
+    des = design_known(a1, b1, m1, m2, integral=integral)
+    la = loop_analysis(a1, b1, des.r, des.s1, np.array([des.t1]), TS)
+    gm = la["gain_margin"]
+    assert 1.5 < gm < 50.0
+    # the gain margin is where the loop loses stability: just inside stable, just outside not
+    assert _stable(des.closed_loop(0.95 * gm)) and not _stable(des.closed_loop(1.05 * gm))
+    # at the phase-margin frequency |L| = 1
+    w = la["phase_margin_w_rad_s"]
+    q = np.exp(-1j * w * TS)
+    lw = np.polyval(np.convolve(b1, des.s1)[::-1], q) / np.polyval(np.convolve(a1, des.r)[::-1], q)
+    assert abs(lw) == pytest.approx(1.0, abs=0.01)
+    assert 20.0 < la["phase_margin_deg"] < 120.0
+    sens = np.abs(1.0 / (1.0 + la["open_loop"]))
+    assert la["sensitivity_peak"] == pytest.approx(float(np.max(sens))) and la["sensitivity_peak"] >= 1.0
+    # the promised step equals the design's transfer function B1·T1/Am
+    assert np.max(np.abs(la["step"] - des.promised_step(len(la["step"])))) < 1e-9
