@@ -455,7 +455,9 @@ class Simulator:
             "feed_hold": self._feed_held is not None, "retracted": self.retracted,
         }  # fmt: skip
         model_wn, true_wn = self.gains_at_wn()
-        rej = ctrl.rejections if isinstance(ctrl, AdaptiveController | GainAdaptiveController) else 0
+        rej = 0
+        if isinstance(ctrl, AdaptiveController) or isinstance(ctrl, GainAdaptiveController):  # noqa: SIM101
+            rej = ctrl.rejections
         snap["estimate"] = {
             "model_gain_wn_n_per_um": model_wn, "true_gain_wn_n_per_um": true_wn,
             "ratio": model_wn / true_wn if true_wn > 0 else math.nan,
