@@ -24,7 +24,7 @@ from controller import FIELDS, load_scenario, simulate
 
 @pytest.fixture(scope="module")
 def result():
-    sc = load_scenario("paper-fig7").with_tuning(lam=0.99)
+    sc = load_scenario("paper-fig7").with_tuning(lam=0.99, known_plant=False)  # the ARX loop logs events
     return simulate(sc, controller="robust", seed=3, duration_s=0.4)
 
 
