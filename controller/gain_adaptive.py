@@ -13,10 +13,10 @@ the material):
    started at the first force (the response the design promises, noise-free):
    K = Pζ/(σ² + φᵀPζ), θ += K·(F − φᵀθ), P −= K·φᵀP. With ζ = φ (``instrumental`` false) this is the
    Kalman filter of a random-walk θ, i.e. least squares. In closed loop the noise of F reaches x through
-   the controller, so least squares is biased (measured: +30 % at the nominal gain, several times at a
-   quarter of it); the instrument is uncorrelated with that noise. Without excitation (a constant
-   reference) the instrument carries no information and the estimate stays where it is. ĝ is
-   projected onto [g_min, g_max] (a rejection);
+   the controller, so least squares follows that correlation where the plant gives little excitation;
+   the instrument is uncorrelated with the noise. Without excitation (a constant reference) it carries
+   no information and the estimate stays where it is (measurements: docs/adaptive.md). ĝ is projected
+   onto [g_min, g_max] (a rejection);
 3. u(k) = (T1·(F_ref(k) − ĉ) − Σ s1_j (F(k−j) − ĉ)) / ĝ − Σ_{i≥1} r_i u(k−i), slew limited and clamped to
    [lo, hi]; the clamped value re-enters the R recursion (Åström–Wittenmark anti-windup with A0 = 1).
 

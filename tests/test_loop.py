@@ -171,7 +171,7 @@ def test_commands_apply_and_return_their_state(make_loop: MakeLoop) -> None:
     st = loop.set_mode("fixed")
     assert st["mode"] == "fixed" and st["design"] is None and st["estimators"] is None
     st = loop.set_mode("robust")
-    assert st["mode"] == "robust" and len(st["estimators"]) == 2
+    assert st["mode"] == "robust" and len(st["estimators"]) >= 1  # one known-plant estimator, or two ARX
     kinds = [e["kind"] for e in loop.events()]
     assert kinds.count("command") >= 3
 
