@@ -11,7 +11,7 @@ import math
 from typing import Any
 
 import numpy as np
-from scipy import signal
+from scipy import signal  # type: ignore[import-untyped]
 
 
 def _padd(a: np.ndarray, b: np.ndarray) -> np.ndarray:

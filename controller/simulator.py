@@ -429,7 +429,10 @@ class Simulator:
     def loop_analysis(self, **kw: Any) -> dict[str, Any] | None:
         """:func:`controller.loop_analysis.loop_analysis` of the design in use (None: no model)."""
         polys = self.loop_polys()
-        return None if polys is None else loop_analysis(*polys, self.ts_s, **kw)
+        if polys is None:
+            return None
+        a, b, r, s, t = polys
+        return loop_analysis(a, b, r, s, t, self.ts_s, **kw)
 
     def snapshot(self) -> dict[str, Any]:
         """The state as docs/api.md describes it (without the live loop's health, run state, alarms)."""
@@ -466,15 +469,15 @@ class Simulator:
         if isinstance(ctrl, GainAdaptiveController):
             snap["estimators"] = [{"theta": ctrl.theta, "trace_p": ctrl.p00 + ctrl.p11, "last_reset_step": 0}]
             snap["active"] = 0
-            des = ctrl.design
+            kd = ctrl.design
             g = ctrl.g
             m1, m2 = desired_poles(self.tuning.wn_rad_s, self.tuning.xi, self.ts_s)
             snap["design"] = {
-                "r": list(des.r), "s": list(des.s1 / g), "t": [des.t1 / g],
-                "poles": [[float(p.real), float(p.imag)] for p in des.poles()],
+                "r": list(kd.r), "s": list(kd.s1 / g), "t": [kd.t1 / g],
+                "poles": [[float(p.real), float(p.imag)] for p in kd.poles()],
                 "desired_poles": [[float(p.real), float(p.imag)] for p in np.roots([1.0, m1, m2])],
                 "guard_ok": ctrl.guard_ok, "guard_reason": "" if ctrl.guard_ok else "gain projected",
-                "structure": "known plant", "integral": des.integral,
+                "structure": "known plant", "integral": kd.integral,
             }  # fmt: skip
         if isinstance(ctrl, AdaptiveController):
             snap["estimators"] = [
