@@ -457,6 +457,8 @@ class Simulator:
             "alarms": [dict(a) for a in self.alarms],
             "feed_hold": self._feed_held is not None, "retracted": self.retracted,
         }  # fmt: skip
+        snap["teach"] = {"teaching": self.teaching, "taught_reference_n": self.taught_reference_n,
+                         "tool": self.scenario.tool, "material": self.scenario.material}  # fmt: skip
         model_wn, true_wn = self.gains_at_wn()
         rej = 0
         if isinstance(ctrl, AdaptiveController) or isinstance(ctrl, GainAdaptiveController):  # noqa: SIM101

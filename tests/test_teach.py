@@ -32,6 +32,8 @@ def test_teach_in_learns_factor_times_the_mean_force_of_the_held_revolutions():
     assert any(k == "teach_in" and "learned" in d for _, k, d in sim.events)
     model = sim.taught_model()
     assert (model.tool, model.material) == (sim.scenario.tool, sim.scenario.material)
+    snap = sim.snapshot()["teach"]
+    assert snap["taught_reference_n"] == sim.taught_reference_n and not snap["teaching"]
 
 
 def load_scenario_first_force() -> float:
