@@ -197,3 +197,57 @@ def test_loop_analysis_margins_match_direct_computation(integral):
     assert la["sensitivity_peak"] == pytest.approx(float(np.max(sens))) and la["sensitivity_peak"] >= 1.0
     # the promised step equals the design's transfer function B1·T1/Am
     assert np.max(np.abs(la["step"] - des.promised_step(len(la["step"])))) < 1e-9
+
+
+def test_estimate_tracks_the_true_small_signal_gain():
+    """The active model's gain at ωn against the cutting model's finite-difference slope (the truth),
+    in the steady part of paper-fig7: within ±30 % (median over the run, every seed)."""
+    from controller import simulate
+
+    for seed in range(3):
+        r = simulate("paper-fig7", seed=seed)
+        steady = r.t_s >= 0.3
+        ratio = np.median(r.model_gain_wn_n_per_um[steady] / r.true_gain_wn_n_per_um[steady])
+        assert 0.7 < ratio < 1.3, (seed, ratio)
+        assert r.rejections[-1] == 0
+
+
+def _scaled(k: float, step: bool):
+    import dataclasses
+
+    from controller import load_scenario
+    from controller.scenario import scenario_from_dict
+
+    cut = load_scenario("paper-fig7").machine.cutting
+    scaled = dataclasses.replace(cut, ktc_n_mm2=cut.ktc_n_mm2 * k, krc_n_mm2=cut.krc_n_mm2 * k,
+                                 kte_n_mm=cut.kte_n_mm * k, kre_n_mm=cut.kre_n_mm * k)  # fmt: skip
+    sc = scenario_from_dict({
+        "name": "scaled", "duration_s": 1.0, "operating": {"x_start_mm": 80.0}, "workpiece": {"ap_mm": 2.0},
+        "tuning": {"reference_n": 9.0 * k},
+        "schedule": [{"at_s": 0.6, "reference_n": 9.9 * k}] if step else [],
+        "safety": {"overload_limit_n": 20.0 * max(k, 1.0), "overload_hard_n": 30.0 * max(k, 1.0),
+                   "breakage_min_n": 2.0 * min(k, 1.0), "inclusion_min_n": 2.0 * min(k, 1.0)},
+    })  # fmt: skip
+    return dataclasses.replace(sc, machine=dataclasses.replace(sc.machine, cutting=scaled))
+
+
+@pytest.mark.parametrize("k", [0.25, 4.0])
+def test_set_point_step_keeps_the_designed_rise_time_at_other_process_gains(k):
+    """+10 % set-point step with all cutting coefficients scaled by k: the 90 % rise time of the
+    response (mean over seeds of each run minus its twin without the step) within ±25 % of the
+    design's (controller.known_plant), which does not depend on k."""
+    from controller import simulate
+    from controller.known_plant import rise_time_s
+
+    diffs = [simulate(_scaled(k, True), seed=s).force_n - simulate(_scaled(k, False), seed=s).force_n
+             for s in range(3)]  # fmt: skip
+    resp = np.mean(diffs, axis=0)[round(0.6 / TS):] / (0.9 * k)
+    n = round(0.01 / TS)
+    resp = np.convolve(resp, np.ones(n) / n, mode="same")[: len(resp) - n]
+    a1, b1 = known_plant(0.005, 5, TS, 50.0)
+    m1, m2 = desired_poles(Tuning().wn_rad_s, Tuning().xi, TS)
+    promised = design_known(a1, b1, m1, m2, integral=True).promised_step(len(resp) + n)
+    want = rise_time_s(np.convolve(promised, np.ones(n) / n, mode="same")[: len(resp)], TS)
+    got = rise_time_s(resp, TS)
+    assert 0.75 * want < got < 1.25 * want, (got, want)
+    assert np.max(resp) < 1.0 + 0.05 + max(0.0, float(np.max(promised)) - 1.0)
