@@ -86,6 +86,8 @@ class Simulator:
         self.overload = OverloadMonitor.from_params(self.safety)
         self.detectors = FaultDetectors(self.safety, self.ts_s, self.machine.samples_per_rev)
         self.alarms: list[dict[str, Any]] = []
+        self._known_gain_key = (math.nan, math.nan)
+        self._known_gain = math.nan
         self.reset()
 
     # -- state ---------------------------------------------------------------------------------
@@ -400,9 +402,13 @@ class Simulator:
     def gains_at_wn(self) -> tuple[float, float]:
         """(model, true): |G(e^(jωnTs))| of the active model and of the linearised true plant (N/µm).
         The true plant is dF/dy times the known guide and revolution mean; NaN for a model-free mode."""
-        a1, b1 = self.known_plant_polys()
         wn = self.tuning.wn_rad_s
-        known = gain_at(b1, a1, wn, self.ts_s)
+        key = (self.machine.samples_per_rev, wn)
+        if key != self._known_gain_key:  # |B1/A1| at ωn changes only with the revolution and ωn
+            a1, b1 = self.known_plant_polys()
+            self._known_gain_key = key
+            self._known_gain = gain_at(b1, a1, wn, self.ts_s)
+        known = self._known_gain
         true = self.true_gain_n_per_um() * known
         ctrl = self.controller
         if isinstance(ctrl, GainAdaptiveController):
