@@ -14,8 +14,9 @@ FIELDS = ("t_s", "x_mm", "reference_n", "force_n", "ff_n", "ffn_n", "command_um"
           "saturated", "active", "theta_a1", "theta_a2", "theta_b0", "theta_b1", "trace_p", "guard_ok",
           "ap_mm", "nominal_ae_mm", "k_scale", "fz_mm", "model_gain_wn_n_per_um", "true_gain_wn_n_per_um",
           "rejections")  # fmt: skip
-# the gains at ωn (Simulator.gains_at_wn) cost ~0.1 ms: evaluated every GAIN_EVERY samples, held between
-GAIN_EVERY = 50
+# the gains at ωn (Simulator.gains_at_wn: two steady-state force evaluations, ~0.06 ms) are evaluated
+# every GAIN_EVERY samples (50 ms, the dashboard's rate) and held between
+GAIN_EVERY = 250
 
 
 def record(sim: Simulator, n: int) -> dict[str, list[float]]:
