@@ -69,7 +69,7 @@ class Scenario:
     tuning: Tuning = field(default_factory=Tuning)
     schedule: tuple[ScheduleEvent, ...] = ()
     metrics: MetricsSpec = field(default_factory=MetricsSpec)
-    # overload limits and fault-detector thresholds (issue 7; controller/overload.py)
+    # overload limits and fault-detector thresholds (controller/overload.py)
     safety: SafetyParams = field(default_factory=SafetyParams)
     # names under which a teach-in stores its model (controller/teach.py)
     tool: str = "D10 z2 end mill"

@@ -7,8 +7,9 @@ from typing import Any
 
 import numpy as np
 
+from .channels import CHANNELS, FIELDS
 from .metrics import compute_metrics
-from .recording import FIELDS, record
+from .recording import record
 from .scenario import Scenario, load_scenario
 from .simulator import Simulator
 from .tuning import field_names
@@ -34,7 +35,17 @@ class SimulationResult:
         raise AttributeError(name)
 
     def metrics(self) -> dict[str, Any]:
-        return compute_metrics(self)
+        return compute_metrics(self.scenario, self.data, controller=self.mode, seed=self.seed)
+
+    def to_frame(self) -> Any:
+        """The per-sample arrays as a pandas DataFrame, one column per channel (needs pandas:
+        ``pip install 'millforce[frame]'``)."""
+        try:
+            import pandas as pd
+        except ImportError as exc:
+            msg = "SimulationResult.to_frame needs pandas: pip install 'millforce[frame]'"
+            raise ImportError(msg) from exc
+        return pd.DataFrame(self.data)
 
     def __len__(self) -> int:
         return len(self.data["t_s"])
@@ -61,8 +72,5 @@ def simulate(
         raise ValueError(f"duration_s must lie in (0, 3600] s, got {dur!r}")
     sim = Simulator(sc, mode=controller or sc.mode, seed=seed, tuning=tuning)
     cols = record(sim, round(dur / sim.ts_s))
-    data = {f: np.asarray(cols[f], dtype=float) for f in FIELDS}
-    data["saturated"] = data["saturated"].astype(bool)
-    data["guard_ok"] = data["guard_ok"].astype(bool)
-    data["active"] = data["active"].astype(int)
+    data = {c.name: c.cast(cols[c.name]) for c in CHANNELS}
     return SimulationResult(sc, sim.mode, seed, data, list(sim.events))

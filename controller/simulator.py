@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import operator
+from collections.abc import Collection
 from typing import Any, Final, SupportsIndex
 
 import numpy as np
@@ -22,7 +23,7 @@ from .gain_adaptive import GainAdaptiveController
 from .known_plant import arx_polys, gain_at, known_plant
 from .loop_analysis import loop_analysis
 from .machine import Machine
-from .overload import Alarm, OverloadMonitor
+from .overload import Alarm, OverloadMonitor, severity_of
 from .poles import desired_poles
 from .safety import safe_command
 from .scenario import Scenario
@@ -33,8 +34,10 @@ Controller = AdaptiveController | GainAdaptiveController | FixedGainController |
 
 SPIKE_N: Final = 25.0  # size of an injected dynamometer spike
 INCLUSION_K: Final = 1.8  # coefficient scale of an injected hard inclusion
+RECOVER_SETTLE_S: Final = 0.5  # after a recovery: the force returns to the cut, no level alarms meanwhile
+GAIN_EVERY: Final = 250  # samples between two evaluations of the recorded gains at ωn (50 ms)
 ALARM_KEEP: Final = 100  # alarms kept in Simulator.alarms (the oldest acknowledged ones go first)
-# issue 7: what a detected fault raises — condition -> (alarm kind, reaction); spike: event only.
+# what a detected fault raises — condition -> (alarm kind, reaction); spike: event only.
 # stale and stuck also hold the controller's input (see Simulator.step); dropout is held by the controller.
 FAULT_ALARMS = {
     "dropout": ("sensor_fault", "message"),
@@ -64,6 +67,11 @@ def make_controller(mode: str, tuning: Tuning, ts_s: float, machine: Machine | N
     return OffController(tuning, ts_s)
 
 
+class AlarmError(ValueError):
+    """An alarm operation that cannot be done: an unknown alarm id, or a recovery while alarms are
+    unacknowledged. The message says which and why; nothing was changed."""
+
+
 class Simulator:
     """One scenario under one controller. ``seed`` (a whole number, numpy's included) seeds the
     dynamometer noise."""
@@ -81,13 +89,15 @@ class Simulator:
         self.machine = Machine(scenario.machine, scenario.workpiece, scenario.operating, self.rng)
         self.controller = make_controller(self.mode, self.tuning, self.ts_s, self.machine)
         self.events: list[tuple[float, str, str]] = []
-        # issue 7: overload monitor and fault detectors (thresholds from the scenario's [safety] table)
+        # overload monitor and fault detectors (thresholds from the scenario's [safety] table)
         self.safety = scenario.safety
         self.overload = OverloadMonitor.from_params(self.safety)
         self.detectors = FaultDetectors(self.safety, self.ts_s, self.machine.samples_per_rev)
         self.alarms: list[dict[str, Any]] = []
         self._known_gain_key = (math.nan, math.nan)
         self._known_gain = math.nan
+        self._held_gains = (math.nan, math.nan)
+        self._held_block = -1
         self.reset()
 
     # -- state ---------------------------------------------------------------------------------
@@ -108,11 +118,12 @@ class Simulator:
         sched = self.scenario.schedule
         self._next_at = sched[0].at_s if sched else math.inf
         self.events.clear()
-        # issue 7: a new run forgets alarms and reactions
+        # a new run forgets alarms and reactions
         self.overload.reset()
         self.detectors.set_revolution(self.machine.samples_per_rev)
         self.detectors.reset(self.force_n)
         self.alarms.clear()
+        self._next_alarm_id = 1
         self._prev_slide_um = self.machine.slide_um
         self._hold_input = False  # stale signal or stuck slide: the controller gets NaN, i.e. holds
         self._feed_held: float | None = None  # feed (mm/s) to restore on acknowledgement
@@ -122,6 +133,7 @@ class Simulator:
         self._teach_n = 0
         self._teach_factor = 1.0
         self.taught_reference_n: float | None = None
+        self._held_block = -1  # the recorded gains at ωn are evaluated anew from the first sample
 
     @property
     def reference_n(self) -> float:
@@ -148,7 +160,7 @@ class Simulator:
     def set_mode(self, mode: str) -> None:
         """Switch controller; the new one starts from the slide's present command (bumpless)."""
         check_mode(mode)
-        self.retracted = False  # an explicit mode choice ends a retract (issue 7)
+        self.retracted = False  # an explicit mode choice ends a retract
         if mode == self.mode:
             return
         self.mode = mode
@@ -182,7 +194,7 @@ class Simulator:
         f = self.force_n = m.step(u)
         self.k += 1
         self.t_s = self.k * self.ts_s
-        # issue 7: supervision, a few comparisons per sample (controller/faults.py, overload.py)
+        # supervision, a few comparisons per sample (controller/faults.py, overload.py)
         y = m.guide.position_um
         evs = self.detectors.update(f, m.ff_n, m.ffn_n, u, y, self._prev_slide_um, m.ae_mm)
         self._prev_slide_um = y
@@ -191,6 +203,16 @@ class Simulator:
         alarm = self.overload.update(self.t_s, f)
         if alarm is not None:
             self._raise_alarm(alarm)
+
+    def step_retracted(self) -> None:
+        """One sample of the machine alone with the slide commanded to −travel: no controller, schedule
+        or supervision (the live loop's fault state, where the controller may be what failed)."""
+        u = -self.tuning.travel_um
+        self.force_n = self.machine.step(u)
+        self.command_um = u
+        self.saturated = True
+        self.k += 1
+        self.t_s = self.k * self.ts_s
 
     def _apply_schedule(self) -> None:
         sched = self.scenario.schedule
@@ -304,7 +326,7 @@ class Simulator:
         f.refresh()
         self.log("fault", fault)
 
-    # -- alarms and reactions (issue 7) --------------------------------------------------------
+    # -- alarms and reactions --------------------------------------------------------
     def _on_detected(self, evs: list[tuple[str, str]]) -> None:
         """Log detector events, raise the alarms of FAULT_ALARMS, update the input hold."""
         active = self.detectors.active
@@ -313,7 +335,7 @@ class Simulator:
             cond = detail.split(":", 1)[0]
             if kind == "fault_detected" and cond in FAULT_ALARMS:
                 akind, reaction = FAULT_ALARMS[cond]
-                self._raise_alarm(Alarm(akind, f"{detail}; reaction: {reaction}", self.t_s, reaction))
+                self._raise_alarm(Alarm(akind, f"{detail}; reaction: {reaction}", self.t_s, reaction), cond)
         self._hold_input = "stale" in active or "stuck" in active
 
     def raise_alarm(self, kind: str, message: str, reaction: str = "message") -> None:
@@ -321,12 +343,16 @@ class Simulator:
         latched and reacted to like the machine's own."""
         self._raise_alarm(Alarm(kind, message, self.t_s, reaction))
 
-    def _raise_alarm(self, alarm: Alarm) -> None:
-        """Latch ``alarm`` (one unacknowledged alarm per kind), log it and perform its reaction."""
+    def _raise_alarm(self, alarm: Alarm, condition: str = "") -> None:
+        """Latch ``alarm`` (one unacknowledged alarm per kind), log it and perform its reaction.
+        ``condition``: the detector condition behind it ('' for overload and external alarms)."""
         if any(a["kind"] == alarm.kind and not a["acknowledged"] for a in self.alarms):
             return
-        self.alarms.append({"kind": alarm.kind, "message": alarm.message, "t_s": alarm.t_s,
-                            "reaction": alarm.reaction, "acknowledged": False})  # fmt: skip
+        self.alarms.append({"id": self._next_alarm_id, "kind": alarm.kind,
+                            "severity": severity_of(alarm.kind, alarm.reaction), "message": alarm.message,
+                            "t_s": alarm.t_s, "reaction": alarm.reaction, "condition": condition,
+                            "acknowledged": False})  # fmt: skip
+        self._next_alarm_id += 1
         if len(self.alarms) > ALARM_KEEP:
             old = next((i for i, a in enumerate(self.alarms) if a["acknowledged"]), 0)
             del self.alarms[old]
@@ -353,33 +379,81 @@ class Simulator:
         self.retracted = True
         self.log("command", f"retract to {-travel:+.1f} µm, adaptation stopped (alarm)")
 
-    def acknowledge_alarms(self) -> int:
-        """Acknowledge every alarm; returns how many were unacknowledged. Releases the overload latch and
-        a feed hold (the feed comes back unless the slide is still detected stuck, which raises anew).
-        A retract stays: the slide holds −travel in mode "off" until a mode is chosen."""
+    def acknowledge_alarms(self, ids: Collection[int] | None = None) -> int:
+        """Acknowledge the alarms ``ids`` (every alarm when None); returns how many were unacknowledged.
+        An unknown id raises :class:`AlarmError` and acknowledges nothing. Acknowledging an overload
+        alarm releases the overload latch. A feed hold is released once no feed-hold alarm is left
+        unacknowledged and the slide is no longer detected stuck. An acknowledged condition that persists
+        unchanged is not alarmed again (only a new onset is). A retract stays: the slide holds −travel in
+        mode "off" until :meth:`recover` (or a mode is chosen)."""
+        if ids is None:
+            chosen = list(self.alarms)
+        else:
+            known = {a["id"]: a for a in self.alarms}
+            unknown = sorted(set(ids) - set(known))
+            if unknown:
+                listed = ", ".join(str(i) for i in sorted(known)) or "none"
+                raise AlarmError(f"no alarm with id {unknown[0]} (alarms now: {listed})")
+            chosen = [known[i] for i in dict.fromkeys(ids)]
         n = 0
-        for a in self.alarms:
+        for a in chosen:
             if not a["acknowledged"]:
                 a["acknowledged"] = True
                 n += 1
-        self.overload.acknowledge()
-        if n:
-            self.log("alarm", f"{n} alarm(s) acknowledged")
-        active = self.detectors.active
-        for cond in sorted(active):  # conditions that persist alarm again
-            if cond in FAULT_ALARMS:
-                akind, reaction = FAULT_ALARMS[cond]
-                self._raise_alarm(Alarm(akind, f"{cond}: still detected; reaction: {reaction}", self.t_s,
-                                        reaction))  # fmt: skip
+                self.log("alarm", f"alarm {a['id']} ({a['kind']}) acknowledged")
+                if a["kind"] in ("overload", "overload_hard"):
+                    self.overload.acknowledge()
         held = self._feed_held
-        if held is not None and "stuck" not in active:
-            self._feed_held = None
-            self.machine.set_feed(held)
-            self.detectors.rebase(self.force_n)
-            self.log("command", f"feed {held:g} mm/s restored")
+        if held is not None:
+            waiting = any(a["reaction"] == "feed_hold" and not a["acknowledged"] for a in self.alarms)
+            if "stuck" in self.detectors.active:
+                if n:
+                    self.log("command", "feed stays held: the slide is still detected stuck")
+            elif not waiting:
+                self._release_feed(held)
         return n
 
+    def _release_feed(self, held: float) -> None:
+        self._feed_held = None
+        self.machine.set_feed(held)
+        self.detectors.rebase(self.force_n)
+        self.log("command", f"feed {held:g} mm/s restored")
+
+    def recover(self, mode: str) -> None:
+        """Resume the cut after an alarm stopped it (retract or feed hold) with controller ``mode``, once
+        the operator has removed the cause: every alarm must be acknowledged (else :class:`AlarmError`,
+        nothing changes). Clears the injected machine faults (the stand-in for a new tool or a repaired
+        sensor), restarts the fault detectors at the present force, releases a feed hold and starts
+        ``mode`` from the present command (bumpless: from −travel after a retract)."""
+        check_mode(mode)
+        pending = [a for a in self.alarms if not a["acknowledged"]]
+        if pending:
+            ids = ", ".join(str(a["id"]) for a in pending)
+            raise AlarmError(f"acknowledge every alarm before resuming (unacknowledged: {ids})")
+        self.inject_fault("clear")
+        self.detectors.reset(self.force_n)
+        self.detectors.hold_level(round(RECOVER_SETTLE_S / self.ts_s))
+        self._hold_input = False
+        if self._feed_held is not None:
+            self._release_feed(self._feed_held)
+        was = "retract" if self.retracted else "stop"
+        self.set_mode(mode)
+        self.log("command", f"resumed after {was} with controller {mode} from {self.command_um:+.1f} µm")
+
     # -- introspection -------------------------------------------------------------------------
+    def _mode_label(self) -> str:
+        if self.retracted:
+            return (f"off: retracted to {-self.tuning.travel_um:+.0f} µm after an alarm; acknowledge it, "
+                    "then resume with a controller")  # fmt: skip
+        return MODE_LABELS[self.mode]
+
+    def _alarm_view(self, alarm: dict[str, Any]) -> dict[str, Any]:
+        """An alarm as the snapshot shows it: ``active`` says whether its cause is still present (the
+        detector condition still detected; an overload alarm until it is acknowledged)."""
+        cond = alarm["condition"]
+        active = cond in self.detectors.active if cond else not alarm["acknowledged"]
+        return {**alarm, "active": active}
+
     def design(self) -> RSTDesign | None:
         ctrl = self.controller
         if not isinstance(ctrl, AdaptiveController):
@@ -418,6 +492,16 @@ class Simulator:
             return gain_at(b, a, wn, self.ts_s), true
         return math.nan, true
 
+    def held_gains_at_wn(self) -> tuple[float, float]:
+        """:meth:`gains_at_wn` evaluated at samples 1, 1 + GAIN_EVERY, … of the run and held between (what
+        the recorded channels carry: two steady-state force evaluations, ~0.06 ms, are too much per
+        sample)."""
+        block = (self.k - 1) // GAIN_EVERY
+        if block != self._held_block:
+            self._held_block = block
+            self._held_gains = self.gains_at_wn()
+        return self._held_gains
+
     def loop_polys(self) -> tuple[np.ndarray, ...] | None:
         """(A, B, R, S, T) of the loop in use with the active estimate as plant, ascending powers of q⁻¹
         (controller.loop_analysis); None for a model-free mode."""
@@ -452,15 +536,15 @@ class Simulator:
             "command_um": self.command_um, "slide_um": m.slide_um, "saturated": self.saturated,
             "travel_um": self.tuning.travel_um, "air_gap_um": m.params.guide.air_gap_um,
             "ap_mm": m.ap_mm, "ae_mm": m.ae_mm, "spindle_rpm": m.spindle_rpm, "feed_mm_s": m.feed_mm_s,
-            "mode": self.mode, "mode_label": MODE_LABELS[self.mode],
+            "mode": self.mode, "mode_label": self._mode_label(),
             "tuning": self.tuning.as_dict(), "tuning_ranges": ranges(),
             "reachable": {"min_n": lo, "max_n": hi, "ok": lo <= ref <= hi},
             "scenario": self.scenario.name, "seed": self.seed,
             "faults": m.faults.names() + (["stuck"] if m.guide.stuck else []),
             "estimators": None, "active": None, "design": None,
-            # issue 7: what the detectors see (not the injected truth in "faults") and the alarms
+            # what the detectors see (not the injected truth in "faults") and the alarms
             "faults_detected": sorted(self.detectors.active),
-            "alarms": [dict(a) for a in self.alarms],
+            "alarms": [self._alarm_view(a) for a in self.alarms],
             "feed_hold": self._feed_held is not None, "retracted": self.retracted,
         }  # fmt: skip
         snap["teach"] = {"teaching": self.teaching, "taught_reference_n": self.taught_reference_n,

@@ -8,7 +8,7 @@ from typing import Annotated, Any
 from fastapi import Depends, Request, WebSocket
 from fastapi.responses import Response
 
-from ..loop import LiveLoop
+from app.live.loop import LiveLoop
 
 
 def get_loop(request: Request) -> LiveLoop:
@@ -31,7 +31,8 @@ def dumps(obj: Any) -> str:
 
 class JSONText(Response):
     """A JSON response encoded with :func:`json.dumps` directly: FastAPI's ``jsonable_encoder`` walks
-    every element in Python and is far too slow for columns of thousands of samples."""
+    every element in Python and is far too slow for columns of thousands of samples. (FastAPI
+    documents a non-JSONResponse body as a string; app.main's OpenAPI document corrects that.)"""
 
     media_type = "application/json"
 

@@ -1,0 +1,380 @@
+"""Viser 3D scene of the magnetically guided Z-slide: where it sits in the air gap, where it is commanded,
+how close it is to its travel limits, and what the tool is doing. What is drawn is computed in
+:mod:`app.scene.view`; this module owns the viser server and its handles.
+
+Threading. :class:`SlideScene` owns one updater thread that, about 30 times a second, reads the newest
+snapshot from ``state_fn`` (the live loop's latest state, never per control step), and — only while a
+browser is connected, and only when something visible changed — applies it in one short
+``server.atomic()`` block. Viser runs its own server thread; handle assignments queue messages to it.
+
+Starting it from the service (``millforce serve``)::
+
+    from app.scene.viser_scene import SlideScene
+    scene = SlideScene(state_fn=loop.latest_state, host="0.0.0.0", port=8081)  # creates a ViserServer
+    scene.start()
+    scene.port   # the port viser really bound (it moves to the next free port silently when busy)
+    scene.url    # e.g. "http://127.0.0.1:8081" — what GET /api/scene returns / the dashboard iframes
+    ...
+    scene.stop() # joins the updater thread and stops the server it created
+
+or pass an existing ``viser.ViserServer`` as ``server=`` (then ``stop()`` leaves that server running).
+``state_fn`` returns the dict of docs/api.md ``GET /api/state`` (or None before the loop has a state);
+keys used: slide_um, command_um, travel_um, air_gap_um, force_n, reference_n, saturated, mode, x_mm,
+ap_mm, ae_mm, scenario, run ("running" | "paused" | "fault"; missing = running) and alarms.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import threading
+import time
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import numpy as np
+import viser
+
+from app.scene.view import (
+    DEFAULT_EXAGGERATION,
+    DEFAULT_RATE_HZ,
+    ENVELOPE_OK,
+    EXAGGERATION_RANGE,
+    GHOST,
+    GREEN,
+    MAGNET_SIZE_M,
+    MAGNETS,
+    PATH_SCALE_M_PER_MM,
+    SLIDE_HALF_DEPTH_M,
+    SLIDE_HALF_WIDTH_M,
+    SLIDE_OK,
+    SLIDE_Z_HI_M,
+    SLIDE_Z_LO_M,
+    SPINDLE_RADIUS_M,
+    TABLE_Z_M,
+    TOOL_RADIUS_M,
+    TOOL_TIP_Z_M,
+    TOOL_TOP_Z_M,
+    PartProfile,
+    SceneView,
+    compute_view,
+    exaggerated_m,
+    snapshot_number,
+)
+from controller import Scenario, builtin_names, load_scenario
+
+log = logging.getLogger(__name__)
+
+
+
+
+@functools.lru_cache(maxsize=16)
+def builtin_scenario(name: str) -> Scenario | None:
+    """The built-in scenario of that name (for its workpiece profile), None for an inline one."""
+    return load_scenario(name) if name in builtin_names() else None
+
+
+# -- the scene ---------------------------------------------------------------------------------------
+class SlideScene:
+    """Mirrors the loop state into a viser scene (see the module docstring for scales and start-up).
+
+    server: an existing ViserServer, or None to create one on host:port (then owned, stopped by stop()).
+    state_fn: returns the newest snapshot dict (docs/api.md) or None; called from the updater thread.
+    scenario_fn: name → Scenario for the workpiece drawing (default: the built-in scenarios); when it
+    returns None the part is drawn flat from the snapshot's ap_mm / ae_mm.
+    rate_hz: update rate of the scene (the loop's own rate does not matter: latest state wins).
+
+    ``handles`` maps names to viser handles (slide, ghost, magnet/Y+1, gap/Y+1, label/gap/Y+1, wall/+y,
+    envelope/+y, force, reference, table, part, trail, label/status, label/force, label/mode,
+    label/slide, label/cut, label/scale, label/envelope) so tests can read positions, colours and texts.
+    """
+
+    def __init__(
+        self,
+        server: viser.ViserServer | None = None,
+        state_fn: Callable[[], Mapping[str, Any] | None] | None = None,
+        *,
+        host: str = "127.0.0.1",
+        port: int = 8081,
+        rate_hz: float = DEFAULT_RATE_HZ,
+        exaggeration: float = DEFAULT_EXAGGERATION,
+        scenario_fn: Callable[[str], Scenario | None] = builtin_scenario,
+    ) -> None:
+        if state_fn is None:
+            raise ValueError("SlideScene needs a state_fn returning the latest state snapshot")
+        if not rate_hz > 0:
+            raise ValueError(f"rate_hz must be > 0, got {rate_hz}")
+        self._owns_server = server is None
+        self.server: viser.ViserServer = server or viser.ViserServer(
+            host=host, port=port, label="millforce · Z-slide in the magnetic guide", verbose=False
+        )
+        self.state_fn = state_fn
+        self.scenario_fn = scenario_fn
+        self.period_s = 1.0 / rate_hz
+        self.handles: dict[str, Any] = {}
+        self.last_view: SceneView | None = None
+        self.updates_applied = 0
+        self._lock = threading.Lock()  # update_once from a test and the updater thread never interleave
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._part_key: tuple[str, float] | None = None
+        self._x_start_mm = 0.0
+        self._build(exaggeration)
+
+    # -- addresses ---------------------------------------------------------------------------------
+    @property
+    def port(self) -> int:
+        """The port viser really bound (read back: viser moves to the next free port silently)."""
+        return self.server.get_port()
+
+    @property
+    def url(self) -> str:
+        """http URL of the scene page; a wildcard bind address is reported as loopback."""
+        host = self.server.get_host()
+        if host in ("0.0.0.0", "::", ""):
+            host = "127.0.0.1"
+        return f"http://{host}:{self.port}"
+
+    # -- static scene ------------------------------------------------------------------------------
+    def _build(self, exaggeration: float) -> None:
+        sc = self.server.scene
+        h = self.handles
+        # the dashboard embeds the scene in a small iframe: a small panel docked at the right edge (the
+        # user can collapse it) leaves the view free. viser ≥ 1.1 docks through main_panel; before, the
+        # same came from control_layout="collapsible", which 1.1 deprecates.
+        gui = self.server.gui
+        docks = hasattr(type(gui), "main_panel")
+        gui.configure_theme(control_layout="floating" if docks else "collapsible", control_width="small",
+                            dark_mode=True, show_share_button=False)  # fmt: skip
+        if docks:
+            gui.main_panel.dock_right()
+        cam = self.server.initial_camera
+        # from the front (+x), a little to the −y side and above: y (the gap direction) runs across the
+        # screen, so the two rows of gaps sit left and right of the slide
+        cam.position = (1.35, -0.45, 0.95)
+        cam.look_at = (0.0, 0.04, 0.5)
+        cam.up = (0.0, 0.0, 1.0)
+
+        lo, hi = EXAGGERATION_RANGE
+        h["gui/exaggeration"] = self.server.gui.add_slider(
+            "air gap ×", min=lo, max=hi, step=1.0, initial_value=float(exaggeration),
+            hint="Exaggeration of all µm-scale distances in y (gaps, slide offset, travel, width of cut)",
+        )  # fmt: skip
+
+        sc.add_light_ambient("/light/ambient", intensity=0.6)
+        sc.add_light_directional("/light/key", intensity=1.6, position=(1.5, -1.0, 2.0))
+        sc.add_grid("/floor", width=2.0, height=2.0, cell_size=0.1, section_size=0.5,
+                    position=(0.0, 0.0, -0.06))  # fmt: skip
+        # the machine's axes: X (path, the table moves), Y (width of cut, + towards the material), Z (spindle)
+        sc.add_frame("/axes", axes_length=0.18, axes_radius=0.006, position=(-0.75, -0.45, -0.05))
+        for name, pos in (("X path", (-0.55, -0.45, -0.05)), ("+Y towards material", (-0.75, -0.25, -0.05)),
+                          ("Z spindle", (-0.75, -0.45, 0.15))):  # fmt: skip
+            sc.add_label(f"/axes/label/{name}", name, position=pos, font_screen_scale=0.8)
+        for s in (-1, 1):  # X rails under the table, Y rails above the guide carrying the Z housing
+            sc.add_box(f"/rail/x{s:+d}", color=(90, 95, 105), dimensions=(1.9, 0.04, 0.03),
+                       position=(0.0, 0.1 + s * 0.2, -0.045))  # fmt: skip
+            sc.add_box(f"/rail/y{s:+d}", color=(90, 95, 105), dimensions=(0.04, 1.2, 0.04),
+                       position=(s * 0.16, 0.0, 1.21))  # fmt: skip
+        sc.add_box("/carriage/y", color=(110, 115, 125), dimensions=(0.40, 0.36, 0.06), position=(0, 0, 1.15))
+        sc.add_label("/carriage/y/label", "Y carriage (Z-axis housing)", position=(0.0, -0.2, 0.05),
+                     font_screen_scale=0.7)  # fmt: skip
+
+        # the slide assembly moves as one node: body, spindle, tool and force arrows are its children
+        h["slide"] = sc.add_frame("/slide", show_axes=False)
+        zc = (SLIDE_Z_LO_M + SLIDE_Z_HI_M) / 2
+        h["slide/body"] = sc.add_box(
+            "/slide/body", color=SLIDE_OK, position=(0.0, 0.0, zc),
+            dimensions=(2 * SLIDE_HALF_DEPTH_M, 2 * SLIDE_HALF_WIDTH_M, SLIDE_Z_HI_M - SLIDE_Z_LO_M),
+        )  # fmt: skip
+        h["spindle"] = sc.add_cylinder(
+            "/slide/spindle", radius=SPINDLE_RADIUS_M, height=SLIDE_Z_LO_M - TOOL_TOP_Z_M,
+            color=(70, 75, 85), position=(0.0, 0.0, (SLIDE_Z_LO_M + TOOL_TOP_Z_M) / 2),
+        )  # fmt: skip
+        h["tool"] = sc.add_cylinder(
+            "/slide/tool", radius=TOOL_RADIUS_M, height=TOOL_TOP_Z_M - TOOL_TIP_Z_M, color=(215, 175, 60),
+            position=(0.0, 0.0, (TOOL_TOP_Z_M + TOOL_TIP_Z_M) / 2),
+        )  # fmt: skip
+        h["ghost"] = sc.add_box(
+            "/ghost", color=GHOST, opacity=0.25, position=(0.0, 0.0, zc), cast_shadow=False,
+            dimensions=(2 * SLIDE_HALF_DEPTH_M + 0.004, 2 * SLIDE_HALF_WIDTH_M,
+                        SLIDE_Z_HI_M - SLIDE_Z_LO_M + 0.004),
+        )  # fmt: skip
+        h["label/ghost"] = sc.add_label("/ghost/label", "commanded", font_screen_scale=0.7,
+                                        position=(0.0, 0.0, SLIDE_Z_HI_M - zc + 0.03),
+                                        anchor="bottom-center")  # fmt: skip
+
+        for m in MAGNETS:
+            h[f"magnet/{m.name}"] = sc.add_box(f"/magnet/{m.name}", color=GREEN, dimensions=MAGNET_SIZE_M)
+            h[f"gap/{m.name}"] = sc.add_box(
+                f"/gap/{m.name}", color=GREEN, opacity=0.45, cast_shadow=False,
+                dimensions=(MAGNET_SIZE_M[0], 0.01, MAGNET_SIZE_M[2]),
+            )  # fmt: skip
+            h[f"label/gap/{m.name}"] = sc.add_label(
+                f"/label/gap/{m.name}", m.name, font_screen_scale=0.65,
+                anchor="center-left" if m.side > 0 else "center-right",
+            )  # fmt: skip
+        wall_dims = (2 * SLIDE_HALF_DEPTH_M + 0.04, 0.002, SLIDE_Z_HI_M - SLIDE_Z_LO_M + 0.06)
+        env_dims = (2 * SLIDE_HALF_DEPTH_M + 0.02, 0.002, SLIDE_Z_HI_M - SLIDE_Z_LO_M + 0.03)
+        for tag in ("+y", "-y"):
+            h[f"wall/{tag}"] = sc.add_box(f"/wall/{tag}", color=(120, 190, 255), opacity=0.3,
+                                          dimensions=wall_dims, cast_shadow=False)  # fmt: skip
+            h[f"envelope/{tag}"] = sc.add_box(f"/envelope/{tag}", color=ENVELOPE_OK, opacity=0.55,
+                                              dimensions=env_dims, cast_shadow=False)  # fmt: skip
+
+        # force on the tool from the material: it pushes the tool out of the cut, towards −y
+        fz = TOOL_TIP_Z_M + 0.05
+        h["force"] = sc.add_arrows("/slide/force", points=np.zeros((1, 2, 3), np.float32),
+                                   colors=(235, 110, 30), shaft_radius=0.008, head_radius=0.02,
+                                   head_length=0.04)  # fmt: skip
+        h["reference"] = sc.add_arrows("/slide/reference", points=np.zeros((1, 2, 3), np.float32),
+                                       colors=(150, 150, 160), shaft_radius=0.003, head_radius=0.01,
+                                       head_length=0.02)  # fmt: skip
+        self._force_z_m = fz
+
+        # the X table carries the workpiece under the tool; its x follows the tool's path position
+        h["table"] = sc.add_frame("/table", show_axes=False)
+        h["trail"] = sc.add_box("/table/trail", color=(235, 110, 30), dimensions=(0.001, 0.006, 0.006))
+
+        zt = SLIDE_Z_HI_M + 0.22
+        h["label/status"] = sc.add_label("/label/status", "starting", position=(0.0, 0.0, zt + 0.08),
+                                         font_screen_scale=1.4, anchor="bottom-center")  # fmt: skip
+        h["label/mode"] = sc.add_label("/label/mode", "mode", position=(0.0, 0.0, zt), anchor="bottom-center")
+        h["label/slide"] = sc.add_label("/label/slide", "slide", position=(0.0, 0.0, zt - 0.06),
+                                        anchor="bottom-center")  # fmt: skip
+        h["label/scale"] = sc.add_label("/label/scale", "air gap", position=(0.0, 0.0, SLIDE_Z_LO_M - 0.03),
+                                        font_screen_scale=0.8, anchor="top-center")  # fmt: skip
+        h["label/envelope"] = sc.add_label("/label/envelope", "travel", font_screen_scale=0.7,
+                                           anchor="bottom-left")  # fmt: skip
+        h["label/force"] = sc.add_label("/slide/force_label", "F", position=(0.0, -0.05, fz + 0.04),
+                                        anchor="bottom-right")  # fmt: skip
+        h["label/cut"] = sc.add_label("/label/cut", "x", position=(0.0, 0.0, -0.04), anchor="top-center")
+
+    def _ensure_part(self, scenario: str, snap: Mapping[str, Any], k: float) -> None:
+        """(Re)build the workpiece mesh when the scenario or the exaggeration changes (its wall depends
+        on k)."""
+        key = (scenario, k)
+        if key == self._part_key:
+            return
+        sc_obj = self.scenario_fn(scenario) if scenario else None
+        if sc_obj is not None:
+            profile = PartProfile.from_scenario(sc_obj)
+        else:  # unknown geometry: a flat part at the present depth and width of cut (slide taken out)
+            x = snapshot_number(snap, "x_mm")
+            ae_base = snapshot_number(snap, "ae_mm", 0.2) - snapshot_number(snap, "slide_um") * 1e-3
+            profile = PartProfile.flat(x - 10.0, 70.0, snapshot_number(snap, "ap_mm", 2.0), ae_base)
+        self._x_start_mm = profile.columns[0][0]
+        verts, faces = profile.mesh(k)
+        self.handles["part"] = self.server.scene.add_mesh_simple(
+            "/table/part", verts, faces, color=(175, 185, 200), flat_shading=True, side="double"
+        )
+        # the nominal tool path along the part, at the tool tip, with the slide centred
+        x0, x1 = profile.columns[0][0] * PATH_SCALE_M_PER_MM, profile.columns[-1][0] * PATH_SCALE_M_PER_MM
+        self.handles["path"] = self.server.scene.add_line_segments(
+            "/table/path", np.array([[[x0, 0.0, TOOL_TIP_Z_M], [x1, 0.0, TOOL_TIP_Z_M]]], np.float32),
+            colors=(60, 60, 70), thickness=2.0, thickness_units="screen",
+        )  # fmt: skip
+        # the X table plate under the part, moving with it
+        self.handles["plate"] = self.server.scene.add_box(
+            "/table/plate", color=(150, 140, 125), dimensions=(x1 - x0 + 0.2, 0.4, 0.02),
+            position=((x0 + x1) / 2, 0.08, TABLE_Z_M - 0.011),
+        )  # fmt: skip
+        self._part_key = key
+
+    # -- updates -----------------------------------------------------------------------------------
+    def update_once(self, snapshot: Mapping[str, Any] | None = None) -> bool:
+        """Apply one snapshot (default: ``state_fn()``) to the scene, whether or not a client is
+        connected. Returns False when there was no state or nothing visible changed."""
+        snap = self.state_fn() if snapshot is None else snapshot
+        if snap is None:
+            return False
+        k = float(self.handles["gui/exaggeration"].value)
+        with self._lock:
+            scenario = str(snap.get("scenario") or "")
+            self._ensure_part(scenario, snap, k)
+            view = compute_view(snap, k, self._x_start_mm)
+            if view == self.last_view:
+                return False
+            with self.server.atomic():
+                self._apply(view)
+            self.last_view = view
+            self.updates_applied += 1
+            return True
+
+    def _apply(self, v: SceneView) -> None:
+        h = self.handles
+        zc = (SLIDE_Z_LO_M + SLIDE_Z_HI_M) / 2
+        h["slide"].position = (0.0, v.slide_y_m, 0.0)
+        h["slide/body"].color = v.slide_rgb
+        h["ghost"].position = (0.0, v.ghost_y_m, zc)
+        for m, gap, rgb, text in zip(MAGNETS, v.gaps_um, v.gap_colours, v.gap_texts, strict=True):
+            gap_m = exaggerated_m(gap, v.exaggeration)
+            face = v.slide_y_m + m.side * SLIDE_HALF_WIDTH_M  # the slide's face towards this magnet
+            h[f"magnet/{m.name}"].position = (m.x_m, m.side * v.magnet_y_m, m.z_m)
+            h[f"magnet/{m.name}"].color = rgb
+            gap_box = h[f"gap/{m.name}"]
+            gap_box.position = (m.x_m, face + m.side * gap_m / 2, m.z_m)
+            gap_box.dimensions = (MAGNET_SIZE_M[0], max(gap_m, 1e-4), MAGNET_SIZE_M[2])
+            gap_box.color = rgb
+            lbl = h[f"label/gap/{m.name}"]
+            # front and back magnets share y and z: lift the back label so the two texts never overlap
+            lbl.position = (m.x_m, m.side * (v.magnet_y_m + MAGNET_SIZE_M[1]), m.z_m + m.x_m)
+            lbl.text = text
+        for s, tag in ((1, "+y"), (-1, "-y")):
+            h[f"wall/{tag}"].position = (0.0, s * v.wall_y_m, zc)
+            h[f"envelope/{tag}"].position = (0.0, s * v.envelope_y_m, zc)
+            h[f"envelope/{tag}"].color = v.envelope_rgb
+        h["label/envelope"].position = (SLIDE_HALF_DEPTH_M, v.envelope_y_m, SLIDE_Z_HI_M + 0.02)
+        h["label/envelope"].text = v.envelope_text
+        fz = self._force_z_m
+        h["force"].points = np.array([[[0.0, 0.0, fz], [0.0, -v.force_len_m, fz]]], np.float32)
+        h["reference"].points = np.array([[[0.0, 0.0, fz + 0.025], [0.0, -v.reference_len_m, fz + 0.025]]],
+                                         np.float32)  # fmt: skip
+        h["table"].position = (v.table_x_m, 0.0, 0.0)
+        trail = h["trail"]
+        trail.dimensions = (max(v.trail_len_m, 1e-4), 0.006, 0.006)
+        # the trail runs from the part's start to the present path position (part-local coordinates)
+        trail.position = (-v.table_x_m - v.trail_len_m / 2, 0.0, TOOL_TIP_Z_M)
+        h["label/status"].text = v.status
+        h["label/mode"].text = v.mode_text
+        h["label/slide"].text = v.slide_text
+        h["label/force"].text = v.force_text
+        h["label/cut"].text = v.cut_text
+        h["label/scale"].text = v.scale_text
+
+    # -- the updater thread ------------------------------------------------------------------------
+    def start(self) -> None:
+        """Start the ~30 Hz updater thread (idempotent)."""
+        if self._thread is not None and self._thread.is_alive():
+            return
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name="millforce-scene", daemon=True)
+        self._thread.start()
+
+    def stop_updates(self) -> None:
+        """Stop and join the updater thread, leaving the server (and the scene as last drawn) up."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+            self._thread = None
+
+    def stop(self) -> None:
+        """Stop and join the updater thread; stop the viser server too if this scene created it."""
+        self.stop_updates()
+        if self._owns_server:
+            self.server.stop()
+
+    def _run(self) -> None:
+        next_t = time.monotonic()
+        while not self._stop.is_set():
+            # nobody watching: viser keeps the last state for late joiners, nothing to send meanwhile
+            if self.server.get_clients():
+                try:
+                    self.update_once()
+                except Exception:  # a bad snapshot must not kill the view for the rest of the session
+                    log.exception("scene update failed")
+            next_t += self.period_s
+            now = time.monotonic()
+            if next_t < now:  # fell behind (GIL held by the loop): skip, never burst to catch up
+                next_t = now
+            self._stop.wait(next_t - now)
+
