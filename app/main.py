@@ -22,6 +22,7 @@ from fastapi.openapi.utils import get_openapi
 from app import version
 from app.api import (
     errors,
+    routes_adaptive,
     routes_control,
     routes_runs,
     routes_safety,
@@ -33,6 +34,7 @@ from app.api import (
 from app.api.schemas import ERROR_RESPONSES
 from app.api.security import SAFE_METHODS, install_security
 from app.live.loop import LiveLoop
+from app.runs.taught import TaughtModels
 from controller import Scenario
 
 DEFAULT_VISER_PORT = 8080
@@ -106,7 +108,8 @@ def create_app(
     own_loop = bool(manage_loop)
     live = loop
     routers: list[APIRouter] = [routes_state.router, routes_control.router, routes_telemetry.router,
-                                routes_safety.router]  # fmt: skip
+                                routes_safety.router, routes_adaptive.router,
+                                routes_adaptive.make_analysis_route()]  # fmt: skip
     all_services: list[Service] = list(services)
     urls: list[str] = []
     runs_service = slide_scene = None
@@ -114,6 +117,7 @@ def create_app(
         runs_router = routes_runs.make_router(loop, runs_root)
         runs_service = runs_router.service  # type: ignore[attr-defined]
         routers.append(runs_router)
+        loop.model_source = TaughtModels(runs_service.root).load  # a new run starts from a taught model
         all_services.append(_Closer(runs_service.shutdown))  # close a live recording cleanly on exit
         urls.append(f"runs       {runs_service.root}")
     if scene:

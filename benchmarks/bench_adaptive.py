@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 
-from controller import Simulator, builtin_names, load_scenario, scenario_from_dict, simulate
+from controller import Simulator, Tuning, builtin_names, load_scenario, scenario_from_dict, simulate
 from controller.known_plant import design_known, known_plant, rise_time_s
 from controller.poles import desired_poles
 from controller.recording import record
@@ -35,7 +35,7 @@ QUALITY_SCENARIOS = ("paper-fig7", "material-zone", "unknown-geometry")
 
 
 def _mode(label: str) -> str:
-    return label.split("-")[0]
+    return label.split()[0].split("-")[0]  # robust-arx, "robust @ ωn 80, …" → robust
 
 
 def _run(name: str, label: str, seed: int, over: dict) -> dict:
@@ -55,9 +55,15 @@ def section_table(seeds: int) -> None:
           "reachable | model/true gain at ωn | guard rejections/s |")
     print("|---|---|---|---|---|---|---|---|---|")
     verdict = []
+    default = Tuning()
+    product = f"robust @ ωn {default.wn_rad_s:g}, ξ {default.xi:g}"
     for name in builtin_names():
         med: dict[str, float] = {}
-        for label, over in CONTROLLERS:
+        tun = load_scenario(name).tuning
+        # a scenario that pins another ωn or ξ (the paper's) also gets robust at the product default
+        extra = ((product, {"wn_rad_s": default.wn_rad_s, "xi": default.xi}),) \
+            if (tun.wn_rad_s, tun.xi) != (default.wn_rad_s, default.xi) else ()  # fmt: skip
+        for label, over in (*CONTROLLERS, *extra):
             rows = [_run(name, label, s, over) for s in range(seeds)]
 
             def m(key: str, rows: list = rows) -> float:
@@ -70,10 +76,15 @@ def section_table(seeds: int) -> None:
                   f"{'–' if np.isnan(peak) else f'{peak:.1f}'} | {m('saturated_fraction'):.1%} | "
                   f"{rows[0]['reachable']} | {'–' if np.isnan(ratio) else f'{ratio:.2f}'} | "
                   f"{m('rejections_per_s'):.1f} |")
-        verdict.append((name, med["robust"] / med["fixed"] - 1.0, med["robust"] < med["paper"]))
+        verdict.append((name, f"ωn {tun.wn_rad_s:g}", med["robust"] / med["fixed"] - 1.0,
+                        med["robust"] < med["paper"]))  # fmt: skip
+        if extra:
+            verdict.append((name, f"ωn {default.wn_rad_s:g}", med[product] / med["fixed"] - 1.0,
+                            med[product] < med["paper"]))  # fmt: skip
     print("\nrobust against fixed (target ≤ +5 %) and paper (target: better):")
-    for name, rel, better in verdict:
-        print(f"  {name:18s} robust/fixed − 1 = {rel:+6.1%}   better than paper: {better}")
+    for name, wn, rel, better in verdict:
+        within = "above the +5 % target" if rel > 0.05 else "within the target"
+        print(f"  {name:18s} robust ({wn}) / fixed − 1 = {rel:+6.1%} ({within}), better than paper: {better}")
 
 
 def _gain_scenario(k: float, *, step: bool = True) -> tuple:

@@ -98,6 +98,7 @@ class Simulator:
         self._known_gain = math.nan
         self._held_gains = (math.nan, math.nan)
         self._held_block = -1
+        self.start_model: TaughtModel | None = None  # the taught model the estimator starts from
         self.reset()
 
     # -- state ---------------------------------------------------------------------------------
@@ -156,6 +157,7 @@ class Simulator:
         """A controller for ``mode`` that starts from the slide's present command (bumpless)."""
         self.controller = make_controller(mode, self.tuning, self.ts_s, self.machine)
         self.controller.reset(start_um=self.command_um)
+        self.start_model = None  # a new controller starts from θ0
 
     def set_mode(self, mode: str) -> None:
         """Switch controller; the new one starts from the slide's present command (bumpless)."""
@@ -299,6 +301,7 @@ class Simulator:
         if not isinstance(ctrl, GainAdaptiveController):
             raise TeachError("mode must be robust with known_plant = true to use a taught model")
         ctrl.set_initial_model(model.gain_n_per_um)
+        self.start_model = model
         if ctrl.k == 0:
             ctrl.reset(start_um=self.command_um)
         self.log("teach_in", f"estimator starts from the taught gain {model.gain_n_per_um:.4g} N/µm")
@@ -548,7 +551,9 @@ class Simulator:
             "feed_hold": self._feed_held is not None, "retracted": self.retracted,
         }  # fmt: skip
         snap["teach"] = {"teaching": self.teaching, "taught_reference_n": self.taught_reference_n,
-                         "tool": self.scenario.tool, "material": self.scenario.material}  # fmt: skip
+                         "tool": self.scenario.tool, "material": self.scenario.material,
+                         "start_model": None if self.start_model is None else self.start_model.as_dict(),
+                         }  # fmt: skip
         model_wn, true_wn = self.gains_at_wn()
         rej = 0
         if isinstance(ctrl, AdaptiveController) or isinstance(ctrl, GainAdaptiveController):  # noqa: SIM101

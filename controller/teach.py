@@ -53,6 +53,9 @@ class TaughtModel:
     def key(self) -> str:
         return model_key(self.tool, self.material)
 
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
 
 def model_key(tool: str, material: str) -> str:
     return f"{tool}|{material}"
@@ -81,7 +84,7 @@ def save_model(directory: str | Path, model: TaughtModel) -> Path:
     d = Path(directory)
     d.mkdir(parents=True, exist_ok=True)
     data = _read(d)
-    data[model.key] = asdict(model)
+    data[model.key] = model.as_dict()
     path = d / STORE_NAME
     tmp = path.with_suffix(".tmp")
     tmp.write_text(json.dumps(data, indent=1, sort_keys=True), encoding="utf-8")

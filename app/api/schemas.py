@@ -12,6 +12,7 @@ from pydantic import BaseModel, ConfigDict, Field, create_model, model_validator
 
 from app.live.loop import ACTIONS, MAX_STEP, SPEED_RANGE
 from controller import MODES, Tuning
+from controller.teach import FACTOR_RANGE, REVOLUTIONS_RANGE
 from controller.tuning import RANGES, THETA_BOUND, field_names
 
 TUNABLES = tuple(field_names())
@@ -135,6 +136,57 @@ class SpeedIn(Strict):
 
 
 # -- responses: the documented shapes (OpenAPI), which the client's types follow -------------------------
+class TeachInIn(Strict):
+    """A teach-in cut: hold the slide for ``revolutions`` spindle revolutions, then F_ref = ``factor`` × their
+    mean force (controller.teach)."""
+
+    factor: float = Field(default=1.0, ge=FACTOR_RANGE[0], le=FACTOR_RANGE[1], strict=True,
+                          description="the reference over the taught mean force")  # fmt: skip
+    revolutions: int = Field(default=3, ge=REVOLUTIONS_RANGE[0], le=REVOLUTIONS_RANGE[1], strict=True,
+                             description="spindle revolutions the slide is held")  # fmt: skip
+
+
+class TaughtModelOut(BaseModel):
+    """A taught process model (controller.teach.TaughtModel): the known-plant estimate θ = [g, c]."""
+
+    tool: str
+    material: str
+    reference_n: float
+    factor: float
+    gain_n_per_um: float
+    offset_n: float
+    t_s: float
+
+
+class StoredModelOut(BaseModel):
+    """The model stored beside the recorded runs, and the file that holds it."""
+
+    model: TaughtModelOut
+    path: str
+
+
+class AnalysisOut(BaseModel):
+    """What the design in use promises (controller.loop_analysis), at the machine time ``t_s`` it was
+    taken. Without a model (modes fixed, off) ``available`` is false and the rest null. Margins that do
+    not exist (no crossing) are null."""
+
+    available: bool
+    mode: str
+    t_s: float | None = None
+    structure: str | None = None
+    w_rad_s: list[float] | None = None
+    open_loop_mag_db: list[float] | None = None
+    open_loop_phase_deg: list[float] | None = None
+    gain_margin: float | None = None
+    gain_margin_db: float | None = None
+    gain_margin_w_rad_s: float | None = None
+    phase_margin_deg: float | None = None
+    phase_margin_w_rad_s: float | None = None
+    sensitivity_peak: float | None = None
+    step_t_s: list[float] | None = None
+    step: list[float] | None = None
+
+
 class ErrorItem(BaseModel):
     """One refusal: the field it concerns (None: the request as a whole), a message for people, the
     allowed range or values where there is one, pydantic's location and error type, the input given."""

@@ -59,8 +59,10 @@ from controller import (
     scenario_from_dict,
 )
 from controller.adaptive import AdaptiveController
+from controller.gain_adaptive import GainAdaptiveController
 from controller.recording import N_CHANNELS, fill
 from controller.scenario import check_fault
+from controller.teach import TaughtModel
 from controller.tuning import TuningError, check_mode
 
 TICK_S = 0.01  # wall period of the paced loop
@@ -177,6 +179,8 @@ class LiveLoop:
         self.run_id = 0
         self.run_state = RUNNING if running else PAUSED
         self._fault_left = 0
+        # (tool, material) -> the taught model a new run's estimator starts from (app.runs.taught), or None
+        self.model_source: Callable[[str, str], TaughtModel | None] | None = None
         self._install(Simulator(sc, mode=mode or sc.mode, seed=seed), log=False)
         self._anchor(time.perf_counter())
         self._publish()
@@ -586,8 +590,19 @@ class LiveLoop:
             self._log("command", f"run {state}")
             self._restart_health()
 
+    def _start_from_taught(self, sim: Simulator) -> None:
+        """A new run of the known-plant loop starts its estimator from the model taught for the scenario's
+        tool and material, when ``model_source`` (set by the app: the runs directory's models) has one."""
+        source = self.model_source
+        if source is None or not isinstance(sim.controller, GainAdaptiveController):
+            return
+        model = source(sim.scenario.tool, sim.scenario.material)
+        if model is not None:
+            sim.use_model(model)
+
     def _install(self, sim: Simulator, *, log: bool) -> None:
         """Make ``sim`` the live simulator (loop thread, or the constructor before the thread runs)."""
+        self._start_from_taught(sim)
         self.sim = sim
         self._scenario = sim.scenario
         self._tuning = sim.tuning
@@ -612,6 +627,7 @@ class LiveLoop:
             self.sim = Simulator(old.scenario, mode=old.mode, seed=old.seed, tuning=old.tuning)
         else:
             self.sim.reset()
+        self._start_from_taught(self.sim)
         self._tuning = self.sim.tuning
         self.run_id += 1
         self._begin_run()
