@@ -5,6 +5,8 @@
  * Everything the page keeps is `window.millforce` (state.js). This module only puts the pieces together
  * in their start order. */
 
+import { renderAdaptive, wireAdaptive } from './adaptive.js';
+import { startAnalysis } from './bode.js';
 import { buildEventFilters, startEvents } from './events.js';
 import { loadScenarios, renderControls, syncControls, wireForms } from './controls.js';
 import { backfill, connect, loadChannels } from './link.js';
@@ -17,6 +19,7 @@ import { renderStatus } from './status.js';
 onState(renderStatus);
 onState(renderControls);
 onState(renderDesign);
+onState(renderAdaptive);
 
 async function main() {
   // the channel list first: the charts' units and the telemetry requests come from it
@@ -24,11 +27,13 @@ async function main() {
   makeCharts();
   buildEventFilters();
   wireForms();
+  wireAdaptive();
   await Promise.all([loadScenarios(), loadScene(), backfill()]);
   if (mf.state) syncControls(mf.state);
   connect();
   startRedrawing();
   startEvents();
+  startAnalysis();
 }
 
 main();

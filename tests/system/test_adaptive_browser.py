@@ -1,0 +1,82 @@
+"""The dashboard's adaptive-loop parts in a real browser against a real server: the Bode plot of the
+design in use, the integral switch and the teach-in buttons (short: one page, a few actions)."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Iterator
+
+import pytest
+from test_dashboard import ARGS, CHROMIUM, Dash, http_json, wait_for  # skips without a browser
+
+from app.api.server import Server
+from app.live.loop import LiveLoop
+from app.main import create_app
+
+
+@pytest.fixture(scope="module")
+def page_dash() -> Iterator[Dash]:
+    from playwright.sync_api import sync_playwright
+
+    loop = LiveLoop("demo", speed=1.0, running=True, ring_capacity=50_000)
+    runs = tempfile.mkdtemp(prefix="millforce-adaptive-runs-")
+    server = Server(create_app(loop, runs_root=runs, scene=False, manage_loop=True), "127.0.0.1", 0).start()
+    try:
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+            try:
+                page = browser.new_page(viewport={"width": 1280, "height": 800})
+                d = Dash(server.url, page, loop)
+                page.on("pageerror", lambda e: d.console_errors.append(f"uncaught: {e}"))
+                page.goto(server.url + "/?scene=off", timeout=60_000)
+                yield d
+            finally:
+                browser.close()
+    finally:
+        server.stop(2.0)
+        loop.stop(2.0)
+        assert os.path.isdir(runs)
+
+
+def test_the_bode_plot_shows_the_server_s_analysis(page_dash: Dash) -> None:
+    d = page_dash
+    wait_for(lambda: d.js("document.getElementById('bode').dataset.points") == "300", 30, "the Bode plot")
+    assert d.js("document.querySelectorAll('#bode path').length") == 2  # magnitude and phase
+    status, an = http_json(d.url + "/api/analysis")
+    assert status == 200 and an["available"]
+    text = d.js("document.getElementById('bode-margins').textContent")
+    # the known-plant design's margins do not depend on the estimate (S scales with 1/ĝ): page = server
+    assert text.startswith(f"GM {an['gain_margin']:.2f}") and f"Ms {an['sensitivity_peak']:.2f}" in text
+    assert not d.console_errors
+
+
+def _click(d: Dash, selector: str) -> None:
+    """A click event on the element: the page's own handlers run as for the operator's click (on a loaded
+    machine the alarm banners come and go and move the page, so a click at coordinates may miss)."""
+    d.page.dispatch_event(selector, "click")
+
+
+def test_the_integral_switch_and_the_teach_in_buttons_reach_the_server(page_dash: Dash) -> None:
+    d = page_dash
+    assert d.js("document.getElementById('in-integral').checked") is True
+    _click(d, "#in-integral")
+    wait_for(lambda: d.state()["tuning"]["integral"] is False, 10, "integral off on the server")
+    _click(d, "#in-integral")
+    wait_for(lambda: d.state()["tuning"]["integral"] is True, 10, "integral on again")
+    d.page.fill("#in-teach-factor", "1.2")
+    d.page.fill("#in-teach-revs", "2")
+    _click(d, "#btn-teach")
+    st = wait_for(lambda: (s := d.state())["teach"]["taught_reference_n"] is not None and s, 20,
+                  "a taught F_ref")
+    assert st["tuning"]["reference_n"] == st["teach"]["taught_reference_n"]
+    wait_for(lambda: "taught F_ref" in d.js("document.getElementById('teach-state').textContent"), 10,
+             "the page shows the taught reference")  # fmt: skip
+    _click(d, "#btn-store-model")
+    wait_for(lambda: "model stored" in d.js("document.getElementById('err-adaptive').textContent"), 10,
+             "the stored model")  # fmt: skip
+    d.page.fill("#in-teach-factor", "9")
+    _click(d, "#btn-teach")
+    wait_for(lambda: "factor" in d.js("document.getElementById('err-adaptive').textContent"), 10,
+             "the server's refusal naming the field")  # fmt: skip
+    assert not d.console_errors
