@@ -195,7 +195,29 @@ def metrics_table(runs: Sequence[RecordedRun]) -> tuple[list[str], list[list[Any
         keys += [k for k in r.metrics if k not in keys]
     header = ["metric", *[r.info.id for r in runs]]
     rows = [[k, *[r.metrics.get(k, r.config.get(k)) for r in runs]] for k in keys]
+    quality = [estimate_quality(r) for r in runs]
+    rows += [[k, *[q[k] for q in quality]] for k in ESTIMATE_QUALITY]
     return header, rows
+
+
+ESTIMATE_QUALITY = ("model_over_true_gain_wn", "guard_rejections_per_s")
+
+
+def estimate_quality(run: RecordedRun) -> dict[str, float | None]:
+    """How good the estimate was, from the recorded channels: the median of the model's gain at ωn over
+    the linearised plant's (1: the model is the plant at the loop's frequency), and the guard's rejections
+    per second of the run. None where the run has no model (fixed, off) or no such channels."""
+    d = run.data
+    out: dict[str, float | None] = dict.fromkeys(ESTIMATE_QUALITY)
+    if "model_gain_wn_n_per_um" in d and "true_gain_wn_n_per_um" in d:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ratio = d["model_gain_wn_n_per_um"] / d["true_gain_wn_n_per_um"]
+        ratio = ratio[np.isfinite(ratio)]
+        out["model_over_true_gain_wn"] = float(np.median(ratio)) if ratio.size else None
+    t = d.get("t_s")
+    if "rejections" in d and t is not None and len(t) and t[-1] > 0 and np.isfinite(d["rejections"][-1]):
+        out["guard_rejections_per_s"] = float(d["rejections"][-1] / t[-1])
+    return out
 
 
 def format_value(v: Any, missing: str = "–") -> str:

@@ -93,3 +93,20 @@ def test_report_cli_writes_pngs_and_table(runs, tmp_path, capsys):
     # a run folder works as well as an id
     assert main(["report", str(RunStore(root).path(ids[1])), "--out", str(tmp_path / "one")]) == 0
     assert main(["report", "no-such-run", "--out", str(tmp_path / "x"), "--runs-dir", str(root)]) == 3
+
+
+def test_the_metrics_table_carries_the_estimate_quality(runs):
+    from app.runs.report import estimate_quality, metrics_table
+
+    root, ids, _ = runs
+    loaded = load_runs(ids, root)
+    robust, off = loaded
+    _, rows = metrics_table(loaded)
+    table = {row[0]: row[1:] for row in rows}
+    # the recorded channels' own figures: median model/true gain at ωn, rejections over the run's time
+    ratio = robust.data["model_gain_wn_n_per_um"] / robust.data["true_gain_wn_n_per_um"]
+    assert table["model_over_true_gain_wn"][0] == pytest.approx(float(np.median(ratio)))
+    assert 0.5 < table["model_over_true_gain_wn"][0] < 2.0  # the known-plant estimate is near the plant
+    assert table["guard_rejections_per_s"][0] == robust.data["rejections"][-1] / robust.data["t_s"][-1]
+    assert estimate_quality(off)["model_over_true_gain_wn"] is None  # no model without a controller
+    assert table["guard_rejections_per_s"][1] == 0.0
