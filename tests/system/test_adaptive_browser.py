@@ -3,44 +3,16 @@ design in use, the integral switch and the teach-in buttons (short: one page, a 
 
 from __future__ import annotations
 
-import os
-import tempfile
-from collections.abc import Iterator
-
-import pytest
-from test_dashboard import ARGS, CHROMIUM, Dash, http_json, wait_for  # skips without a browser
-
-from app.api.server import Server
-from app.live.loop import LiveLoop
-from app.main import create_app
+from test_dashboard import (  # skips without a browser
+    Dash,
+    dash,  # noqa: F401  # the same served app and page, one for this module
+    http_json,
+    wait_for,
+)
 
 
-@pytest.fixture(scope="module")
-def page_dash() -> Iterator[Dash]:
-    from playwright.sync_api import sync_playwright
-
-    loop = LiveLoop("demo", speed=1.0, running=True, ring_capacity=50_000)
-    runs = tempfile.mkdtemp(prefix="millforce-adaptive-runs-")
-    server = Server(create_app(loop, runs_root=runs, scene=False, manage_loop=True), "127.0.0.1", 0).start()
-    try:
-        with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
-            try:
-                page = browser.new_page(viewport={"width": 1280, "height": 800})
-                d = Dash(server.url, page, loop)
-                page.on("pageerror", lambda e: d.console_errors.append(f"uncaught: {e}"))
-                page.goto(server.url + "/?scene=off", timeout=60_000)
-                yield d
-            finally:
-                browser.close()
-    finally:
-        server.stop(2.0)
-        loop.stop(2.0)
-        assert os.path.isdir(runs)
-
-
-def test_the_bode_plot_shows_the_server_s_analysis(page_dash: Dash) -> None:
-    d = page_dash
+def test_the_bode_plot_shows_the_server_s_analysis(dash: Dash) -> None:  # noqa: F811
+    d = dash
     wait_for(lambda: d.js("document.getElementById('bode').dataset.points") == "300", 30, "the Bode plot")
     assert d.js("document.querySelectorAll('#bode path').length") == 2  # magnitude and phase
     status, an = http_json(d.url + "/api/analysis")
@@ -57,11 +29,13 @@ def _click(d: Dash, selector: str) -> None:
     d.page.dispatch_event(selector, "click")
 
 
-def test_the_integral_switch_and_the_teach_in_buttons_reach_the_server(page_dash: Dash) -> None:
-    d = page_dash
+def test_the_integral_switch_and_the_teach_in_buttons_reach_the_server(dash: Dash) -> None:  # noqa: F811
+    d = dash
     assert d.js("document.getElementById('in-integral').checked") is True
     _click(d, "#in-integral")
     wait_for(lambda: d.state()["tuning"]["integral"] is False, 10, "integral off on the server")
+    wait_for(lambda: d.js("document.getElementById('in-integral').checked") is False, 10,
+             "the page showing the server's integral = false")  # fmt: skip
     _click(d, "#in-integral")
     wait_for(lambda: d.state()["tuning"]["integral"] is True, 10, "integral on again")
     d.page.fill("#in-teach-factor", "1.2")
@@ -75,8 +49,9 @@ def test_the_integral_switch_and_the_teach_in_buttons_reach_the_server(page_dash
     _click(d, "#btn-store-model")
     wait_for(lambda: "model stored" in d.js("document.getElementById('err-adaptive').textContent"), 10,
              "the stored model")  # fmt: skip
+    assert not d.console_errors
     d.page.fill("#in-teach-factor", "9")
     _click(d, "#btn-teach")
     wait_for(lambda: "factor" in d.js("document.getElementById('err-adaptive').textContent"), 10,
              "the server's refusal naming the field")  # fmt: skip
-    assert not d.console_errors
+    assert all("422" in e for e in d.console_errors)  # the browser logs the refused request, nothing else
