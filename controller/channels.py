@@ -39,7 +39,8 @@ class Channel:
                 "label": self.label}  # fmt: skip
 
 
-# θ = [a1, a2, b0, b1] of the active estimator's model A(q⁻¹) = 1 + a1 q⁻¹ + a2 q⁻², B = b0 + b1 q⁻¹
+# θ = [a1, a2, b0, b1] of the active estimator's model A(q⁻¹) = 1 + a1 q⁻¹ + a2 q⁻², B = b0 + b1 q⁻¹;
+# for the known-plant controller (controller.gain_adaptive) theta_a1 = ĝ (N/µm), theta_a2 = ĉ (N), b0, b1 NaN
 CHANNELS: Final = (
     Channel("t_s", "s", "float", "machine time"),
     Channel("x_mm", "mm", "float", "tool position along the feed"),
@@ -61,6 +62,9 @@ CHANNELS: Final = (
     Channel("nominal_ae_mm", "mm", "float", "nominal width of cut"),
     Channel("k_scale", "", "float", "cutting coefficient scale"),
     Channel("fz_mm", "mm", "float", "feed per tooth"),
+    Channel("model_gain_wn_n_per_um", "N/µm", "float", "model gain |G| at ωn (every 50 ms, held)"),
+    Channel("true_gain_wn_n_per_um", "N/µm", "float", "linearised plant gain |G| at ωn (every 50 ms, held)"),
+    Channel("rejections", "", "int", "estimates the guard rejected since the controller started"),
 )
 
 FIELDS: Final = tuple(c.name for c in CHANNELS)

@@ -8,6 +8,7 @@ import math
 
 from .adaptive import AdaptiveController
 from .channels import FIELDS, NO_ESTIMATOR
+from .gain_adaptive import GainAdaptiveController
 from .simulator import Simulator
 
 N_CHANNELS = len(FIELDS)
@@ -16,7 +17,8 @@ N_CHANNELS = len(FIELDS)
 def fill(sim: Simulator, out: list[float], at: int) -> None:
     """Write the channel values of ``sim``'s present sample into ``out[at : at + N_CHANNELS]``, in the
     order of :data:`controller.channels.CHANNELS`. Booleans are 0.0/1.0; without an estimator ``active``
-    is NO_ESTIMATOR, θ and trace P are NaN and ``guard_ok`` is 1.0."""
+    is NO_ESTIMATOR, θ and trace P are NaN, ``guard_ok`` is 1.0 and ``rejections`` 0. The known-plant
+    controller's θ = [ĝ, ĉ] goes to ``theta_a1``, ``theta_a2`` (``theta_b0``, ``theta_b1`` NaN)."""
     m = sim.machine
     ctrl = sim.controller
     out[at] = sim.t_s
@@ -38,14 +40,25 @@ def fill(sim: Simulator, out: list[float], at: int) -> None:
         out[at + 13] = th[3]
         out[at + 14] = est.trace_p()
         out[at + 15] = 1.0 if ctrl.guard_ok else 0.0
+        out[at + 22] = float(ctrl.rejections)
+    elif isinstance(ctrl, GainAdaptiveController):
+        out[at + 9] = 0.0
+        out[at + 10] = ctrl.g
+        out[at + 11] = ctrl.c
+        out[at + 12] = out[at + 13] = math.nan
+        out[at + 14] = ctrl.p00 + ctrl.p11
+        out[at + 15] = 1.0 if ctrl.guard_ok else 0.0
+        out[at + 22] = float(ctrl.rejections)
     else:
         out[at + 9] = float(NO_ESTIMATOR)
         out[at + 10] = out[at + 11] = out[at + 12] = out[at + 13] = out[at + 14] = math.nan
         out[at + 15] = 1.0
+        out[at + 22] = 0.0
     out[at + 16] = m.ap_mm
     out[at + 17] = m.nominal_ae_mm
     out[at + 18] = m.k_scale
     out[at + 19] = m.fz_mm
+    out[at + 20], out[at + 21] = sim.held_gains_at_wn()
 
 
 def record(sim: Simulator, n: int) -> dict[str, list[float]]:

@@ -19,18 +19,23 @@ from .adaptive import AdaptiveController
 from .baseline import FixedGainController, OffController
 from .design import RSTDesign
 from .faults import FaultDetectors
+from .gain_adaptive import GainAdaptiveController
+from .known_plant import arx_polys, gain_at, known_plant
+from .loop_analysis import loop_analysis
 from .machine import Machine
 from .overload import Alarm, OverloadMonitor, severity_of
 from .poles import desired_poles
 from .safety import safe_command
 from .scenario import Scenario
+from .teach import TaughtModel, TeachError, check_teach
 from .tuning import MODE_LABELS, Tuning, check_mode, ranges
 
-Controller = AdaptiveController | FixedGainController | OffController
+Controller = AdaptiveController | GainAdaptiveController | FixedGainController | OffController
 
 SPIKE_N: Final = 25.0  # size of an injected dynamometer spike
 INCLUSION_K: Final = 1.8  # coefficient scale of an injected hard inclusion
 RECOVER_SETTLE_S: Final = 0.5  # after a recovery: the force returns to the cut, no level alarms meanwhile
+GAIN_EVERY: Final = 250  # samples between two evaluations of the recorded gains at ωn (50 ms)
 ALARM_KEEP: Final = 100  # alarms kept in Simulator.alarms (the oldest acknowledged ones go first)
 # what a detected fault raises — condition -> (alarm kind, reaction); spike: event only.
 # stale and stuck also hold the controller's input (see Simulator.step); dropout is held by the controller.
@@ -43,8 +48,16 @@ FAULT_ALARMS = {
 }
 
 
-def make_controller(mode: str, tuning: Tuning, ts_s: float) -> Controller:
+def make_controller(mode: str, tuning: Tuning, ts_s: float, machine: Machine | None = None) -> Controller:
+    """The controller of ``mode``; ``robust`` with ``tuning.known_plant`` needs the ``machine`` whose
+    guide and revolution it knows."""
     check_mode(mode)
+    if mode == "robust" and tuning.known_plant:
+        if machine is None:
+            raise ValueError("the known-plant controller needs the machine")
+        return GainAdaptiveController(tuning, ts_s, tau_mag_s=machine.params.guide.tau_mag_s,
+                                      dead_steps=machine.guide.delay_steps,
+                                      samples_per_rev=machine.samples_per_rev)  # fmt: skip
     if mode == "robust":
         return AdaptiveController(tuning, ts_s, robust=True)
     if mode == "paper":
@@ -74,13 +87,18 @@ class Simulator:
         self.ts_s = scenario.machine.ts_s
         self.rng = np.random.default_rng(self.seed)
         self.machine = Machine(scenario.machine, scenario.workpiece, scenario.operating, self.rng)
-        self.controller = make_controller(self.mode, self.tuning, self.ts_s)
+        self.controller = make_controller(self.mode, self.tuning, self.ts_s, self.machine)
         self.events: list[tuple[float, str, str]] = []
         # overload monitor and fault detectors (thresholds from the scenario's [safety] table)
         self.safety = scenario.safety
         self.overload = OverloadMonitor.from_params(self.safety)
         self.detectors = FaultDetectors(self.safety, self.ts_s, self.machine.samples_per_rev)
         self.alarms: list[dict[str, Any]] = []
+        self._known_gain_key = (math.nan, math.nan)
+        self._known_gain = math.nan
+        self._held_gains = (math.nan, math.nan)
+        self._held_block = -1
+        self.start_model: TaughtModel | None = None  # the taught model the estimator starts from
         self.reset()
 
     # -- state ---------------------------------------------------------------------------------
@@ -89,6 +107,8 @@ class Simulator:
         self.rng = np.random.default_rng(self.seed)
         self.machine.dynamometer.rng = self.rng
         self.force_n = self.machine.reset()
+        if isinstance(self.controller, GainAdaptiveController):
+            self.controller.set_revolution(self.machine.samples_per_rev)
         self.controller.reset()
         self.controller.events.clear()
         self.k = 0
@@ -109,6 +129,12 @@ class Simulator:
         self._hold_input = False  # stale signal or stuck slide: the controller gets NaN, i.e. holds
         self._feed_held: float | None = None  # feed (mm/s) to restore on acknowledgement
         self.retracted = False  # retract reaction: mode "off" at −travel until the operator sets a mode
+        self._teach_left = 0  # samples of the teach-in's hold still to go (0: no teach-in running)
+        self._teach_sum = 0.0
+        self._teach_n = 0
+        self._teach_factor = 1.0
+        self.taught_reference_n: float | None = None
+        self._held_block = -1  # the recorded gains at ωn are evaluated anew from the first sample
 
     @property
     def reference_n(self) -> float:
@@ -117,11 +143,21 @@ class Simulator:
     def set_tuning(self, **changes: Any) -> Tuning:
         """Validated change of tunables (TuningError names the field); applied from the next sample."""
         new = self.tuning.replace(**changes)
+        old = self.tuning
         self.tuning = new
         self._travel_um = new.travel_um
         self._reference_n = new.reference_n
-        self.controller.set_tuning(new)
+        if self.mode == "robust" and new.known_plant != old.known_plant:  # another controller class
+            self._new_controller(self.mode)
+        else:
+            self.controller.set_tuning(new)
         return new
+
+    def _new_controller(self, mode: str) -> None:
+        """A controller for ``mode`` that starts from the slide's present command (bumpless)."""
+        self.controller = make_controller(mode, self.tuning, self.ts_s, self.machine)
+        self.controller.reset(start_um=self.command_um)
+        self.start_model = None  # a new controller starts from θ0
 
     def set_mode(self, mode: str) -> None:
         """Switch controller; the new one starts from the slide's present command (bumpless)."""
@@ -130,8 +166,7 @@ class Simulator:
         if mode == self.mode:
             return
         self.mode = mode
-        self.controller = make_controller(mode, self.tuning, self.ts_s)
-        self.controller.reset(start_um=self.command_um)
+        self._new_controller(mode)
         self.log("command", f"controller mode {mode}")
 
     def log(self, kind: str, detail: str) -> None:
@@ -144,7 +179,10 @@ class Simulator:
         ctrl = self.controller
         travel = self._travel_um
         f_in = math.nan if self._hold_input else self.force_n  # NaN: the controller holds its command
-        u = safe_command(ctrl.step(f_in, self._reference_n), self.command_um, travel)
+        if self._teach_left:
+            u = self._teach_step(f_in)
+        else:
+            u = safe_command(ctrl.step(f_in, self._reference_n), self.command_um, travel)
         sat = u >= travel or u <= -travel
         if sat != self.saturated:
             self.saturated = sat
@@ -191,6 +229,8 @@ class Simulator:
                 self.set_mode(changes["mode"])
             if "spindle_rpm" in changes:
                 self.machine.set_spindle(changes["spindle_rpm"])
+                if isinstance(self.controller, GainAdaptiveController):
+                    self.controller.set_revolution(self.machine.samples_per_rev)
                 self.detectors.set_revolution(self.machine.samples_per_rev)
                 self.detectors.rebase(self.force_n)
             if "feed_mm_s" in changes:
@@ -201,8 +241,70 @@ class Simulator:
                     self.detectors.rebase(self.force_n)
             if "fault" in changes:
                 self.inject_fault(changes["fault"])
+            if "teach_in" in changes:
+                self.teach_in(changes["teach_in"])
             self.log("scenario", ", ".join(f"{k}={v}" for k, v in changes.items()))
         self._next_at = sched[self._sched_i].at_s if self._sched_i < len(sched) else math.inf
+
+    # -- teach-in (controller/teach.py) -------------------------------------------------------
+    def teach_in(self, factor: float = 1.0, revolutions: int = 3) -> None:
+        """Start a teach-in cut: hold the slide for ``revolutions`` spindle revolutions, then set the
+        reference to ``factor`` × the mean force over them and run the controller from there (its
+        estimator from θ0). TeachError names a bad argument and changes nothing."""
+        factor, revolutions = check_teach(factor, revolutions)
+        self._teach_left = max(1, math.ceil(revolutions * self.machine.samples_per_rev))
+        self._teach_sum = 0.0
+        self._teach_n = 0
+        self._teach_factor = factor
+        self.log("teach_in", f"teach-in: {revolutions} revolution(s) at the programmed feed, "
+                             f"factor {factor:g}")  # fmt: skip
+
+    @property
+    def teaching(self) -> bool:
+        return self._teach_left > 0
+
+    def _teach_step(self, force_n: float) -> float:
+        if force_n - force_n == 0.0:
+            self._teach_sum += force_n
+            self._teach_n += 1
+        self._teach_left -= 1
+        if not self._teach_left:
+            if not self._teach_n:
+                self.log("teach_in", "teach-in failed: no valid force sample")
+            else:
+                ref = self._teach_factor * self._teach_sum / self._teach_n
+                try:
+                    self.set_tuning(reference_n=ref)
+                except ValueError as exc:  # a mean force outside the reference range
+                    self.log("teach_in", f"teach-in failed: {exc}")
+                else:
+                    self.taught_reference_n = ref
+                    self.log("teach_in", f"teach-in: reference {ref:.3f} N learned")
+            self.controller.reset(start_um=self.command_um)
+        return self.command_um
+
+    def taught_model(self) -> TaughtModel:
+        """The model for this scenario's tool and material as the known-plant estimator has it now,
+        with the taught reference (or the present one). TeachError without such an estimator."""
+        ctrl = self.controller
+        if not isinstance(ctrl, GainAdaptiveController):
+            raise TeachError("mode must be robust with known_plant = true to teach a model")
+        ref = self.taught_reference_n if self.taught_reference_n is not None else self._reference_n
+        return TaughtModel(self.scenario.tool, self.scenario.material, ref,
+                           self._teach_factor, ctrl.g, ctrl.c, self.t_s)  # fmt: skip
+
+    def use_model(self, model: TaughtModel) -> None:
+        """Start the known-plant estimator from ``model`` (its gain; the offset comes from the first
+        sample, as it depends on the depth and width at the start) at the next reset, and now if the
+        controller has not run yet."""
+        ctrl = self.controller
+        if not isinstance(ctrl, GainAdaptiveController):
+            raise TeachError("mode must be robust with known_plant = true to use a taught model")
+        ctrl.set_initial_model(model.gain_n_per_um)
+        self.start_model = model
+        if ctrl.k == 0:
+            ctrl.reset(start_um=self.command_um)
+        self.log("teach_in", f"estimator starts from the taught gain {model.gain_n_per_um:.4g} N/µm")
 
     def inject_fault(self, fault: str) -> None:
         """dropout, stale, spike, stuck, tool_breakage, inclusion, or clear (ends all)."""
@@ -362,6 +464,69 @@ class Simulator:
         r, s, t = ctrl.design_polys()
         return RSTDesign(tuple(r), tuple(s), tuple(t), ctrl.design_theta, self.tuning.d)
 
+    def known_plant_polys(self) -> tuple[np.ndarray, np.ndarray]:
+        """(A1, B1) of the known guide and revolution mean at the present spindle speed
+        (controller.known_plant)."""
+        m = self.machine
+        return known_plant(m.params.guide.tau_mag_s, m.guide.delay_steps, self.ts_s, m.samples_per_rev)
+
+    def true_gain_n_per_um(self) -> float:
+        """The plant's small-signal gain dF/dy at the present operating point and slide position (N/µm),
+        by finite differences of the cutting model (the simulation's truth, unknown to a real machine)."""
+        m = self.machine
+        return m.small_signal_gain(m.slide_um)
+
+    def gains_at_wn(self) -> tuple[float, float]:
+        """(model, true): |G(e^(jωnTs))| of the active model and of the linearised true plant (N/µm).
+        The true plant is dF/dy times the known guide and revolution mean; NaN for a model-free mode."""
+        wn = self.tuning.wn_rad_s
+        key = (self.machine.samples_per_rev, wn)
+        if key != self._known_gain_key:  # |B1/A1| at ωn changes only with the revolution and ωn
+            a1, b1 = self.known_plant_polys()
+            self._known_gain_key = key
+            self._known_gain = gain_at(b1, a1, wn, self.ts_s)
+        known = self._known_gain
+        true = self.true_gain_n_per_um() * known
+        ctrl = self.controller
+        if isinstance(ctrl, GainAdaptiveController):
+            return ctrl.g * known, true
+        if isinstance(ctrl, AdaptiveController):
+            a, b = arx_polys(ctrl.theta, self.tuning.d)
+            return gain_at(b, a, wn, self.ts_s), true
+        return math.nan, true
+
+    def held_gains_at_wn(self) -> tuple[float, float]:
+        """:meth:`gains_at_wn` evaluated at samples 1, 1 + GAIN_EVERY, … of the run and held between (what
+        the recorded channels carry: two steady-state force evaluations, ~0.06 ms, are too much per
+        sample)."""
+        block = (self.k - 1) // GAIN_EVERY
+        if block != self._held_block:
+            self._held_block = block
+            self._held_gains = self.gains_at_wn()
+        return self._held_gains
+
+    def loop_polys(self) -> tuple[np.ndarray, ...] | None:
+        """(A, B, R, S, T) of the loop in use with the active estimate as plant, ascending powers of q⁻¹
+        (controller.loop_analysis); None for a model-free mode."""
+        ctrl = self.controller
+        if isinstance(ctrl, GainAdaptiveController):
+            des = ctrl.design
+            g = ctrl.g
+            return des.a1, des.b1 * g, des.r, des.s1 / g, np.array([des.t1 / g])
+        if isinstance(ctrl, AdaptiveController):
+            a, b = arx_polys(ctrl.design_theta, self.tuning.d)
+            r, s, t = ctrl.design_polys()
+            return a, b, np.array(r), np.array(s[:2]), np.array([0.0, t[0]])
+        return None
+
+    def loop_analysis(self, **kw: Any) -> dict[str, Any] | None:
+        """:func:`controller.loop_analysis.loop_analysis` of the design in use (None: no model)."""
+        polys = self.loop_polys()
+        if polys is None:
+            return None
+        a, b, r, s, t = polys
+        return loop_analysis(a, b, r, s, t, self.ts_s, **kw)
+
     def snapshot(self) -> dict[str, Any]:
         """The state as docs/api.md describes it (without the live loop's health, run state, alarms)."""
         m = self.machine
@@ -385,6 +550,32 @@ class Simulator:
             "alarms": [self._alarm_view(a) for a in self.alarms],
             "feed_hold": self._feed_held is not None, "retracted": self.retracted,
         }  # fmt: skip
+        snap["teach"] = {"teaching": self.teaching, "taught_reference_n": self.taught_reference_n,
+                         "tool": self.scenario.tool, "material": self.scenario.material,
+                         "start_model": None if self.start_model is None else self.start_model.as_dict(),
+                         }  # fmt: skip
+        model_wn, true_wn = self.gains_at_wn()
+        rej = 0
+        if isinstance(ctrl, AdaptiveController) or isinstance(ctrl, GainAdaptiveController):  # noqa: SIM101
+            rej = ctrl.rejections
+        snap["estimate"] = {
+            "model_gain_wn_n_per_um": model_wn, "true_gain_wn_n_per_um": true_wn,
+            "ratio": model_wn / true_wn if true_wn > 0 else math.nan,
+            "rejections": rej, "rejections_per_s": rej / self.t_s if self.t_s > 0 else 0.0,
+        }  # fmt: skip
+        if isinstance(ctrl, GainAdaptiveController):
+            snap["estimators"] = [{"theta": ctrl.theta, "trace_p": ctrl.p00 + ctrl.p11, "last_reset_step": 0}]
+            snap["active"] = 0
+            kd = ctrl.design
+            g = ctrl.g
+            m1, m2 = desired_poles(self.tuning.wn_rad_s, self.tuning.xi, self.ts_s)
+            snap["design"] = {
+                "r": list(kd.r), "s": list(kd.s1 / g), "t": [kd.t1 / g],
+                "poles": [[float(p.real), float(p.imag)] for p in kd.poles()],
+                "desired_poles": [[float(p.real), float(p.imag)] for p in np.roots([1.0, m1, m2])],
+                "guard_ok": ctrl.guard_ok, "guard_reason": "" if ctrl.guard_ok else "gain projected",
+                "structure": "known plant", "integral": kd.integral,
+            }  # fmt: skip
         if isinstance(ctrl, AdaptiveController):
             snap["estimators"] = [
                 {"theta": list(e.theta), "trace_p": e.trace_p(), "last_reset_step": ctrl.last_reset[i]}

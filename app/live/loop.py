@@ -53,9 +53,11 @@ from controller import (
     scenario_from_dict,
 )
 from controller.adaptive import AdaptiveController
+from controller.gain_adaptive import GainAdaptiveController
 from controller.recording import N_CHANNELS, fill
 from controller.scenario import check_fault
 from controller.simulator import AlarmError
+from controller.teach import TaughtModel
 from controller.tuning import TuningError, check_mode
 
 REACH_EVERY_S = 0.01  # machine time between two evaluations of the reachable force range
@@ -154,6 +156,8 @@ class LiveLoop:
         # what the scenario was made from (a built-in name, a TOML path or an inline table; None: a
         # Scenario object), stored with a live recording so its metrics can be recomputed later
         self.scenario_source: str | Mapping[str, Any] | None = scenario if isinstance(scenario, str) else None
+        # (tool, material) -> the taught model a new run's estimator starts from (app.runs.taught), or None
+        self.model_source: Callable[[str, str], TaughtModel | None] | None = None
         self._install(Simulator(sc, mode=mode or sc.mode, seed=seed), log=False)
         self._anchor(time.perf_counter())
         self._publish()
@@ -550,8 +554,19 @@ class LiveLoop:
             self._log("command", f"run {state}")
             self._restart_health()
 
+    def _start_from_taught(self, sim: Simulator) -> None:
+        """A new run of the known-plant loop starts its estimator from the model taught for the scenario's
+        tool and material, when ``model_source`` (set by the app: the runs directory's models) has one."""
+        source = self.model_source
+        if source is None or not isinstance(sim.controller, GainAdaptiveController):
+            return
+        model = source(sim.scenario.tool, sim.scenario.material)
+        if model is not None:
+            sim.use_model(model)
+
     def _install(self, sim: Simulator, *, log: bool) -> None:
         """Make ``sim`` the live simulator (loop thread, or the constructor before the thread runs)."""
+        self._start_from_taught(sim)
         self.sim = sim
         self._scenario = sim.scenario
         self._tuning = sim.tuning
@@ -576,6 +591,7 @@ class LiveLoop:
             self.sim = Simulator(old.scenario, mode=old.mode, seed=old.seed, tuning=old.tuning)
         else:
             self.sim.reset()
+        self._start_from_taught(self.sim)
         self._tuning = self.sim.tuning
         self.run_id += 1
         self._begin_run()

@@ -6,6 +6,8 @@
  * in their start order. */
 
 import { ensureLogin } from './auth.js';
+import { renderAdaptive, wireAdaptive } from './adaptive.js';
+import { startAnalysis } from './bode.js';
 import { buildEventFilters, startEvents } from './events.js';
 import { loadScenarios, renderControls, syncControls, wireForms } from './controls.js';
 import { backfill, connect, loadChannels } from './link.js';
@@ -18,6 +20,7 @@ import { renderStatus, wireBanners } from './status.js';
 onState(renderStatus);
 onState(renderControls);
 onState(renderDesign);
+onState(renderAdaptive);
 
 async function main() {
   await ensureLogin();  // beyond loopback: the tab's token first (the login form asks for it)
@@ -27,11 +30,13 @@ async function main() {
   buildEventFilters();
   wireForms();
   wireBanners();
+  wireAdaptive();
   await Promise.all([loadScenarios(), loadScene(), backfill()]);
   if (mf.state) syncControls(mf.state);
   connect();
   startRedrawing();
   startEvents();
+  startAnalysis();
 }
 
 main();

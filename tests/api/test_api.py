@@ -42,9 +42,18 @@ def test_state_has_every_documented_field(client: TestClient) -> None:
     assert st["scenario"] == "demo" and st["mode"] == "robust" and st["run"] == "paused"
     assert set(st["health"]) >= {"rtf", "speed", "lateness_p50_ms", "lateness_p99_ms", "overruns"}
     assert st["tuning_ranges"]["wn_rad_s"] == list(RANGES["wn_rad_s"])
+    # the default loop: one estimator of the known plant's gain and offset, θ = [ĝ, ĉ]
+    assert len(st["estimators"]) == 1 and len(st["estimators"][0]["theta"]) == 2 and st["active"] == 0
+    assert set(st["design"]) >= {"r", "s", "t", "poles", "desired_poles", "guard_ok", "structure", "integral"}
+    assert st["design"]["structure"] == "known plant" and st["design"]["integral"] is True
+    assert set(st["estimate"]) >= {"model_gain_wn_n_per_um", "true_gain_wn_n_per_um", "ratio", "rejections",
+                                   "rejections_per_s"}  # fmt: skip
+    assert set(st["teach"]) >= {"teaching", "taught_reference_n", "tool", "material"}
+    assert set(st["reachable"]) == {"min_n", "max_n", "ok"}
+    # the paper's algorithm: two ARX estimators, θ = [a1, a2, b0, b1]
+    st = client.put("/api/controller", json={"mode": "paper"}).json()
     assert len(st["estimators"]) == 2 and len(st["estimators"][0]["theta"]) == 4
     assert set(st["design"]) >= {"r", "s", "t", "poles", "desired_poles", "guard_ok"}
-    assert set(st["reachable"]) == {"min_n", "max_n", "ok"}
 
 
 def test_scenarios_lists_the_builtins(client: TestClient) -> None:
@@ -139,6 +148,7 @@ def test_speed(client: TestClient) -> None:
 
 
 def test_events_since(client: TestClient) -> None:
+    client.put("/api/controller", json={"mode": "paper"})  # the paper's staggered covariance resets
     client.put("/api/setpoint", json={"force_n": 11.0})
     client.post("/api/run", json={"action": "step", "steps": 600})  # a covariance reset at k = 250, 500
     evs = client.get("/api/events").json()

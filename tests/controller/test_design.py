@@ -33,17 +33,18 @@ def full_sylvester(theta, d, m1, m2):
     return np.concatenate([[1.0], sol[:n_r]]), sol[n_r:]
 
 
-def coprime(theta) -> bool:
-    """A and B well apart: b0²·A(−b1/b0) = b1² − a1 b0 b1 + a2 b0², the determinant of the design's 2×2
-    system, not small against its terms (at a common root the design does not exist: DesignError)."""
-    a1, a2, b0, b1 = theta
-    det = b1 * b1 - a1 * b0 * b1 + a2 * b0 * b0
-    return abs(det) > 1e-3 * (b1 * b1 + abs(a1 * b0 * b1) + abs(a2) * b0 * b0)
+def _coprime(t: tuple[float, float, float, float], margin: float = 1e-2) -> bool:
+    """B's root −b1/b0 at least ``margin`` from the roots of z^d·A (A's two and, for d ≥ 1, the origin):
+    near a common root the design is ill-conditioned; an exact one is a DesignError
+    (test_b1_zero_and_common_root_raise)."""
+    a1, a2, b0, b1 = t
+    zb = -b1 / b0
+    return all(abs(zb - p) > margin for p in (*np.roots([1.0, a1, a2]), 0.0))
 
 
 plausible_theta = st.tuples(
     st.floats(-1.9, 1.9), st.floats(-0.9, 0.9), st.floats(1e-4, 1.0), st.floats(1e-4, 1.0)
-).filter(lambda t: abs(t[0]) < 1 + t[1] and coprime(t))
+).filter(lambda t: abs(t[0]) < 1 + t[1] and _coprime(t))
 
 
 @settings(max_examples=60, deadline=None)

@@ -171,7 +171,10 @@ def test_commands_apply_and_return_their_state(make_loop: MakeLoop) -> None:
     st = loop.set_mode("fixed")
     assert st["mode"] == "fixed" and st["design"] is None and st["estimators"] is None
     st = loop.set_mode("robust")
-    assert st["mode"] == "robust" and len(st["estimators"]) == 2
+    assert st["mode"] == "robust" and len(st["estimators"]) == 1  # the known plant's [ĝ, ĉ]
+    assert st["design"]["structure"] == "known plant"
+    st = loop.set_mode("paper")
+    assert st["mode"] == "paper" and len(st["estimators"]) == 2  # the paper's two ARX estimators
     kinds = [e["kind"] for e in loop.events()]
     assert kinds.count("command") >= 3
 
@@ -238,8 +241,29 @@ def test_step_stops_at_the_end_of_a_finite_scenario(make_loop: MakeLoop) -> None
 
 
 # -- telemetry --------------------------------------------------------------------------------------
-def test_telemetry_rows_match_the_state(make_loop: MakeLoop) -> None:
+def test_telemetry_rows_match_the_state_of_the_known_plant_loop(make_loop: MakeLoop) -> None:
     loop = make_loop()
+    st = loop.run("step", 120)
+    seq, cols = loop.ring.read(0, fields=FIELDS)
+    assert len(seq) == 120
+    assert cols["force_n"][-1] == pytest.approx(st["force_n"])
+    est = st["estimators"][0]
+    assert st["active"] == 0 and cols["active"][-1] == 0
+    assert [cols["theta_a1"][-1], cols["theta_a2"][-1]] == pytest.approx(est["theta"])  # [ĝ, ĉ]
+    assert np.isnan(cols["theta_b0"]).all() and np.isnan(cols["theta_b1"]).all()
+    assert np.isnan(cols["theta0_a1"]).all() and np.isnan(cols["trace_p1"]).all()  # no ARX estimators
+    assert cols["trace_p"][-1] == pytest.approx(est["trace_p"])
+    assert cols["rejections"][-1] == st["estimate"]["rejections"]
+    # the gains at ωn are evaluated at sample 1 and held (next at 251): the model's is ĝ times the
+    # known part's, so their ratio to the state's (evaluated now) is ĝ(1)/ĝ(120)
+    assert np.all(cols["model_gain_wn_n_per_um"] == cols["model_gain_wn_n_per_um"][0])
+    known = st["estimate"]["model_gain_wn_n_per_um"] / est["theta"][0]
+    assert cols["model_gain_wn_n_per_um"][0] == pytest.approx(cols["theta_a1"][0] * known, rel=1e-9)
+    assert cols["true_gain_wn_n_per_um"][0] > 0
+
+
+def test_telemetry_rows_match_the_state(make_loop: MakeLoop) -> None:
+    loop = make_loop(mode="paper")
     st = loop.run("step", 120)
     seq, cols = loop.ring.read(0, fields=FIELDS)
     assert len(seq) == 120
@@ -290,7 +314,7 @@ def test_ring_wraps_and_keeps_the_newest_rows() -> None:
 
 
 def test_event_log_is_bounded_with_contiguous_ids(make_loop: MakeLoop) -> None:
-    loop = make_loop(event_log_len=50)
+    loop = make_loop(event_log_len=50, mode="paper")
     loop.run("step", 10_000)  # 2 s: ~40 covariance resets and estimator switches a second, > 50 events
     evs = loop.events()
     assert len(evs) == 50
