@@ -7,7 +7,8 @@ Per sample k, with F(k) just measured (sign: + force, u + towards the material):
    *applied* (clamped) command; estimator 0 resets P := P(0) at k = N, 2N, …, estimator 1 at N/2, 3N/2, …
    (θ is kept); the one whose last reset lies further back is *active* and feeds the design;
 2. R, S, T are designed from the active θ (:func:`controller.design.solve_rst`);
-3. u(k) = −Σ_{i=1}^{d+1} r_i u(k−i) + t0 F_ref(k−1) − s0 F(k) − s1 F(k−1), clamped to ±travel. The clamped
+3. u(k) = −Σ_{i=1}^{d+1} r_i u(k−i) + t0 F_ref(k−1) − s0 F(k) − s1 F(k−1), clamped to ±travel (or the
+   interval :meth:`AdaptiveController.set_limits` gives). The clamped
    value re-enters the R recursion: with A0 = z^(d+1) this is Åström–Wittenmark's anti-windup form.
 
 ``paper`` runs exactly that. ``robust`` adds, each switchable and each measured in the README:
@@ -87,7 +88,8 @@ class AdaptiveController:
         self._d = t.d
         self._reset_steps = t.reset_steps
         self._slew_um = t.slew_um
-        self._travel_um = t.travel_um
+        self._lo_um = -t.travel_um
+        self._hi_um = t.travel_um
         self._trace_p_max = t.trace_p_max
         self.m1, self.m2 = desired_poles(t.wn_rad_s, t.xi, self.ts_s)
         self.am1 = am_at_one(t.wn_rad_s, t.xi, self.ts_s)
@@ -105,6 +107,12 @@ class AdaptiveController:
             self._init_history(self.u_hist[0] if self.u_hist else 0.0)
         self._next_reset_check = self.k
         self._redesign(self.estimators[self.active].theta, force=True)
+
+    def set_limits(self, lo_um: float, hi_um: float) -> None:
+        """Clamp interval of the command (µm) from the next sample on, replacing ±travel_um (which
+        :meth:`set_tuning` restores); the clamped command is what the anti-windup feeds back."""
+        self._lo_um = lo_um
+        self._hi_um = hi_um
 
     # -- state ---------------------------------------------------------------------------------
     def reset(self, start_um: float = 0.0) -> None:
@@ -213,10 +221,11 @@ class AdaptiveController:
                 prev = u_hist[0]
                 slew = self._slew_um
                 u = prev + slew if u > prev + slew else prev - slew if u < prev - slew else u
-        lim = self._travel_um
         if u - u != 0.0:
             u = u_hist[0]
-        u = lim if u > lim else -lim if u < -lim else u
+        lo = self._lo_um
+        hi = self._hi_um
+        u = hi if u > hi else lo if u < lo else u
         u_hist.pop()
         u_hist.insert(0, u)
         self.f2 = self.f1

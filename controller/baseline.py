@@ -21,6 +21,12 @@ class FixedGainController:
 
     def set_tuning(self, tuning: Tuning) -> None:
         self.tuning = tuning
+        self.set_limits(-tuning.travel_um, tuning.travel_um)
+
+    def set_limits(self, lo_um: float, hi_um: float) -> None:
+        """Clamp interval of the integrator (µm) from the next sample on, replacing ±travel_um."""
+        self._lo_um = lo_um
+        self._hi_um = hi_um
 
     def reset(self, start_um: float = 0.0) -> None:
         self.u_um = start_um
@@ -28,15 +34,16 @@ class FixedGainController:
 
     def step(self, force_n: float, reference_n: float) -> float:
         self.k += 1
+        lo, hi = self._lo_um, self._hi_um
+        u = self.u_um
         if math.isfinite(force_n):
-            lim = self.tuning.travel_um
-            u = self.u_um + self.tuning.ki_um_per_ns * self.ts_s * (reference_n - force_n)
-            self.u_um = lim if u > lim else -lim if u < -lim else u
+            u += self.tuning.ki_um_per_ns * self.ts_s * (reference_n - force_n)
+        self.u_um = hi if u > hi else lo if u < lo else u
         return self.u_um
 
 
 class OffController:
-    """Uncontrolled: the slide stays where it started."""
+    """Uncontrolled: the tool stays where it started (``u_um``), inside the clamp interval."""
 
     def __init__(self, tuning: Tuning, ts_s: float) -> None:
         self.events: list[tuple[int, str, str]] = []
@@ -45,6 +52,13 @@ class OffController:
 
     def set_tuning(self, tuning: Tuning) -> None:
         self.tuning = tuning
+        self.set_limits(-tuning.travel_um, tuning.travel_um)
+
+    def set_limits(self, lo_um: float, hi_um: float) -> None:
+        """Clamp interval of the output (µm) from the next sample on, replacing ±travel_um; the held
+        position ``u_um`` itself is kept."""
+        self._lo_um = lo_um
+        self._hi_um = hi_um
 
     def reset(self, start_um: float = 0.0) -> None:
         self.u_um = start_um
@@ -52,4 +66,6 @@ class OffController:
 
     def step(self, force_n: float, reference_n: float) -> float:
         self.k += 1
-        return self.u_um
+        u = self.u_um
+        lo, hi = self._lo_um, self._hi_um
+        return hi if u > hi else lo if u < lo else u

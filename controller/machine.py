@@ -1,9 +1,12 @@
 """The simulated machine: guide → width of cut → milling force → dynamometer → mean per revolution.
 
 One :meth:`Machine.step` advances the machine by one control interval ts_s: the guide applies the
-(clamped) slide command after its dead time, the tool cuts with the mean slide position of the interval
-(a_e = a_e0 + offset(x) + y), the dynamometer measures the interval-averaged forces, and the revolution
-mean (eq. 18) is updated. Positions in µm (+ towards the material), path position x in mm, forces in N.
+(clamped) slide command after its dead time, the conventional Y axis its offset command after the CNC's
+latency, the tool cuts with its mean radial position over the interval, r = Y + y (axis + slide), the
+dynamometer measures the interval-averaged forces, and the revolution mean (eq. 18) is updated. On fresh
+stock a_e = a_e0 + offset(x) + r; where an earlier pass left its surface S (:class:`Surface`),
+a_e = r − S. Positions in µm (+ towards the material, 0 the nominal path), path position x in mm,
+forces in N.
 """
 
 from __future__ import annotations
@@ -12,11 +15,13 @@ import math
 
 import numpy as np
 
+from .axis import ConventionalAxis
 from .cutting import TWO_PI, ForceModel, mean_force_per_rev
 from .dynamometer import Dynamometer
 from .guide import MagneticGuide
 from .params import MIN_RPM, MachineParams, OperatingPoint, check_feed, check_rpm
 from .revolution_mean import RevolutionMean
+from .surface import Surface
 from .workpiece import Workpiece
 
 
@@ -63,12 +68,15 @@ class Machine:
         workpiece: Workpiece,
         operating: OperatingPoint,
         rng: np.random.Generator,
+        surface: Surface | None = None,
     ) -> None:
         self.params = params
         self.workpiece = workpiece
         self.operating = operating
         self.ts_s = params.ts_s
         self.guide = MagneticGuide(params.guide, params.ts_s)
+        self.axis = ConventionalAxis(params.axis, params.ts_s)
+        self.surface = surface if surface is not None else Surface(0.0, 0)
         self.force_model = ForceModel(params.cutting)
         self.dynamometer = Dynamometer(params.dynamometer, params.ts_s, rng)
         capacity = int(60.0 / MIN_RPM / params.ts_s) + 2
@@ -80,6 +88,10 @@ class Machine:
         self._wrap_at_mm = operating.x_start_mm + workpiece.repeat_mm
         self.ff_n = self.ffn_n = self.mean_ff_n = self.mean_ffn_n = self.force_n = 0.0
         self.ae_mm = 0.0
+        self.radial_um = 0.0  # mean radial tool position of the last interval, axis + slide
+        self.produced_um = 0.0  # the surface the last interval left at its x
+        self.engaged = True  # False: the tool is positioned clear of the material (no cut, no mark)
+        self._bin = -1
         self.reset()
 
     # -- operating point -------------------------------------------------------------------------
@@ -120,6 +132,9 @@ class Machine:
         self.ae0_mm = op.ae0_mm
         self.guide.reset(0.0)
         self.guide.stuck = False
+        self.axis.reset(0.0)
+        self.surface.reset()
+        self.engaged = True
         self.dynamometer.reset()
         self.faults.reset()
         self.spindle_rpm = op.spindle_rpm
@@ -138,6 +153,7 @@ class Machine:
             self._cut(0.0, noise=False)
             self.phi = (self.phi + self._dphi) % TWO_PI
         self.phi = 0.0
+        self._bin = -1
         return self.force_n
 
     def _enter_segment(self, x_mm: float) -> None:
@@ -174,6 +190,19 @@ class Machine:
     def command_um(self) -> float:
         return self.guide.command_um
 
+    @property
+    def axis_um(self) -> float:
+        return self.axis.position_um
+
+    @property
+    def axis_command_um(self) -> float:
+        return self.axis.command_um
+
+    def move_to(self, x_mm: float) -> None:
+        """Put the tool at path position x_mm (a positioning move between cuts: no time passes)."""
+        self.x_mm = x_mm
+        self._enter_segment(x_mm)
+
     def steady_force(self, slide_um: float) -> tuple[float, float, float]:
         """Steady-state revolution mean (F_f, F_fn, F) here and now with the slide held at slide_um."""
         return mean_force_per_rev(
@@ -191,9 +220,15 @@ class Machine:
         return min(vals), max(vals)
 
     # -- the step ------------------------------------------------------------------------------
-    def step(self, command_um: float) -> float:
-        """Advance one interval with the given slide command; returns the new mean force F (N)."""
-        self._cut(self.guide.step(command_um), noise=True)
+    def step(self, command_um: float, axis_command_um: float = math.nan) -> float:
+        """Advance one interval with the given slide command and Y axis offset command (NaN: the axis
+        holds its last command); returns the new mean force F (N)."""
+        y = self.guide.step(command_um)
+        r = self.axis.step(axis_command_um) + y
+        self._cut(r, noise=True)
+        i = self._bin
+        if i >= 0 and self.engaged:
+            self.surface.mark(i, self.produced_um)
         phi = self.phi + self._dphi
         self.phi = phi - TWO_PI if phi >= TWO_PI else phi
         x = self.x_mm + self._dx
@@ -205,8 +240,8 @@ class Machine:
         self.t_s = self.step_index * self.ts_s
         return self.force_n
 
-    def _cut(self, y_mean_um: float, *, noise: bool) -> None:
-        """Force of one interval with the slide at y_mean_um, measured, into the revolution mean."""
+    def _cut(self, radial_um: float, *, noise: bool) -> None:
+        """Force of one interval with the tool at radial_um, measured, into the revolution mean."""
         x = self.x_mm
         if not (self._seg_lo <= x < self._seg_hi):
             self._enter_segment(x)
@@ -214,7 +249,20 @@ class Machine:
         k = self._k_seg
         if faults.active:
             k *= faults.k_scale * faults.force_scale
-        ae = self.ae0_mm + self._off0 + self._off1 * x + y_mean_um * 1e-3
+        stock_ae = self.ae0_mm + self._off0 + self._off1 * x
+        ae = stock_ae + radial_um * 1e-3
+        surf = self.surface
+        i = surf.index(x) if surf.n_bins else -1
+        before = surf.before[i] if i >= 0 else math.nan
+        if before == before:  # an earlier pass left its surface here
+            ae = (radial_um - before) * 1e-3
+        else:
+            before = -stock_ae * 1e3
+        self._bin = i
+        self.radial_um = radial_um
+        self.produced_um = radial_um if radial_um > before else before
+        if not self.engaged:
+            ae = 0.0
         model = self.force_model
         ap = self._ap0 + self._ap1 * x
         fz = self.fz_mm

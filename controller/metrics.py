@@ -33,8 +33,15 @@ def reachable_band(result: SimulationResult, every: int = 25) -> tuple[np.ndarra
     idx = np.arange(0, len(result), every)
     lo = np.empty(len(idx))
     hi = np.empty(len(idx))
-    ys = np.linspace(-travel, travel, 9) * 1e-3
+    # the radial range: the slide's travel around the axis (slide mode: the axis on the path), never
+    # beyond the planned contour + allowance
+    reach_um = travel if sc.coordination.mode == "slide" else travel + sc.machine.axis.travel_um
+    allowance = sc.coordination.allowance_um
+    base = np.linspace(-1.0, 1.0, 9)
     for j, i in enumerate(idx):
+        p = d["planned_um"][i]
+        top = min(p + reach_um, p + allowance)
+        ys = np.unique(np.clip(p + base * reach_um, None, top)) * 1e-3
         vals = [mean_force_per_rev(cut, ae_mm=d["nominal_ae_mm"][i] + y, ap_mm=d["ap_mm"][i],
                                    fz_mm=d["fz_mm"][i], k_scale=d["k_scale"][i])[2] for y in ys]  # fmt: skip
         lo[j], hi[j] = min(vals), max(vals)
@@ -43,7 +50,9 @@ def reachable_band(result: SimulationResult, every: int = 25) -> tuple[np.ndarra
 
 def compute_metrics(result: SimulationResult) -> dict[str, Any]:
     """RMS error after the transient (and after the step), step peak deviation %, overshoot %, 2 % and
-    5 % settling time of the smoothed force, fraction of time saturated, mean force, reachability."""
+    5 % settling time of the smoothed force, fraction of time saturated, mean force, reachability; in
+    the steady window (from steady_s): RMS error, saturated fraction, mean slide position; the largest
+    axis offset, overcut and stock left at the tool."""
     d = result.data
     sc = result.scenario
     t = d["t_s"]
@@ -95,6 +104,16 @@ def compute_metrics(result: SimulationResult) -> dict[str, Any]:
         out["overshoot_pct"] = None
     for pct in (2, 5):
         out[f"settling_{pct}pct_s"] = _settling(t[seg], fs[seg], ref[seg], pct / 100.0)
+    steady_s = sc.metrics.steady_s if sc.metrics.steady_s is not None else sc.metrics.transient_s
+    steady = (t >= steady_s) & finite
+    out["steady_s"] = steady_s
+    out["steady_rms_error_n"] = _rms(err[steady])
+    out["steady_saturated_fraction"] = float(np.mean(d["saturated"][steady])) if np.any(steady) else math.nan
+    out["steady_slide_mean_um"] = float(np.mean(d["slide_um"][steady])) if np.any(steady) else math.nan
+    out["max_axis_um"] = float(np.max(np.abs(d["axis_um"])))
+    dev = d["deviation_um"]
+    out["max_overcut_um"] = float(max(0.0, np.max(dev)))
+    out["max_stock_um"] = float(max(0.0, -np.min(dev)))
     idx, lo, hi = reachable_band(result)
     refs = ref[idx]
     ok = (refs >= lo) & (refs <= hi)

@@ -106,10 +106,58 @@ def check_feed(feed: float) -> float:
     return float(feed)
 
 
+STANDARD_GRAVITY_MM_S2 = 9806.65
+
+# field -> (min, max) of the conventional axis (scenario table [machine.axis])
+AXIS_RANGES: dict[str, tuple[float, float]] = {
+    "kv_1_s": (0.1, 1000.0),
+    "latency_s": (0.0, 0.1),
+    "v_max_mm_s": (0.001, 1000.0),
+    "a_max_g": (0.001, 100.0),
+    "travel_um": (1.0, 100_000.0),
+}
+
+
+@dataclass(frozen=True)
+class AxisParams:
+    """The conventional Y axis under the slide carrier (coarse stage; positions in µm, + towards the
+    material). kv_1_s: gain of its first-order position loop (1/s); latency_s: CNC command latency
+    (rounded to samples); v_max_mm_s, a_max_g: velocity (mm/s) and acceleration (g = 9.80665 m/s²)
+    limits; travel_um: position limit ± of its offset from the NC path. The acceleration must cover
+    the loop's own braking, a_max ≥ kv·v_max, so that the axis never overshoots its command."""
+
+    kv_1_s: float = 30.0
+    latency_s: float = 0.004
+    v_max_mm_s: float = 2.0
+    a_max_g: float = 4.0
+    travel_um: float = 2000.0
+
+    def __post_init__(self) -> None:
+        for name, (lo, hi) in AXIS_RANGES.items():
+            v = getattr(self, name)
+            problem = range_problem(v, lo, hi)
+            if problem is not None:
+                raise ValueError(f"{name} = {v!r} is not allowed: {problem}")
+            object.__setattr__(self, name, float(v))
+        if self.a_max_g * STANDARD_GRAVITY_MM_S2 < self.kv_1_s * self.v_max_mm_s:
+            least = self.kv_1_s * self.v_max_mm_s / STANDARD_GRAVITY_MM_S2
+            raise ValueError(f"a_max_g = {self.a_max_g!r} is not allowed: at least kv_1_s·v_max_mm_s "
+                             f"= {least:.4g} g (the position loop's braking)")  # fmt: skip
+
+    @property
+    def v_max_um_s(self) -> float:
+        return self.v_max_mm_s * 1e3
+
+    @property
+    def a_max_um_s2(self) -> float:
+        return self.a_max_g * STANDARD_GRAVITY_MM_S2 * 1e3
+
+
 @dataclass(frozen=True)
 class MachineParams:
     ts_s: float = 0.0002
     guide: GuideParams = field(default_factory=GuideParams)
+    axis: AxisParams = field(default_factory=AxisParams)
     cutting: CuttingParams = field(default_factory=CuttingParams)
     dynamometer: DynamometerParams = field(default_factory=DynamometerParams)
 
@@ -209,3 +257,74 @@ class SafetyParams:
         return asdict(self)
 
 
+
+
+COORDINATION_MODES = ("slide", "hybrid", "hybrid+feed")
+COORDINATION_RANGES: dict[str, tuple[float, float]] = {
+    "recentre_rad_s": (0.01, 40.0),
+    "allowance_um": (0.0, 100_000.0),
+    "tolerance_um": (0.1, 10_000.0),
+    "feed_min": (0.5, 1.0),
+    "feed_max": (1.0, 1.5),
+    "feed_rate_1_s": (0.01, 100.0),
+}
+
+
+class CoordinationError(ValueError):
+    """A coordination parameter outside its range. ``field`` names it, ``allowed`` the range."""
+
+    def __init__(self, field: str, value: Any, allowed: str) -> None:
+        self.field = field
+        self.value = value
+        self.allowed = allowed
+        super().__init__(f"{field} = {value!r} is not allowed: {allowed}")
+
+
+@dataclass(frozen=True)
+class Coordination:
+    """How the coarse Y axis and the fine slide share the radial tool position (scenario table
+    ``[coordination]``; switchable live).
+
+    mode: ``slide`` (the Y axis follows the NC path only: the paper's machine), ``hybrid`` (Y re-centres
+    the slide), ``hybrid+feed`` (and the feed override is a third lever at the axis's limit).
+    recentre_rad_s: bandwidth of the re-centring law, Y velocity = recentre_rad_s · slide position; well
+    below the force loop's ωn. feedforward: subtract the axis motion, as it will arrive, from the slide
+    command (the force loop does not see it). allowance_um: how far beyond the planned contour the tool
+    may go (µm, the finishing allowance; the clamp of the force loop never exceeds it). tolerance_um:
+    |produced − planned| above this triggers the deviation event of the NC block. feed_min, feed_max:
+    range of the feed override (fractions of the programmed feed); feed_rate_1_s: its rate of change
+    (fraction per s).
+    """
+
+    mode: str = "hybrid"
+    recentre_rad_s: float = 4.0
+    feedforward: bool = True
+    allowance_um: float = 300.0
+    tolerance_um: float = 20.0
+    feed_min: float = 0.5
+    feed_max: float = 1.5
+    feed_rate_1_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.mode not in COORDINATION_MODES:
+            raise CoordinationError("mode", self.mode, f"one of {', '.join(COORDINATION_MODES)}")
+        for name, (lo, hi) in COORDINATION_RANGES.items():
+            v = getattr(self, name)
+            problem = range_problem(v, lo, hi)
+            if problem is not None:
+                raise CoordinationError(name, v, problem)
+            object.__setattr__(self, name, float(v))
+        if not isinstance(self.feedforward, bool):
+            raise CoordinationError("feedforward", self.feedforward, "true or false")
+
+    def replace(self, **changes: Any) -> Coordination:
+        """A validated copy with some fields changed; unknown fields raise CoordinationError."""
+        known = [f.name for f in fields(self)]
+        unknown = set(changes) - set(known)
+        if unknown:
+            name = sorted(unknown)[0]
+            raise CoordinationError(name, changes[name], f"unknown key; known: {', '.join(known)}")
+        return Coordination(**{**asdict(self), **changes})
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)

@@ -15,7 +15,11 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from .nc import NcError, NcProgram, default_program, program_from_dict
 from .params import (
+    AxisParams,
+    Coordination,
+    CoordinationError,
     CuttingParams,
     DynamometerParams,
     GuideParams,
@@ -36,6 +40,8 @@ class ScenarioError(ValueError):
 # keys a schedule entry may set besides at_s: tunables, the mode, the operating point and faults
 SCHEDULE_MACHINE_KEYS = ("spindle_rpm", "feed_mm_s")
 SCHEDULE_FAULT_KEYS = ("fault",)
+# the coordination of the hybrid axis: its mode, its bandwidth, and a repeat pass of NC blocks
+SCHEDULE_NC_KEYS = ("coordination", "recentre_rad_s", "repeat")
 FAULTS = ("dropout", "stale", "spike", "stuck", "tool_breakage", "inclusion", "clear")
 
 
@@ -48,10 +54,12 @@ class ScheduleEvent:
 @dataclass(frozen=True)
 class MetricsSpec:
     """transient_s: metrics ignore the run before this time; step_x_mm: where the disturbance of
-    interest (a step in the workpiece) lies, for the post-step metrics."""
+    interest (a step in the workpiece) lies, for the post-step metrics; steady_s: start of the steady
+    window (after the axis has re-centred the slide) for the steady metrics, None: transient_s."""
 
     transient_s: float = 0.3
     step_x_mm: float | None = None
+    steady_s: float | None = None
 
 
 @dataclass(frozen=True)
@@ -69,6 +77,21 @@ class Scenario:
     metrics: MetricsSpec = field(default_factory=MetricsSpec)
     # overload limits and fault-detector thresholds (issue 7; controller/overload.py)
     safety: SafetyParams = field(default_factory=SafetyParams)
+    coordination: Coordination = field(default_factory=Coordination)
+    nc: NcProgram | None = None  # None: 5 mm blocks over the path the run covers (:meth:`program`)
+
+    def program(self) -> NcProgram:
+        """The NC program: the scenario's blocks, or 5 mm blocks from x_start_mm over the path length
+        (repeat_mm, else the longest feed times the duration, with the feed override's 150 %)."""
+        if self.nc is not None:
+            return self.nc
+        x0 = self.operating.x_start_mm
+        if self.workpiece.repeat_mm > 0:
+            return default_program(x0, self.workpiece.repeat_mm)
+        feeds = [self.operating.feed_mm_s] + [float(v) for ev in self.schedule for k, v in ev.changes
+                                              if k == "feed_mm_s"]  # fmt: skip
+        dur = self.duration_s or self.default_duration_s
+        return default_program(x0, max(feeds) * 1.5 * dur + 1e-6)
 
     def with_tuning(self, **changes: Any) -> Scenario:
         return dataclasses.replace(self, tuning=self.tuning.replace(**changes))
@@ -100,7 +123,7 @@ def _profile(v: Any, where: str) -> Profile:
 def _schedule(entries: Any) -> tuple[ScheduleEvent, ...]:
     if not isinstance(entries, list):
         raise ScenarioError("[[schedule]] must be an array of tables")
-    allowed = set(field_names()) | {"mode", *SCHEDULE_MACHINE_KEYS, *SCHEDULE_FAULT_KEYS}
+    allowed = set(field_names()) | {"mode", *SCHEDULE_MACHINE_KEYS, *SCHEDULE_FAULT_KEYS, *SCHEDULE_NC_KEYS}
     out = []
     for i, e in enumerate(entries):
         where = f"schedule[{i}]"
@@ -122,6 +145,12 @@ def _schedule(entries: Any) -> tuple[ScheduleEvent, ...]:
                     check_feed(v)
                 elif k == "fault":
                     check_fault(v)
+                elif k == "coordination":
+                    Coordination(mode=v)
+                elif k == "recentre_rad_s":
+                    Coordination(recentre_rad_s=v)
+                elif k == "repeat":
+                    check_repeat(v)
             except (TypeError, ValueError) as exc:
                 raise ScenarioError(f"{where}.{k}: {exc}") from None
         tun = {k: v for k, v in changes.items() if k in field_names()}
@@ -134,6 +163,15 @@ def _schedule(entries: Any) -> tuple[ScheduleEvent, ...]:
     return tuple(sorted(out, key=lambda ev: ev.at_s))
 
 
+def check_repeat(v: Any) -> list[int] | str:
+    """A repeat request: "out_of_tolerance" or a non-empty list of block numbers (whole numbers)."""
+    if v == "out_of_tolerance":
+        return "out_of_tolerance"
+    if isinstance(v, list) and v and all(isinstance(n, int) and not isinstance(n, bool) for n in v):
+        return [int(n) for n in v]
+    raise NcError("repeat", f'"out_of_tolerance" or a non-empty list of block numbers, got {v!r}')
+
+
 def check_fault(v: Any) -> str:
     if v not in FAULTS:
         raise ValueError(f"fault must be one of {', '.join(FAULTS)}, got {v!r}")
@@ -141,7 +179,8 @@ def check_fault(v: Any) -> str:
 
 
 TOP_KEYS = {"name", "description", "endless", "duration_s", "default_duration_s", "mode", "machine",
-            "operating", "workpiece", "tuning", "schedule", "metrics", "safety"}  # fmt: skip
+            "operating", "workpiece", "tuning", "schedule", "metrics", "safety", "coordination",
+            "nc"}  # fmt: skip
 
 
 def scenario_from_dict(d: Mapping[str, Any], *, name: str | None = None) -> Scenario:
@@ -160,6 +199,7 @@ def scenario_from_dict(d: Mapping[str, Any], *, name: str | None = None) -> Scen
         machine = MachineParams(
             ts_s=float(m.pop("ts_s", 0.0002)),
             guide=_table(m.pop("guide", {}), GuideParams, "machine.guide"),
+            axis=_table(m.pop("axis", {}), AxisParams, "machine.axis"),
             cutting=_table(m.pop("cutting", {}), CuttingParams, "machine.cutting"),
             dynamometer=_table(m.pop("dynamometer", {}), DynamometerParams, "machine.dynamometer"),
         )
@@ -196,6 +236,22 @@ def scenario_from_dict(d: Mapping[str, Any], *, name: str | None = None) -> Scen
     if mode not in MODES:
         raise ScenarioError(f"mode must be one of {', '.join(MODES)}")
     default_duration = float(d.get("default_duration_s", duration or 1.0))
+    coord = d.get("coordination", {})
+    if not isinstance(coord, Mapping):
+        raise ScenarioError("[coordination] must be a table")
+    try:
+        coordination = Coordination().replace(**dict(coord))
+    except CoordinationError as exc:
+        raise ScenarioError(f"[coordination] {exc}") from None
+    nc = d.get("nc")
+    program = None
+    if nc is not None:
+        if not isinstance(nc, Mapping) or set(nc) - {"blocks"}:
+            raise ScenarioError("[nc] must be a table with the array of tables [[nc.blocks]]")
+        try:
+            program = program_from_dict(nc.get("blocks"))
+        except NcError as exc:
+            raise ScenarioError(str(exc)) from None
     return Scenario(
         name=nm,
         description=str(d.get("description", "")),
@@ -209,6 +265,8 @@ def scenario_from_dict(d: Mapping[str, Any], *, name: str | None = None) -> Scen
         schedule=_schedule(d.get("schedule", [])),
         metrics=_table(d.get("metrics", {}), MetricsSpec, "metrics"),
         safety=_table(d.get("safety", {}), SafetyParams, "safety"),  # errors name [safety] and the key
+        coordination=coordination,
+        nc=program,
     )
 
 

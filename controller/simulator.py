@@ -2,8 +2,13 @@
 and the live loop. Pure: no clock, no threads; time is the sample count times ts_s.
 
 Sample convention: after :meth:`Simulator.step` number k (k = 1, 2, …), ``t_s = k·ts_s``, ``force_n`` is
-F(k) (measured at the end of the interval), ``command_um`` the command applied during that interval
-and ``slide_um`` the slide position at t_s.
+F(k) (measured at the end of the interval), ``command_um`` the slide command applied during that
+interval, ``radial_command_um`` the force controller's command of the total radial tool position
+(axis + slide, :mod:`controller.coordination`) and ``slide_um`` the slide position at t_s.
+
+An NC program (:mod:`controller.nc`) gives the planned radial position along x; the machine keeps the
+surface it produced (:mod:`controller.surface`), a :class:`DeviationMonitor` compares the two per block,
+and :meth:`Simulator.repeat` re-cuts blocks along the plan over the surface the pass left.
 """
 
 from __future__ import annotations
@@ -16,13 +21,18 @@ import numpy as np
 
 from .adaptive import AdaptiveController
 from .baseline import FixedGainController, OffController
+from .coordination import MODE_HYBRID_FEED, Coordinator
 from .design import RSTDesign
+from .deviation import DeviationMonitor
 from .faults import FaultDetectors
 from .machine import Machine
+from .nc import NcError
 from .overload import Alarm, OverloadMonitor
+from .params import Coordination
 from .poles import desired_poles
 from .safety import safe_command
-from .scenario import Scenario
+from .scenario import Scenario, check_repeat
+from .surface import Surface
 from .tuning import MODE_LABELS, Tuning, check_mode, ranges
 
 Controller = AdaptiveController | FixedGainController | OffController
@@ -30,6 +40,15 @@ Controller = AdaptiveController | FixedGainController | OffController
 SPIKE_N: Final = 25.0  # size of an injected dynamometer spike
 INCLUSION_K: Final = 1.8  # coefficient scale of an injected hard inclusion
 ALARM_KEEP: Final = 100  # alarms kept in Simulator.alarms (the oldest acknowledged ones go first)
+# a repeat pass positions the tool clear of the material, then feeds in: settled when the radial position
+# has been within SETTLE_UM of its target for SETTLE_SAMPLES samples (at most SETTLE_MAX_S)
+SETTLE_UM: Final = 0.1
+SETTLE_SAMPLES: Final = 25
+SETTLE_MAX_S: Final = 2.0
+REPEAT_NONE: Final = 0
+REPEAT_APPROACH: Final = 1
+REPEAT_CUT: Final = 2
+REPEAT_RETURN: Final = 3
 # issue 7: what a detected fault raises — condition -> (alarm kind, reaction); spike: event only.
 # stale and stuck also hold the controller's input (see Simulator.step); dropout is held by the controller.
 FAULT_ALARMS = {
@@ -62,11 +81,19 @@ class Simulator:
         self.seed = operator.index(seed)  # np.int64 too: the compiled class stores a Python int
         self.mode = check_mode(mode or scenario.mode)
         self.tuning = tuning or scenario.tuning
+        self.coordination = scenario.coordination
         self._travel_um = self.tuning.travel_um  # per-sample copies (see set_tuning)
         self._reference_n = self.tuning.reference_n
         self.ts_s = scenario.machine.ts_s
         self.rng = np.random.default_rng(self.seed)
-        self.machine = Machine(scenario.machine, scenario.workpiece, scenario.operating, self.rng)
+        self.program = scenario.program()
+        prog = self.program
+        n_bins = round((prog.x_to_mm - prog.x_from_mm) / 0.01)
+        surface = Surface(prog.x_from_mm, n_bins)
+        self.machine = Machine(scenario.machine, scenario.workpiece, scenario.operating, self.rng, surface)
+        self.coordinator = Coordinator(self.coordination, scenario.machine.axis, scenario.machine.guide,
+                                       self.ts_s)  # fmt: skip
+        self.monitor = DeviationMonitor(prog, self.coordination.tolerance_um, self.ts_s)
         self.controller = make_controller(self.mode, self.tuning, self.ts_s)
         self.events: list[tuple[float, str, str]] = []
         # issue 7: overload monitor and fault detectors (thresholds from the scenario's [safety] table)
@@ -87,7 +114,20 @@ class Simulator:
         self.k = 0
         self.t_s = 0.0
         self.command_um = 0.0
+        self.radial_command_um = 0.0
         self.saturated = False
+        self.allowance_limited = False
+        self.coordinator.reset(0.0)
+        self.monitor.reset()
+        self._feed_base = self.machine.feed_mm_s  # the programmed feed, before the override
+        self._override = 1.0
+        self._repeat_phase = REPEAT_NONE
+        self._repeat_queue: list[int] = []
+        self._repeat_block = -1
+        self._repeat_target_um = 0.0
+        self._repeat_resume: tuple[float, float] = (0.0, 0.0)
+        self._settle_n = 0
+        self._settle_k = 0
         self._sched_i = 0
         sched = self.scenario.schedule
         self._next_at = sched[0].at_s if sched else math.inf
@@ -123,8 +163,21 @@ class Simulator:
             return
         self.mode = mode
         self.controller = make_controller(mode, self.tuning, self.ts_s)
-        self.controller.reset(start_um=self.command_um)
+        self.controller.reset(start_um=self.radial_command_um)
         self.log("command", f"controller mode {mode}")
+
+    def set_coordination(self, **changes: Any) -> Coordination:
+        """Validated change of the coordination (mode, recentre_rad_s, feedforward, allowance_um,
+        tolerance_um, feed_min, feed_max, feed_rate_1_s; CoordinationError names the field and range),
+        applied from the next sample; the axis continues from its present command."""
+        new = self.coordination.replace(**changes)
+        self.coordination = new
+        self.coordinator.set_params(new)
+        self.monitor.tolerance_um = new.tolerance_um
+        if self.coordinator.mode != MODE_HYBRID_FEED:
+            self._apply_override(1.0)
+        self.log("command", "coordination " + ", ".join(f"{k}={v}" for k, v in changes.items()))
+        return new
 
     def log(self, kind: str, detail: str) -> None:
         self.events.append((self.t_s, kind, detail))
@@ -133,23 +186,58 @@ class Simulator:
     def step(self) -> None:
         if self.t_s >= self._next_at - 1e-12:
             self._apply_schedule()
+        m = self.machine
+        if self._repeat_phase:
+            self._repeat_tick()
         ctrl = self.controller
         travel = self._travel_um
-        f_in = math.nan if self._hold_input else self.force_n  # NaN: the controller holds its command
-        u = safe_command(ctrl.step(f_in, self._reference_n), self.command_um, travel)
-        sat = u >= travel or u <= -travel
+        coord = self.coordinator
+        mon = self.monitor
+        planned = mon.locate(m.x_mm)
+        coord.limits(planned, travel)
+        lo = coord.lo_um
+        hi = coord.hi_um
+        if self._repeat_phase:  # position control along the plan (or back to where the pass left off)
+            u = self._repeat_target_um
+            u = hi if u > hi else lo if u < lo else u
+        else:
+            ctrl.set_limits(lo, hi)
+            f_in = math.nan if self._hold_input else self.force_n  # NaN: the controller holds its command
+            u = ctrl.step(f_in, self._reference_n)
+            if u - u != 0.0:
+                u = self.radial_command_um
+            u = hi if u > hi else lo if u < lo else u
+            if ctrl.events:
+                ts = self.ts_s
+                self.events.extend((k * ts, kind, detail) for k, kind, detail in ctrl.events)
+                ctrl.events.clear()
+        sat = u >= hi or u <= lo
         if sat != self.saturated:
             self.saturated = sat
             self.events.append((self.t_s, "saturation_on" if sat else "saturation_off", f"{u:+.1f} µm"))
-        if ctrl.events:
-            ts = self.ts_s
-            self.events.extend((k * ts, kind, detail) for k, kind, detail in ctrl.events)
-            ctrl.events.clear()
-        self.command_um = u
-        m = self.machine
-        f = self.force_n = m.step(u)
+        by_allowance = sat and u >= hi and coord.allowance_bound
+        if by_allowance != self.allowance_limited:
+            self.allowance_limited = by_allowance
+            if by_allowance:
+                self.events.append((self.t_s, "allowance_limit", f"the allowance, not the travel, limits the "
+                                    f"force: tool at {u:+.1f} µm = planned {planned:+.1f} + "
+                                    f"{self.coordination.allowance_um:g} µm"))  # fmt: skip
+            else:
+                self.events.append((self.t_s, "allowance_limit_off", f"{u:+.1f} µm"))
+        c = safe_command(coord.slide_command(u), self.command_um, travel)
+        a = coord.axis_command(u, m.guide.position_um, planned, self.force_n, self._reference_n)
+        if coord.feed_override != self._override and not self._repeat_phase:
+            self._apply_override(coord.feed_override)
+        self.command_um = c
+        self.radial_command_um = u
+        f = self.force_n = m.step(c, a)
         self.k += 1
         self.t_s = self.k * self.ts_s
+        if m.engaged:
+            mon.record(m.produced_um, self.t_s)
+            if mon.events:
+                self.events.extend(mon.events)
+                mon.events.clear()
         # issue 7: supervision, a few comparisons per sample (controller/faults.py, overload.py)
         y = m.guide.position_um
         evs = self.detectors.update(f, m.ff_n, m.ffn_n, u, y, self._prev_slide_um, m.ae_mm)
@@ -176,15 +264,151 @@ class Simulator:
                 self.detectors.set_revolution(self.machine.samples_per_rev)
                 self.detectors.rebase(self.force_n)
             if "feed_mm_s" in changes:
+                self._feed_base = float(changes["feed_mm_s"])
                 if self._feed_held is not None:  # under feed hold: the new feed applies on acknowledgement
-                    self._feed_held = float(changes["feed_mm_s"])
-                else:
-                    self.machine.set_feed(changes["feed_mm_s"])
+                    self._feed_held = self._feed_base
+                elif not self._repeat_phase:
+                    self.machine.set_feed(self._feed_base * self._override)
                     self.detectors.rebase(self.force_n)
             if "fault" in changes:
                 self.inject_fault(changes["fault"])
+            coord = {k: changes[k] for k in ("recentre_rad_s",) if k in changes}
+            if "coordination" in changes:
+                coord["mode"] = changes["coordination"]
+            if coord:
+                self.set_coordination(**coord)
+            if "repeat" in changes:
+                try:
+                    self.repeat(changes["repeat"])
+                except NcError as exc:
+                    self.log("nc_repeat_refused", str(exc))
             self.log("scenario", ", ".join(f"{k}={v}" for k, v in changes.items()))
         self._next_at = sched[self._sched_i].at_s if self._sched_i < len(sched) else math.inf
+
+    def _apply_override(self, override: float) -> None:
+        """Feed = programmed feed × override (not while a feed hold or a repeat pass owns the feed)."""
+        self._override = override
+        if self._feed_held is None and not self._repeat_phase:
+            self.machine.set_feed(self._feed_base * override)
+
+    # -- NC blocks: the record and the repeat pass ----------------------------------------------
+    def nc_report(self) -> list[dict[str, Any]]:
+        """Per NC block in path order: number, x range, planned_um, max_stock_um, max_overcut_um,
+        out_of_tolerance_s, first_out_t_s, cut, within_tolerance and, when not, the reason."""
+        return self.monitor.report()
+
+    def out_of_tolerance(self) -> list[int]:
+        """Numbers of the blocks cut out of tolerance."""
+        return [r["number"] for r in self.monitor.report() if r["cut"] and not r["within_tolerance"]]
+
+    def repeat(self, blocks: list[int] | str) -> list[int]:
+        """Re-cut NC blocks along the planned path over the surface the pass left: a list of block
+        numbers or "out_of_tolerance". The tool is positioned clear of the material at each block's
+        start, feeds through it at the programmed feed, and afterwards returns to where the pass left
+        off, where the force controller takes over again (bumpless). Returns the block numbers; NcError
+        (field ``repeat`` or ``blocks``) for a bad request, which changes nothing."""
+        if self._repeat_phase:
+            raise NcError("repeat", "a repeat pass is running")
+        req = check_repeat(blocks)
+        numbers = self.out_of_tolerance() if req == "out_of_tolerance" else list(req)
+        known = self.monitor.numbers
+        for n in numbers:
+            if n not in known:
+                raise NcError("blocks", f"no block {n}; blocks: {', '.join(map(str, known))}")
+        if not numbers:
+            self.log("nc_repeat", "no block out of tolerance: nothing to repeat")
+            return []
+        order = sorted({known.index(n) for n in numbers}, key=lambda i: self.monitor._lo[i])
+        m = self.machine
+        self._repeat_resume = (m.x_mm, self.radial_command_um)
+        self._repeat_queue = order
+        m.surface.new_pass()
+        self.log("nc_repeat", "repeat blocks " + ", ".join(str(known[i]) for i in order))
+        self._start_block(order[0])
+        return [known[i] for i in order]
+
+    def _start_block(self, i: int) -> None:
+        """Position the tool clear of the material at block i's start, on its planned path."""
+        m = self.machine
+        mon = self.monitor
+        m.engaged = False
+        m.set_feed(0.0)
+        m.move_to(mon._lo[i])
+        mon.clear(i)
+        mon.first_out_s[i] = math.nan
+        self._repeat_block = i
+        self._repeat_target_um = mon._planned[i]
+        self._repeat_phase = REPEAT_APPROACH
+        self._settle_n = 0
+        self._settle_k = self.k
+
+    def _settled(self) -> bool:
+        m = self.machine
+        near = abs(m.radial_um - self._repeat_target_um) <= SETTLE_UM
+        self._settle_n = self._settle_n + 1 if near else 0
+        return self._settle_n >= SETTLE_SAMPLES or (self.k - self._settle_k) * self.ts_s >= SETTLE_MAX_S
+
+    def _repeat_tick(self) -> None:
+        """Advance the repeat pass: approach done → feed in; block done → next block or return."""
+        m = self.machine
+        phase = self._repeat_phase
+        if phase == REPEAT_APPROACH:
+            if self._settled():
+                m.engaged = True
+                m.set_feed(self._feed_base)
+                self._repeat_phase = REPEAT_CUT
+        elif phase == REPEAT_CUT:
+            i = self._repeat_block
+            mon = self.monitor
+            if m.x_mm >= mon._hi[i]:
+                q = self._repeat_queue
+                q.pop(0)
+                if q and mon._lo[q[0]] == mon._hi[i]:  # the next block follows on: keep cutting
+                    self._repeat_block = q[0]
+                    self._repeat_target_um = mon._planned[q[0]]
+                    mon.clear(q[0])
+                elif q:
+                    self._start_block(q[0])
+                else:
+                    x, u = self._repeat_resume
+                    m.engaged = False
+                    m.set_feed(0.0)
+                    m.move_to(x)
+                    self._repeat_target_um = u
+                    self._repeat_phase = REPEAT_RETURN
+                    self._settle_n = 0
+                    self._settle_k = self.k
+                    self._log_repeat_result()
+        elif phase == REPEAT_RETURN and self._settled():
+            m.engaged = True
+            self._repeat_phase = REPEAT_NONE
+            self._apply_override(self._override)
+            self.controller = make_controller(self.mode, self.tuning, self.ts_s)
+            self.controller.reset(start_um=self._repeat_target_um)
+            self.log("nc_repeat_done", f"back at x = {m.x_mm:.3f} mm under force control")
+
+    def _log_repeat_result(self) -> None:
+        bad = [r for r in self.monitor.report() if r["cut"] and not r["within_tolerance"]]
+        if not bad:
+            self.log("nc_repeat_result", "every block cut is within tolerance")
+        else:
+            self.log("nc_repeat_result", "; ".join(f"block {r['number']}: {r['reason']}" for r in bad))
+
+    @property
+    def feed_override(self) -> float:
+        return self._override
+
+    @property
+    def repeating(self) -> bool:
+        return self._repeat_phase != REPEAT_NONE
+
+    def surface_profile(self) -> dict[str, Any]:
+        """The produced surface along x (bin centres x_mm, surface_um; NaN: fresh stock) and the plan
+        (planned_um per bin), as numpy arrays."""
+        x, surf = self.machine.surface.current()
+        planned = np.array([self.monitor.locate(float(v)) for v in x])
+        self.monitor.locate(self.machine.x_mm)
+        return {"x_mm": x, "surface_um": surf, "planned_um": planned}
 
     def inject_fault(self, fault: str) -> None:
         """dropout, stale, spike, stuck, tool_breakage, inclusion, or clear (ends all)."""
@@ -255,6 +479,8 @@ class Simulator:
         ctrl = self.controller
         assert isinstance(ctrl, OffController)
         ctrl.u_um = -travel
+        if self.coordination.mode != "slide":
+            self.set_coordination(mode="slide")  # the axis returns to the NC path, the slide to −travel
         self.retracted = True
         self.log("command", f"retract to {-travel:+.1f} µm, adaptation stopped (alarm)")
 
@@ -314,6 +540,15 @@ class Simulator:
             "faults_detected": sorted(self.detectors.active),
             "alarms": [dict(a) for a in self.alarms],
             "feed_hold": self._feed_held is not None, "retracted": self.retracted,
+            # the hybrid axis: axis offset and its command, total radial position and its command,
+            # the produced-minus-planned deviation at the tool, the NC block
+            "axis_um": m.axis_um, "axis_command_um": m.axis_command_um, "radial_um": m.radial_um,
+            "radial_command_um": self.radial_command_um, "planned_um": self.monitor.planned_um,
+            "deviation_um": self.monitor.deviation_um, "feed_override": self._override,
+            "coordination": self.coordination.as_dict(), "allowance_limited": self.allowance_limited,
+            "radial_limits_um": [self.coordinator.lo_um, self.coordinator.hi_um],
+            "nc_block": self.monitor.numbers[self.monitor.block] if self.monitor.block >= 0 else None,
+            "repeating": self.repeating,
         }  # fmt: skip
         if isinstance(ctrl, AdaptiveController):
             snap["estimators"] = [
