@@ -17,8 +17,8 @@ sample this layer
    modes with velocity recentre_rad_s · (slide position), limited to the axis's velocity, its command
    clamped to its travel and to the planned contour + allowance (the integrator state is the clamped
    command itself: anti-windup); in ``hybrid+feed`` the feed override rises (falls) at feed_rate_1_s
-   while the axis is at its upper (lower) limit, the controller at its clamp and the force below
-   (above) the reference, and returns to 1 otherwise.
+   while the controller is at the upper (lower) end of the reach of axis + slide (the allowance, or the
+   axis at its travel) and the force below (above) the reference, and returns to 1 otherwise.
 
 Without ``feedforward`` u is the slide command itself (the plain re-centring law): the force loop sees
 the axis motion as a disturbance and the allowance clamp subtracts the predicted axis position.
@@ -72,7 +72,8 @@ class Coordinator:
         self.lo_um = -math.inf
         self.hi_um = math.inf
         self.allowance_bound = False
-        self._cmd_lo = self._cmd_hi = False
+        self._top_um = math.inf
+        self._bottom_um = -math.inf
         self.feed_override = 1.0
 
     def limits(self, planned_um: float, travel_um: float) -> None:
@@ -81,6 +82,9 @@ class Coordinator:
         p = self.predictor
         y1 = p.position_um
         allow = planned_um + self._allowance
+        reach = self._axis_travel + travel_um  # the radial reach of axis + slide
+        self._top_um = allow if allow < reach else reach
+        self._bottom_um = -reach
         if self._ff:
             base = y1 + (y1 - p.previous_um) * self._ff_gain
             self.feedforward_um = base
@@ -115,8 +119,6 @@ class Coordinator:
             vm = self._v_max
             v = vm if v > vm else -vm if v < -vm else v
             c = self.axis_command_um + v * self.ts_s
-        self._cmd_hi = c >= top
-        self._cmd_lo = c <= -lim
         c = top if c > top else -lim if c < -lim else c
         self.axis_command_um = c
         self.predictor.step(c)
@@ -127,9 +129,11 @@ class Coordinator:
     def _feed_lever(self, u_um: float, force_n: float, reference_n: float) -> None:
         f = self.feed_override
         step = self._feed_step
-        if self._cmd_hi and u_um >= self.hi_um and force_n < reference_n:
+        # the axis is at its limit when the clamp of the total command lies within 1 µm of the reach
+        # (the re-centring approaches it only asymptotically) or is the allowance
+        if u_um >= self.hi_um and self.hi_um >= self._top_um - 1.0 and force_n < reference_n:
             f += step
-        elif self._cmd_lo and u_um <= self.lo_um and force_n > reference_n:
+        elif u_um <= self.lo_um and self.lo_um <= self._bottom_um + 1.0 and force_n > reference_n:
             f -= step
         elif f > 1.0:
             f = f - step if f - step > 1.0 else 1.0

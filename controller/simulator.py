@@ -122,6 +122,7 @@ class Simulator:
         self._feed_base = self.machine.feed_mm_s  # the programmed feed, before the override
         self._override = 1.0
         self._repeat_phase = REPEAT_NONE
+        self.nc_history: list[list[dict[str, Any]]] = []  # the block records as each repeat began
         self._repeat_queue: list[int] = []
         self._repeat_block = -1
         self._repeat_target_um = 0.0
@@ -322,6 +323,7 @@ class Simulator:
         m = self.machine
         self._repeat_resume = (m.x_mm, self.radial_command_um)
         self._repeat_queue = order
+        self.nc_history.append(self.monitor.report())
         m.surface.new_pass()
         self.log("nc_repeat", "repeat blocks " + ", ".join(str(known[i]) for i in order))
         self._start_block(order[0])

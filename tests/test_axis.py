@@ -113,5 +113,5 @@ def test_out_of_range_axis_parameters_name_the_key(key, value):
 
 
 def test_acceleration_must_cover_the_loops_braking():
-    with pytest.raises(ValueError, match="a_max_g .* at least kv_1_s·v_max_mm_s"):
+    with pytest.raises(ValueError, match=r"a_max_g .* at least kv_1_s·v_max_mm_s"):
         AxisParams(kv_1_s=100.0, v_max_mm_s=10.0, a_max_g=0.05)
