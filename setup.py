@@ -15,13 +15,18 @@ import os
 from setuptools import setup
 
 # The per-sample path (Simulator.step and the recording loop of simulate) and what it calls. Left as
-# plain Python: scenario/workpiece/tuning parsing, the validated parameters (params.py: a compiled class
-# would check field types before __post_init__ could name the field and range), metrics and simulate().
+# plain Python: scenario/workpiece/tuning/NC-program parsing, the validated parameters (params.py: a
+# compiled class would check field types before __post_init__ could name the field and range), metrics
+# and simulate().
 NATIVE_MODULES = [
     "controller/adaptive.py",
+    "controller/axis.py",
     "controller/baseline.py",
+    "controller/coordination.py",
     "controller/cutting.py",
+    "controller/delay.py",
     "controller/design.py",
+    "controller/deviation.py",
     "controller/dynamometer.py",
     "controller/faults.py",
     "controller/guide.py",
@@ -33,6 +38,7 @@ NATIVE_MODULES = [
     "controller/rls.py",
     "controller/safety.py",
     "controller/simulator.py",
+    "controller/surface.py",
 ]
 
 

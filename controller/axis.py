@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import math
 
+from .delay import DelayLine
 from .params import AxisParams
+from .safety import safe_command
 
 
 class ConventionalAxis:
@@ -26,6 +28,7 @@ class ConventionalAxis:
         latency = round(params.latency_s / ts_s)
         self.lead_steps = lead_steps if lead_steps < latency else latency
         self.delay_steps = latency - self.lead_steps
+        self._delay = DelayLine(self.delay_steps)  # commands waiting out the CNC latency
         self._alpha = math.exp(-params.kv_1_s * ts_s)
         self._v_gain = (1.0 - self._alpha) / ts_s  # velocity of the exact step per µm of error
         self._v_max = params.v_max_um_s
@@ -38,24 +41,15 @@ class ConventionalAxis:
         self.previous_um = position_um  # position one sample before
         self.velocity_um_s = 0.0
         self.command_um = position_um
-        self._line = [position_um] * self.delay_steps
-        self._pos = 0
+        self._delay.reset(position_um)
 
     def step(self, command_um: float) -> float:
         """Advance one interval with a new offset command; returns the mean position over it (µm).
         A non-finite command holds the last one; the command is clamped to ±travel_um."""
-        c = command_um
-        if c - c != 0.0:
-            c = self.command_um
         lim = self._travel
-        c = lim if c > lim else -lim if c < -lim else c
+        c = safe_command(command_um, self.command_um, lim)
         self.command_um = c
-        line = self._line
-        if line:
-            pos = self._pos
-            line[pos], c = c, line[pos]
-            pos += 1
-            self._pos = 0 if pos == self.delay_steps else pos
+        c = self._delay.push(c)
         y0 = self.position_um
         v = (c - y0) * self._v_gain
         vm = self._v_max

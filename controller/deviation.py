@@ -12,6 +12,7 @@ out of tolerance (s).
 from __future__ import annotations
 
 import math
+from typing import Any
 
 from .nc import NcProgram
 
@@ -97,10 +98,10 @@ class DeviationMonitor:
                 self.events.append((t_s, "nc_deviation", f"block {self.numbers[i]}: {what} {abs(dev):.1f} µm "
                                     f"> {self.tolerance_um:g} µm at t = {t_s:.4f} s"))  # fmt: skip
 
-    def report(self) -> list[dict[str, object]]:
+    def report(self) -> list[dict[str, Any]]:
         """One record per block, in path order."""
         tol = self.tolerance_um
-        out: list[dict[str, object]] = []
+        out: list[dict[str, Any]] = []
         for i, number in enumerate(self.numbers):
             stock, over = self.max_stock_um[i], self.max_overcut_um[i]
             cut = self.cut_samples[i] > 0

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 
+from .delay import DelayLine
 from .params import GuideParams
 from .safety import safe_command
 
@@ -20,6 +21,7 @@ class MagneticGuide:
         self.params = params
         self.ts_s = ts_s
         self.delay_steps = round(params.dead_time_s / ts_s)
+        self._delay = DelayLine(self.delay_steps)  # commands waiting out the dead time
         self._alpha = math.exp(-ts_s / params.tau_mag_s)
         # mean of the lag output over one interval, as a weight on (y_start − u): τ/Ts·(1 − α)
         self._mean_w = params.tau_mag_s / ts_s * (1.0 - self._alpha)
@@ -29,19 +31,13 @@ class MagneticGuide:
     def reset(self, position_um: float = 0.0) -> None:
         self.position_um = position_um
         self.command_um = position_um
-        self._line = [position_um] * self.delay_steps  # ring: commands waiting out the dead time
-        self._pos = 0
+        self._delay.reset(position_um)
 
     def step(self, command_um: float) -> float:
         """Advance one interval; returns the mean actual position over it (what cuts)."""
         c = safe_command(command_um, self.command_um, self.params.travel_um)
         self.command_um = c
-        line = self._line
-        if line:
-            pos = self._pos
-            line[pos], c = c, line[pos]
-            pos += 1
-            self._pos = 0 if pos == self.delay_steps else pos
+        c = self._delay.push(c)
         y0 = self.position_um
         if self.stuck:
             return y0

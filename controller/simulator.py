@@ -311,7 +311,7 @@ class Simulator:
         if self._repeat_phase:
             raise NcError("repeat", "a repeat pass is running")
         req = check_repeat(blocks)
-        numbers = self.out_of_tolerance() if req == "out_of_tolerance" else list(req)
+        numbers = self.out_of_tolerance() if isinstance(req, str) else list(req)
         known = self.monitor.numbers
         for n in numbers:
             if n not in known:
