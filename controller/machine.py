@@ -134,6 +134,7 @@ class Machine:
         self.guide.stuck = False
         self.axis.reset(0.0)
         self.surface.reset()
+        self.passes = 0  # completed passes of an endless path
         self.engaged = True
         self.dynamometer.reset()
         self.faults.reset()
@@ -235,6 +236,8 @@ class Machine:
         rep = self._repeat_mm
         if rep > 0.0 and x >= self._wrap_at_mm:
             x -= rep
+            self.passes += 1
+            self.surface.reset()  # the next pass cuts a new part
         self.x_mm = x
         self.step_index += 1
         self.t_s = self.step_index * self.ts_s

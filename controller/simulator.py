@@ -122,6 +122,7 @@ class Simulator:
         self._feed_base = self.machine.feed_mm_s  # the programmed feed, before the override
         self._override = 1.0
         self._repeat_phase = REPEAT_NONE
+        self._passes = 0
         self.nc_history: list[list[dict[str, Any]]] = []  # the block records as each repeat began
         self._repeat_queue: list[int] = []
         self._repeat_block = -1
@@ -234,7 +235,11 @@ class Simulator:
         f = self.force_n = m.step(c, a)
         self.k += 1
         self.t_s = self.k * self.ts_s
-        if m.engaged:
+        if m.passes != self._passes:  # an endless path wrapped: a new part, its records start over
+            self._passes = m.passes
+            mon.reset()
+            self.log("nc_pass", f"pass {m.passes + 1}: a new part, block records start over")
+        elif m.engaged:
             mon.record(m.produced_um, self.t_s)
             if mon.events:
                 self.events.extend(mon.events)
@@ -357,7 +362,7 @@ class Simulator:
         if phase == REPEAT_APPROACH:
             if self._settled():
                 m.engaged = True
-                m.set_feed(self._feed_base)
+                m.set_feed(self._feed_base if self._feed_held is None else 0.0)
                 self._repeat_phase = REPEAT_CUT
         elif phase == REPEAT_CUT:
             i = self._repeat_block
@@ -470,7 +475,7 @@ class Simulator:
     def _hold_feed(self) -> None:
         m = self.machine
         if self._feed_held is None:
-            self._feed_held = m.feed_mm_s
+            self._feed_held = self._feed_base  # the programmed feed (the override and a repeat set theirs)
             m.set_feed(0.0)
             self.log("command", "feed hold (alarm)")
 
@@ -507,7 +512,11 @@ class Simulator:
         held = self._feed_held
         if held is not None and "stuck" not in active:
             self._feed_held = None
-            self.machine.set_feed(held)
+            self._feed_base = held
+            if not self._repeat_phase:
+                self.machine.set_feed(held * self._override)
+            elif self._repeat_phase == REPEAT_CUT:
+                self.machine.set_feed(held)
             self.detectors.rebase(self.force_n)
             self.log("command", f"feed {held:g} mm/s restored")
         return n
