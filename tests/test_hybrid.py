@@ -61,6 +61,17 @@ def test_without_feedforward_the_force_loop_sees_the_axis():
     assert max(radial) > 160.0  # the plain law: an uncompensated axis adds to the held slide
 
 
+def test_the_force_loop_does_not_see_the_axis_take_over():
+    """Fixed-gain control (not chaotic) on unknown-geometry: with the axis taking over more than 100 µm
+    the force and the total radial position are those of the slide alone, to far below the noise."""
+    a = simulate(with_coordination("unknown-geometry", mode="slide"), controller="fixed", seed=0)
+    b = simulate(with_coordination("unknown-geometry", mode="hybrid"), controller="fixed", seed=0)
+    assert np.max(b.axis_um) > 100.0 and np.all(a.axis_um == 0.0)
+    assert np.max(np.abs(a.force_n - b.force_n)) < 1e-4
+    assert np.max(np.abs(a.radial_um - b.radial_um)) < 1e-2
+    assert np.max(np.abs(b.slide_um[b.t_s > 1.2])) < np.max(np.abs(a.slide_um[a.t_s > 1.2])) / 2
+
+
 def steady(name: str, **coord) -> list[dict]:
     sc = with_coordination(name, **coord) if coord else load_scenario(name)
     return [simulate(sc, seed=s).metrics() for s in SEEDS]
