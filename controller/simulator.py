@@ -42,6 +42,7 @@ INCLUSION_K: Final = 1.8  # coefficient scale of an injected hard inclusion
 ALARM_KEEP: Final = 100  # alarms kept in Simulator.alarms (the oldest acknowledged ones go first)
 # a repeat pass positions the tool clear of the material, then feeds in: settled when the radial position
 # has been within SETTLE_UM of its target for SETTLE_SAMPLES samples (at most SETTLE_MAX_S)
+ALLOWANCE_HYST_UM: Final = 5.0
 SETTLE_UM: Final = 0.1
 SETTLE_SAMPLES: Final = 25
 SETTLE_MAX_S: Final = 2.0
@@ -217,7 +218,11 @@ class Simulator:
         if sat != self.saturated:
             self.saturated = sat
             self.events.append((self.t_s, "saturation_on" if sat else "saturation_off", f"{u:+.1f} µm"))
-        by_allowance = sat and u >= hi and coord.allowance_bound
+        # on at the allowance; off once the tool has left it by ALLOWANCE_HYST_UM (noise would flicker it)
+        if self.allowance_limited:
+            by_allowance = coord.allowance_bound and u > hi - ALLOWANCE_HYST_UM
+        else:
+            by_allowance = sat and u >= hi and coord.allowance_bound
         if by_allowance != self.allowance_limited:
             self.allowance_limited = by_allowance
             if by_allowance:
@@ -246,7 +251,7 @@ class Simulator:
                 mon.events.clear()
         # issue 7: supervision, a few comparisons per sample (controller/faults.py, overload.py)
         y = m.guide.position_um
-        evs = self.detectors.update(f, m.ff_n, m.ffn_n, u, y, self._prev_slide_um, m.ae_mm)
+        evs = self.detectors.update(f, m.ff_n, m.ffn_n, c, y, self._prev_slide_um, m.ae_mm)
         self._prev_slide_um = y
         if evs:
             self._on_detected(evs)

@@ -78,7 +78,11 @@ def steady(name: str, **coord) -> list[dict]:
 
 
 def test_hybrid_fig8_holds_the_unreachable_reference():
-    rows = steady("hybrid-fig8")
+    runs = [simulate("hybrid-fig8", seed=s) for s in SEEDS]
+    # the slide's supervision sees the slide command, not the total: no stuck slide, no alarm, no feed hold
+    # (the +0.5 mm step itself may look like a spike to the spike detector: an event, no alarm)
+    assert not [e for r in runs for e in r.events if e[1] == "alarm" or "stuck" in e[2]]
+    rows = [r.metrics() for r in runs]
     med = {k: float(np.median([r[k] for r in rows])) for k in
            ("steady_rms_error_n", "steady_saturated_fraction", "steady_slide_mean_um", "max_axis_um")}
     assert med["steady_rms_error_n"] <= 0.2
