@@ -217,7 +217,11 @@ class Machine:
     def reachable_range(self, travel_um: float | None = None) -> tuple[float, float]:
         """(min, max) of the steady mean force F over the slide travel here and now (N)."""
         lim = self.params.guide.travel_um if travel_um is None else travel_um
-        vals = [self.steady_force(lim * (2.0 * i / 8 - 1.0))[2] for i in range(9)]
+        return self.force_range(-lim, lim)
+
+    def force_range(self, lo_um: float, hi_um: float) -> tuple[float, float]:
+        """(min, max) of the steady mean force F with the tool's radial position in [lo_um, hi_um] (N)."""
+        vals = [self.steady_force(lo_um + (hi_um - lo_um) * i / 8)[2] for i in range(9)]
         return min(vals), max(vals)
 
     # -- the step ------------------------------------------------------------------------------

@@ -534,11 +534,21 @@ class Simulator:
         r, s, t = ctrl.design_polys()
         return RSTDesign(tuple(r), tuple(s), tuple(t), ctrl.design_theta, self.tuning.d)
 
+    def reachable_range(self) -> tuple[float, float]:
+        """(min, max) of the steady mean force here and now over the radial positions the coordination
+        allows: the slide's travel around the planned path (``slide``) or around anywhere the axis can
+        go (hybrid modes), never beyond the planned contour + allowance (N)."""
+        travel = self.tuning.travel_um
+        p = self.monitor.planned_um
+        reach = travel if self.coordination.mode == "slide" else travel + self.scenario.machine.axis.travel_um
+        top = p + self.coordination.allowance_um
+        return self.machine.force_range(p - reach, min(p + reach, top))
+
     def snapshot(self) -> dict[str, Any]:
         """The state as docs/api.md describes it (without the live loop's health, run state, alarms)."""
         m = self.machine
         ctrl = self.controller
-        lo, hi = m.reachable_range(self.tuning.travel_um)
+        lo, hi = self.reachable_range()
         ref = self.tuning.reference_n
         snap: dict[str, Any] = {
             "seq": self.k, "t_s": self.t_s, "x_mm": m.x_mm,
