@@ -74,6 +74,26 @@ out["session|command_um"] = np.array(commands)
 out["session|events"] = np.array([json.dumps(sim.events)])
 out["session|alarms"] = np.array([json.dumps(sim.alarms)])
 out["session|snapshots"] = np.array([json.dumps(snaps)])
+# the hybrid axis: coordination switched live, a repeat pass, the block records and the surface
+sim = Simulator(load_scenario("recontour"), mode="robust", seed=5)
+hyb = {"force_n": [], "command_um": [], "axis_um": [], "radial_um": [], "deviation_um": []}
+for k in range(4000):
+    if k == 500:
+        sim.set_coordination(mode="hybrid+feed", recentre_rad_s=8.0)
+    elif k == 1000:
+        sim.repeat([10])
+    elif k == 3000:
+        sim.set_coordination(mode="slide")
+    sim.step()
+    for key, v in (("force_n", sim.force_n), ("command_um", sim.command_um),
+                   ("axis_um", sim.machine.axis_um), ("radial_um", sim.machine.radial_um),
+                   ("deviation_um", sim.monitor.deviation_um)):
+        hyb[key].append(v)
+for key, v in hyb.items():
+    out[f"hybrid|{key}"] = np.array(v)
+out["hybrid|surface"] = sim.surface_profile()["surface_um"]
+out["hybrid|report"] = np.array([json.dumps([sim.nc_report(), sim.nc_history])])
+out["hybrid|events"] = np.array([json.dumps(sim.events)])
 out["native"] = np.array([controller.native_core()])
 np.savez(sys.argv[1], **out)
 """
@@ -100,3 +120,5 @@ def test_compiled_core_is_bit_identical_to_its_python_source(tmp_path):
     kinds = {e[1] for e in json.loads(str(a["session|events"][0]))}
     assert {"fault_detected", "alarm", "fault"} <= kinds
     assert np.all(np.abs(a["session|command_um"]) <= 200.0)
+    hyb_kinds = {e[1] for e in json.loads(str(a["hybrid|events"][0]))}
+    assert {"nc_repeat", "nc_repeat_done"} <= hyb_kinds and np.max(np.abs(a["hybrid|axis_um"])) > 0.0
