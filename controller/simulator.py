@@ -548,7 +548,8 @@ class Simulator:
         """The state as docs/api.md describes it (without the live loop's health, run state, alarms)."""
         m = self.machine
         ctrl = self.controller
-        lo, hi = self.reachable_range()
+        lo, hi = m.reachable_range(self.tuning.travel_um)  # the slide's travel (the live loop's telemetry)
+        c_lo, c_hi = self.reachable_range()
         ref = self.tuning.reference_n
         snap: dict[str, Any] = {
             "seq": self.k, "t_s": self.t_s, "x_mm": m.x_mm,
@@ -573,6 +574,7 @@ class Simulator:
             "deviation_um": self.monitor.deviation_um, "feed_override": self._override,
             "coordination": self.coordination.as_dict(), "allowance_limited": self.allowance_limited,
             "radial_limits_um": [self.coordinator.lo_um, self.coordinator.hi_um],
+            "reachable_coordinated": {"min_n": c_lo, "max_n": c_hi, "ok": c_lo <= ref <= c_hi},
             "nc_block": self.monitor.numbers[self.monitor.block] if self.monitor.block >= 0 else None,
             "repeating": self.repeating,
         }  # fmt: skip
