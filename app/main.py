@@ -23,6 +23,7 @@ from app import version
 from app.api import (
     errors,
     routes_control,
+    routes_nc,
     routes_runs,
     routes_safety,
     routes_scene,
@@ -106,7 +107,7 @@ def create_app(
     own_loop = bool(manage_loop)
     live = loop
     routers: list[APIRouter] = [routes_state.router, routes_control.router, routes_telemetry.router,
-                                routes_safety.router]  # fmt: skip
+                                routes_safety.router, routes_nc.router]  # fmt: skip
     all_services: list[Service] = list(services)
     urls: list[str] = []
     runs_service = slide_scene = None
@@ -124,8 +125,13 @@ def create_app(
             return sc if sc.name == name else builtin_scenario(name)
 
         # loopback only, whatever the API listens on: viser has no access control (no token guards it)
+        from app.live.surface import read_surface
+
+        def surface_fn() -> dict[str, Any] | None:
+            return read_surface(live, 1000) if live.alive else None
+
         slide_scene = SlideScene(state_fn=loop.state, host="127.0.0.1", port=viser_port,
-                                 scenario_fn=scenario_fn)  # fmt: skip
+                                 scenario_fn=scenario_fn, surface_fn=surface_fn)  # fmt: skip
         routers.append(routes_scene.make_router(slide_scene))
         all_services.append(slide_scene)
         urls.append(f"3D scene   {slide_scene.url}/ (loopback only)")

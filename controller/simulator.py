@@ -432,6 +432,11 @@ class Simulator:
     def repeating(self) -> bool:
         return self._repeat_phase != REPEAT_NONE
 
+    @property
+    def repeat_blocks(self) -> list[int]:
+        """Numbers of the blocks the running repeat pass has still to cut (the present one first)."""
+        return [self.monitor.numbers[i] for i in self._repeat_queue]
+
     def surface_profile(self) -> dict[str, Any]:
         """The produced surface along x (bin centres x_mm, surface_um; NaN: fresh stock) and the plan
         (planned_um per bin), as numpy arrays."""
@@ -620,8 +625,8 @@ class Simulator:
         """The state as docs/api.md describes it (without the live loop's health, run state, alarms)."""
         m = self.machine
         ctrl = self.controller
-        lo, hi = m.reachable_range(self.tuning.travel_um)  # the slide's travel (the live loop's telemetry)
-        c_lo, c_hi = self.reachable_range()
+        lo, hi = m.reachable_range(self.tuning.travel_um)  # the slide's travel alone, around the nominal path
+        c_lo, c_hi = self.reachable_range()  # what the coordination allows (the live loop's telemetry too)
         ref = self.tuning.reference_n
         snap: dict[str, Any] = {
             "seq": self.k, "t_s": self.t_s, "x_mm": m.x_mm,
@@ -631,7 +636,7 @@ class Simulator:
             "ap_mm": m.ap_mm, "ae_mm": m.ae_mm, "spindle_rpm": m.spindle_rpm, "feed_mm_s": m.feed_mm_s,
             "mode": self.mode, "mode_label": self._mode_label(),
             "tuning": self.tuning.as_dict(), "tuning_ranges": ranges(),
-            "reachable": {"min_n": lo, "max_n": hi, "ok": lo <= ref <= hi},
+            "reachable": {"min_n": c_lo, "max_n": c_hi, "ok": c_lo <= ref <= c_hi},
             "scenario": self.scenario.name, "seed": self.seed,
             "faults": m.faults.names() + (["stuck"] if m.guide.stuck else []),
             "estimators": None, "active": None, "design": None,
@@ -646,9 +651,10 @@ class Simulator:
             "deviation_um": self.monitor.deviation_um, "feed_override": self._override,
             "coordination": self.coordination.as_dict(), "allowance_limited": self.allowance_limited,
             "radial_limits_um": [self.coordinator.lo_um, self.coordinator.hi_um],
-            "reachable_coordinated": {"min_n": c_lo, "max_n": c_hi, "ok": c_lo <= ref <= c_hi},
+            "reachable_slide": {"min_n": lo, "max_n": hi, "ok": lo <= ref <= hi},
             "nc_block": self.monitor.numbers[self.monitor.block] if self.monitor.block >= 0 else None,
             "repeating": self.repeating,
+            "repeat_blocks": self.repeat_blocks,
         }  # fmt: skip
         if isinstance(ctrl, AdaptiveController):
             snap["estimators"] = [

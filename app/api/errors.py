@@ -24,6 +24,8 @@ from app.api.deps import JSONText
 from app.api.schemas import FIELD_RANGES, INTEGER_FIELDS
 from app.live.loop import LoopConflictError, LoopUnavailableError
 from controller import ScenarioError, TuningError
+from controller.nc import NcError
+from controller.params import CoordinationError
 
 log = logging.getLogger("millforce.api")
 
@@ -133,8 +135,7 @@ def _body_fields(endpoint: Any) -> list[str]:
     return []
 
 
-def _tuning_message(exc: TuningError) -> str:
-    allowed = exc.allowed
+def _allowed_message(allowed: str) -> str:
     if allowed.startswith("["):
         return f"must lie in {allowed}"
     if allowed.startswith("unknown"):
@@ -172,12 +173,25 @@ def install(app: FastAPI) -> None:
 
     @app.exception_handler(TuningError)
     async def _tuning(request: Request, exc: TuningError) -> JSONText:
-        return JSONText(error_body(exc.field, _tuning_message(exc), type_="tuning_error",
+        return JSONText(error_body(exc.field, _allowed_message(exc.allowed), type_="tuning_error",
                                    allowed=exc.allowed, value=exc.value), status_code=422)  # fmt: skip
 
     @app.exception_handler(ScenarioError)
     async def _scenario(request: Request, exc: ScenarioError) -> JSONText:
         return JSONText(error_body("scenario", str(exc), type_="scenario_error"), status_code=422)
+
+    @app.exception_handler(CoordinationError)
+    async def _coordination(request: Request, exc: CoordinationError) -> JSONText:
+        return JSONText(error_body(exc.field, _allowed_message(exc.allowed), type_="coordination_error",
+                                   allowed=exc.allowed, value=exc.value), status_code=422)  # fmt: skip
+
+    @app.exception_handler(NcError)
+    async def _nc(request: Request, exc: NcError) -> JSONText:
+        # a repeat while one runs does not fit the state (409); anything else is bad input (422)
+        running = exc.field == "repeat" and "running" in str(exc)
+        message = str(exc).removeprefix(f"{exc.field}: ")
+        return JSONText(error_body(exc.field, message, type_="conflict" if running else "nc_error"),
+                        status_code=409 if running else 422)  # fmt: skip
 
     @app.exception_handler(LoopConflictError)
     async def _conflict(request: Request, exc: LoopConflictError) -> JSONText:

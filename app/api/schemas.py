@@ -8,10 +8,20 @@ import dataclasses
 from enum import StrEnum
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, create_model, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    ValidatorFunctionWrapHandler,
+    create_model,
+    field_validator,
+    model_validator,
+)
 
 from app.live.loop import ACTIONS, MAX_STEP, SPEED_RANGE
 from controller import MODES, Tuning
+from controller.params import COORDINATION_MODES, COORDINATION_RANGES
 from controller.tuning import RANGES, THETA_BOUND, field_names
 
 TUNABLES = tuple(field_names())
@@ -33,6 +43,7 @@ FIELD_RANGES: dict[str, tuple[float, float]] = {
     "theta0": (-THETA_BOUND, THETA_BOUND),  # each element
     "seed": SEED_RANGE,
     "lag_ms": LAG_MS_RANGE,
+    **COORDINATION_RANGES,
 }
 INTEGER_FIELDS = frozenset({"steps", "since", "every", "limit", "seed"})
 
@@ -134,6 +145,61 @@ class SpeedIn(Strict):
     )
 
 
+CoordinationMode = StrEnum("CoordinationMode", {m: m for m in COORDINATION_MODES})  # type: ignore[misc]
+_COORDINATION_DESCRIPTIONS = {
+    "recentre_rad_s": "bandwidth of the axis's re-centring law: Y velocity = recentre_rad_s · slide (rad/s)",
+    "allowance_um": "how far beyond the planned contour the tool may go (µm)",
+    "tolerance_um": "|produced − planned| above this puts an NC block out of tolerance (µm)",
+    "feed_min": "lowest feed override (fraction of the programmed feed)",
+    "feed_max": "highest feed override (fraction of the programmed feed)",
+    "feed_rate_1_s": "rate of change of the feed override (fraction per s)",
+}
+
+
+def _coordination_field(name: str) -> tuple[Any, Any]:
+    lo, hi = COORDINATION_RANGES[name]
+    return float, Field(default=None, ge=lo, le=hi, strict=True, description=_COORDINATION_DESCRIPTIONS[name])
+
+
+class _CoordinationBase(Strict):
+    mode: CoordinationMode = Field(default=None, description="slide | hybrid | hybrid+feed")
+    feedforward: bool = Field(default=None, strict=True,
+                              description="subtract the axis motion, as it arrives, from the slide command")
+
+    def changes(self) -> dict[str, Any]:
+        """The fields the client sent (the mode as its plain string)."""
+        out = {k: getattr(self, k) for k in self.model_fields_set}
+        if "mode" in out:
+            out["mode"] = out["mode"].value
+        return out
+
+
+# Bounds from controller.params.COORDINATION_RANGES (the one source of truth).
+CoordinationIn = create_model(  # type: ignore[call-overload]
+    "CoordinationIn",
+    __base__=_CoordinationBase,
+    __doc__="Any subset of the coordination of the hybrid axis; the rest stay as they are.",
+    **{n: _coordination_field(n) for n in COORDINATION_RANGES},
+)
+
+
+class RepeatIn(Strict):
+    """NC blocks to re-cut along the plan: a list of block numbers, or "out_of_tolerance"."""
+
+    blocks: Annotated[list[Annotated[int, Field(strict=True, ge=0)]], Field(min_length=1)] | Literal[
+        "out_of_tolerance"
+    ] = Field(description='block numbers, or "out_of_tolerance" (every block the trigger named)')
+
+    @field_validator("blocks", mode="wrap")
+    @classmethod
+    def _one_message(cls, v: Any, handler: ValidatorFunctionWrapHandler) -> Any:
+        try:
+            return handler(v)
+        except ValidationError:  # say what is allowed once, not once per member of the union
+            allowed = '"out_of_tolerance" or a non-empty list of block numbers (whole numbers ≥ 0)'
+            raise ValueError(allowed) from None
+
+
 # -- responses: the documented shapes (OpenAPI), which the client's types follow -------------------------
 class ErrorItem(BaseModel):
     """One refusal: the field it concerns (None: the request as a whole), a message for people, the
@@ -208,6 +274,49 @@ class TelemetryOut(BaseModel):
     oldest_seq: int
     newest_seq: int
     more: bool
+
+
+class NcBlockOut(BaseModel):
+    """One NC block's record of the present pass: x range (mm), planned radial position (µm, + towards
+    the material), the largest stock left and overcut (µm), the time out of tolerance (s), when it first
+    went out (s, null: never), whether it was cut, whether it is within tolerance and, if not, why."""
+
+    number: int
+    x_from_mm: float
+    x_to_mm: float
+    planned_um: float
+    max_stock_um: float
+    max_overcut_um: float
+    out_of_tolerance_s: float
+    first_out_t_s: float | None
+    cut: bool
+    within_tolerance: bool
+    reason: str
+
+
+class NcBlocksOut(BaseModel):
+    """The block records now, the blocks out of tolerance, the records of the earlier passes (kept when a
+    repeat pass began, oldest first), the tolerance (µm), whether a repeat pass runs and what it still
+    has to cut."""
+
+    blocks: list[NcBlockOut]
+    out_of_tolerance: list[int]
+    history: list[list[NcBlockOut]]
+    tolerance_um: float
+    repeating: bool
+    repeat_blocks: list[int]
+
+
+class NcSurfaceOut(BaseModel):
+    """The produced surface against the plan along x: bin centres (mm), the surface (µm, null: fresh
+    stock) and the plan (µm), the tolerance (µm) and the width a point stands for (mm; when bins are
+    grouped to at most ``max_points``, each point is the bin of its group farthest from the plan)."""
+
+    x_mm: list[float]
+    surface_um: list[float | None]
+    planned_um: list[float]
+    tolerance_um: float
+    bin_mm: float
 
 
 ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {

@@ -598,7 +598,7 @@ class LiveLoop:
 
     def _begin_run(self) -> None:
         sim = self.sim
-        self._reach = sim.machine.reachable_range(sim.tuning.travel_um)
+        self._reach = sim.reachable_range()
         self._reach_every = max(1, round(REACH_EVERY_S / sim.ts_s))
         self._next_reach = self._reach_every
         dur = sim.scenario.duration_s
@@ -649,7 +649,6 @@ class LiveLoop:
             if self.run_state != FAULT:
                 self._finish()
             return 0
-        m = sim.machine
         width = len(STORED)
         flat: list[float] = [0.0] * (n * width)  # row after row; one flat list converts to an array fastest
         run_id = float(self.run_id)
@@ -665,7 +664,7 @@ class LiveLoop:
                 step()
                 k = sim.k
                 if k >= next_reach:
-                    reach_lo, reach_hi = m.reachable_range(sim.tuning.travel_um)
+                    reach_lo, reach_hi = sim.reachable_range()  # over what the coordination allows
                     next_reach = k + every
                 if sim.controller is not ctrl:  # the schedule (or an alarm) may switch the controller
                     ctrl = sim.controller

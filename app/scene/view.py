@@ -9,7 +9,8 @@ Scales. The scene is schematic, in scene units of metres. Three exaggerations ar
 the scene, because a 200 µm travel is invisible at machine scale:
 
 - **air gap ×k** (GUI slider, default 100): every µm-scale distance in y — the gaps, the slide's actual
-  and commanded offsets, the travel envelope and the width of cut the slide adds — is drawn
+  and commanded offsets, the Y axis offset that carries the guide, the travel envelope, the width of cut
+  the slide adds and the produced surface — is drawn
   ``um · 1e-6 · k`` metres. At ×100 a 10 µm move is 1 mm in the scene, 1.4 % of the nominal gap.
 - **path ×10**: 1 mm of tool path is 10 mm in the scene (the workpiece slides under the tool on the X
   table, so the guide stays in view).
@@ -169,8 +170,9 @@ class SceneView:
     """Everything that changes with the state, computed from one snapshot; equal views need no update."""
 
     exaggeration: float
-    slide_y_m: float
-    ghost_y_m: float
+    carrier_y_m: float  # the Y axis offset: the carriage carries the guide (magnets, walls, envelope)
+    slide_y_m: float  # the slide in the scene: axis + slide
+    ghost_y_m: float  # the commanded slide position, on the carriage
     gaps_um: tuple[float, ...]
     gap_colours: tuple[Rgb, ...]
     magnet_y_m: float  # |y| of the magnets' centres (they sit at the nominal gap from the centred slide)
@@ -188,6 +190,7 @@ class SceneView:
     mode_text: str
     status: str
     slide_text: str
+    axis_text: str
     cut_text: str
     scale_text: str
     envelope_text: str
@@ -202,6 +205,7 @@ def compute_view(snap: Mapping[str, Any], exaggeration: float, x_start_mm: float
     travel = snapshot_number(snap, "travel_um", 200.0)
     slide = snapshot_number(snap, "slide_um")
     command = snapshot_number(snap, "command_um")
+    axis = snapshot_number(snap, "axis_um")  # 0 without a hybrid axis (the guide stays on the path)
     gaps = magnet_gaps_um(slide, air)
     crit = critical_gap_um(air, travel)
     run = snap.get("run") or "running"
@@ -210,8 +214,9 @@ def compute_view(snap: Mapping[str, Any], exaggeration: float, x_start_mm: float
     mode = str(snap.get("mode", "?"))
     return SceneView(
         exaggeration=k,
-        slide_y_m=exaggerated_m(slide, k),
-        ghost_y_m=exaggerated_m(command, k),
+        carrier_y_m=exaggerated_m(axis, k),
+        slide_y_m=exaggerated_m(axis + slide, k),
+        ghost_y_m=exaggerated_m(axis + command, k),
         gaps_um=tuple(round(g, 1) for g in gaps),
         gap_colours=tuple(gap_colour(g, air, crit) for g in gaps),
         magnet_y_m=SLIDE_HALF_WIDTH_M + exaggerated_m(air, k) + MAGNET_SIZE_M[1] / 2,
@@ -230,6 +235,9 @@ def compute_view(snap: Mapping[str, Any], exaggeration: float, x_start_mm: float
         status=status_text(snap),
         slide_text=(f"slide {_fmt(snap.get('slide_um'), '+.1f')} µm"
                     f" · command {_fmt(snap.get('command_um'), '+.1f')} µm"),
+        axis_text=(f"Y axis {_fmt(snap.get('axis_um'), '+.1f')} µm"
+                   f" · tool {_fmt(snap.get('radial_um'), '+.1f')} µm"
+                   f" · {(snap.get('coordination') or {}).get('mode', '—')}"),
         cut_text=(f"x {_fmt(snap.get('x_mm'), '.1f')} mm · ap {_fmt(snap.get('ap_mm'), '.2f')} mm"
                   f" · ae {_fmt(snap.get('ae_mm'), '.3f')} mm"),
         scale_text=(f"air gap ×{k:g} · path ×{1e3 * PATH_SCALE_M_PER_MM:g}"
@@ -294,3 +302,15 @@ class PartProfile:
         return np.asarray(verts, dtype=np.float32), np.asarray(faces, dtype=np.uint32)
 
 
+
+
+def surface_segments(x_mm: Any, radial_um: Any, exaggeration: float, z_m: float = TOOL_TIP_Z_M) -> np.ndarray:
+    """Line segments (S, 2, 3) in table coordinates (scene m) of a contour along the path: at x, the
+    place the tool's far edge reached at radial position r (µm; the produced surface, or the plan), y =
+    r_tool + r exaggerated like the slide, at height z_m. NaN (fresh stock) breaks the line."""
+    x = np.asarray(x_mm, dtype=float) * PATH_SCALE_M_PER_MM
+    r = np.asarray(radial_um, dtype=float)
+    y = TOOL_RADIUS_M + r * 1e-6 * exaggeration
+    pts = np.stack([x, y, np.full(len(x), z_m)], axis=1)
+    ok = np.isfinite(y[:-1]) & np.isfinite(y[1:])
+    return np.stack([pts[:-1][ok], pts[1:][ok]], axis=1).astype(np.float32)

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import functools
 import logging
+import math
 import threading
 import time
 from collections.abc import Callable, Mapping
@@ -60,10 +61,15 @@ from app.scene.view import (
     compute_view,
     exaggerated_m,
     snapshot_number,
+    surface_segments,
 )
 from controller import Scenario, builtin_names, load_scenario
 
 log = logging.getLogger(__name__)
+
+SURFACE_EVERY_S = 1.0  # wall time between two reads of the produced surface
+SURFACE_RGB = (90, 200, 255)  # the produced surface on the part
+PLANNED_RGB = (242, 204, 96)  # the planned contour
 
 
 
@@ -83,10 +89,13 @@ class SlideScene:
     scenario_fn: name → Scenario for the workpiece drawing (default: the built-in scenarios); when it
     returns None the part is drawn flat from the snapshot's ap_mm / ae_mm.
     rate_hz: update rate of the scene (the loop's own rate does not matter: latest state wins).
+    surface_fn: returns the produced surface against the plan (``x_mm``, ``surface_um``, ``planned_um``:
+    app.live.surface.read_surface) or None; drawn on the part every SURFACE_EVERY_S. None: not drawn.
 
     ``handles`` maps names to viser handles (slide, ghost, magnet/Y+1, gap/Y+1, label/gap/Y+1, wall/+y,
     envelope/+y, force, reference, table, part, trail, label/status, label/force, label/mode,
-    label/slide, label/cut, label/scale, label/envelope) so tests can read positions, colours and texts.
+    label/slide, label/cut, label/scale, label/envelope, carriage (the Y axis), label/axis, surface,
+    planned) so tests can read positions, colours and texts.
     """
 
     def __init__(
@@ -99,6 +108,7 @@ class SlideScene:
         rate_hz: float = DEFAULT_RATE_HZ,
         exaggeration: float = DEFAULT_EXAGGERATION,
         scenario_fn: Callable[[str], Scenario | None] = builtin_scenario,
+        surface_fn: Callable[[], Mapping[str, Any] | None] | None = None,
     ) -> None:
         if state_fn is None:
             raise ValueError("SlideScene needs a state_fn returning the latest state snapshot")
@@ -110,6 +120,9 @@ class SlideScene:
         )
         self.state_fn = state_fn
         self.scenario_fn = scenario_fn
+        self.surface_fn = surface_fn
+        self._surface_at = -math.inf  # wall time (monotonic) of the last surface drawn
+        self._surface_k = math.nan  # the exaggeration it was drawn at
         self.period_s = 1.0 / rate_hz
         self.handles: dict[str, Any] = {}
         self.last_view: SceneView | None = None
@@ -175,9 +188,14 @@ class SlideScene:
                        position=(0.0, 0.1 + s * 0.2, -0.045))  # fmt: skip
             sc.add_box(f"/rail/y{s:+d}", color=(90, 95, 105), dimensions=(0.04, 1.2, 0.04),
                        position=(s * 0.16, 0.0, 1.21))  # fmt: skip
-        sc.add_box("/carriage/y", color=(110, 115, 125), dimensions=(0.40, 0.36, 0.06), position=(0, 0, 1.15))
+        # the Y carriage (the conventional axis) carries the guide: its offset moves carriage, magnets, walls,
+        # envelope and slide together, drawn at the slide's scale
+        h["carriage"] = sc.add_box("/carriage/y", color=(110, 115, 125), dimensions=(0.40, 0.36, 0.06),
+                                   position=(0, 0, 1.15))  # fmt: skip
         sc.add_label("/carriage/y/label", "Y carriage (Z-axis housing)", position=(0.0, -0.2, 0.05),
                      font_screen_scale=0.7)  # fmt: skip
+        h["label/axis"] = sc.add_label("/carriage/y/axis", "Y axis", position=(0.0, -0.2, -0.05),
+                                       font_screen_scale=0.7)  # fmt: skip
 
         # the slide assembly moves as one node: body, spindle, tool and force arrows are its children
         h["slide"] = sc.add_frame("/slide", show_axes=False)
@@ -234,6 +252,7 @@ class SlideScene:
         # the X table carries the workpiece under the tool; its x follows the tool's path position
         h["table"] = sc.add_frame("/table", show_axes=False)
         h["trail"] = sc.add_box("/table/trail", color=(235, 110, 30), dimensions=(0.001, 0.006, 0.006))
+        h["surface"] = h["planned"] = None  # the produced surface and the plan (line segments on the part)
 
         zt = SLIDE_Z_HI_M + 0.22
         h["label/status"] = sc.add_label("/label/status", "starting", position=(0.0, 0.0, zt + 0.08),
@@ -291,6 +310,7 @@ class SlideScene:
         with self._lock:
             scenario = str(snap.get("scenario") or "")
             self._ensure_part(scenario, snap, k)
+            self._update_surface(k)
             view = compute_view(snap, k, self._x_start_mm)
             if view == self.last_view:
                 return False
@@ -300,16 +320,40 @@ class SlideScene:
             self.updates_applied += 1
             return True
 
+    def _update_surface(self, k: float) -> None:
+        """Redraw the produced surface and the plan on the part (every SURFACE_EVERY_S, or at once when
+        the exaggeration changed)."""
+        now = time.monotonic()
+        if self.surface_fn is None or (k == self._surface_k and now - self._surface_at < SURFACE_EVERY_S):
+            return
+        self._surface_at, self._surface_k = now, k
+        try:
+            prof = self.surface_fn()
+        except Exception:  # the loop may be busy or stopping: keep what is drawn
+            log.debug("surface read failed", exc_info=True)
+            return
+        if not prof or len(prof["x_mm"]) < 2:
+            return
+        surf = [math.nan if v is None else v for v in prof["surface_um"]]
+        for name, values, rgb, z in (("surface", surf, SURFACE_RGB, TOOL_TIP_Z_M + 0.004),
+                                     ("planned", prof["planned_um"], PLANNED_RGB, TOOL_TIP_Z_M + 0.002)):
+            segs = surface_segments(prof["x_mm"], values, k, z)
+            if len(segs):
+                self.handles[name] = self.server.scene.add_line_segments(
+                    f"/table/{name}", segs, colors=rgb, thickness=3.0, thickness_units="screen")
+
     def _apply(self, v: SceneView) -> None:
         h = self.handles
         zc = (SLIDE_Z_LO_M + SLIDE_Z_HI_M) / 2
+        cy = v.carrier_y_m
+        h["carriage"].position = (0.0, cy, 1.15)
         h["slide"].position = (0.0, v.slide_y_m, 0.0)
         h["slide/body"].color = v.slide_rgb
         h["ghost"].position = (0.0, v.ghost_y_m, zc)
         for m, gap, rgb, text in zip(MAGNETS, v.gaps_um, v.gap_colours, v.gap_texts, strict=True):
             gap_m = exaggerated_m(gap, v.exaggeration)
             face = v.slide_y_m + m.side * SLIDE_HALF_WIDTH_M  # the slide's face towards this magnet
-            h[f"magnet/{m.name}"].position = (m.x_m, m.side * v.magnet_y_m, m.z_m)
+            h[f"magnet/{m.name}"].position = (m.x_m, cy + m.side * v.magnet_y_m, m.z_m)
             h[f"magnet/{m.name}"].color = rgb
             gap_box = h[f"gap/{m.name}"]
             gap_box.position = (m.x_m, face + m.side * gap_m / 2, m.z_m)
@@ -317,13 +361,13 @@ class SlideScene:
             gap_box.color = rgb
             lbl = h[f"label/gap/{m.name}"]
             # front and back magnets share y and z: lift the back label so the two texts never overlap
-            lbl.position = (m.x_m, m.side * (v.magnet_y_m + MAGNET_SIZE_M[1]), m.z_m + m.x_m)
+            lbl.position = (m.x_m, cy + m.side * (v.magnet_y_m + MAGNET_SIZE_M[1]), m.z_m + m.x_m)
             lbl.text = text
         for s, tag in ((1, "+y"), (-1, "-y")):
-            h[f"wall/{tag}"].position = (0.0, s * v.wall_y_m, zc)
-            h[f"envelope/{tag}"].position = (0.0, s * v.envelope_y_m, zc)
+            h[f"wall/{tag}"].position = (0.0, cy + s * v.wall_y_m, zc)
+            h[f"envelope/{tag}"].position = (0.0, cy + s * v.envelope_y_m, zc)
             h[f"envelope/{tag}"].color = v.envelope_rgb
-        h["label/envelope"].position = (SLIDE_HALF_DEPTH_M, v.envelope_y_m, SLIDE_Z_HI_M + 0.02)
+        h["label/envelope"].position = (SLIDE_HALF_DEPTH_M, cy + v.envelope_y_m, SLIDE_Z_HI_M + 0.02)
         h["label/envelope"].text = v.envelope_text
         fz = self._force_z_m
         h["force"].points = np.array([[[0.0, 0.0, fz], [0.0, -v.force_len_m, fz]]], np.float32)
@@ -337,6 +381,7 @@ class SlideScene:
         h["label/status"].text = v.status
         h["label/mode"].text = v.mode_text
         h["label/slide"].text = v.slide_text
+        h["label/axis"].text = v.axis_text
         h["label/force"].text = v.force_text
         h["label/cut"].text = v.cut_text
         h["label/scale"].text = v.scale_text

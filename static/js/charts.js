@@ -10,10 +10,10 @@ import { mf, travelUm, unitOf } from './state.js';
 
 const REDRAW_MS = 100;             // chart redraw period
 const STARVED_MS = 450;            // longest time without a redraw when animation frames are starved
-const MAX_POINTS = 1600;           // points per series handed to uPlot (about 2 per pixel; stride above)
+export const MAX_POINTS = 1600;          // points per series handed to uPlot (about 2 per pixel; stride above)
 
 const GRID = 'rgba(230, 237, 243, 0.08)';
-function axis(extra) {
+export function axis(extra) {
   return Object.assign({
     stroke: C('--muted'),
     grid: { stroke: GRID, width: 1 },
@@ -23,7 +23,7 @@ function axis(extra) {
     space: 22,
   }, extra || {});
 }
-const xAxis = (s) => axis({ size: 30, space: 60, values: (u, vals) => vals.map((v) => v.toFixed(v % 1 === 0 ? 0 : 2) + ' ' + s) });
+export const xAxis = (s) => axis({ size: 30, space: 60, values: (u, vals) => vals.map((v) => v.toFixed(v % 1 === 0 ? 0 : 2) + ' ' + s) });
 // label whole decades only, and thin them to about five labels
 function logLabels(u, vals) {
   const dec = vals.map((v) => (v > 0 && Math.abs(Math.log10(v) - Math.round(Math.log10(v))) < 1e-9 ? Math.round(Math.log10(v)) : null));
@@ -31,10 +31,10 @@ function logLabels(u, vals) {
   const k = Math.max(1, Math.ceil(n / 5));
   return dec.map((d) => (d === null || d % k !== 0 ? '' : '1e' + d));
 }
-const unitVal = (unit, d) => (u, v) => (v === null || v === undefined ? '—' : v.toFixed(d) + ' ' + unit);
-const xSeries = (s) => ({ label: 't', value: (u, v) => (v == null ? '—' : v.toFixed(3) + ' ' + s) });
+export const unitVal = (unit, d) => (u, v) => (v === null || v === undefined ? '—' : v.toFixed(d) + ' ' + unit);
+export const xSeries = (s) => ({ label: 't', value: (u, v) => (v == null ? '—' : v.toFixed(3) + ' ' + s) });
 
-function shadeRuns(u, flags, colour, top, height) {
+export function shadeRuns(u, flags, colour, top, height) {
   // fill x-runs where flags[i] is truthy (flags aligned with u.data[0])
   const x = u.data[0];
   if (!flags || !x.length) return;
@@ -209,7 +209,7 @@ function syncZoom(u, key) {
   syncing = false;
 }
 
-function slice(arrs, i0, stride) {
+export function slice(arrs, i0, stride) {
   if (stride <= 1) return arrs.map((a) => a.slice(i0));
   return arrs.map((a) => {
     const out = [];
@@ -218,7 +218,7 @@ function slice(arrs, i0, stride) {
   });
 }
 
-function xRange() {
+export function xRange() {
   const b = mf.buffers;
   const last = Math.max(b.t.length ? b.t[b.t.length - 1] : -Infinity, b.et.length ? b.et[b.et.length - 1] : -Infinity);
   if (!Number.isFinite(last)) return null;

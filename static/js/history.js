@@ -7,7 +7,7 @@ import { num } from './format.js';
 import { mf, publishState, sampleTime, travelUm } from './state.js';
 
 const KEEP_S = 60;                 // history kept, s (the server keeps 60 s too)
-const SAMPLE_COLUMNS = ['t', 'ref', 'force', 'rmin', 'rmax', 'cmd', 'slide', 'sat', 'limP', 'limN'];
+const SAMPLE_COLUMNS = ['t', 'ref', 'force', 'rmin', 'rmax', 'cmd', 'slide', 'sat', 'limP', 'limN', 'axis', 'radial'];
 const PNAMES = ['a1', 'a2', 'b0', 'b1'];
 
 function emptyBuffers() {
@@ -15,6 +15,7 @@ function emptyBuffers() {
     lastSeq: -Infinity,
     // per sample (decimated by the server)
     t: [], ref: [], force: [], rmin: [], rmax: [], cmd: [], slide: [], sat: [], limP: [], limN: [],
+    axis: [], radial: [],  // the hybrid axis: Y offset and the tool's radial position (axis + slide), µm
     // per estimate (samples with both estimators, or ~30 Hz frames): both estimators
     et: [], act: [], th: [[[], [], [], []], [[], [], [], []]], tr: [[], []],
   };
@@ -85,6 +86,8 @@ function appendSamples(samples, st, withEstimates) {
     b.sat.push(col('saturated', i) ? 1 : 0);
     b.limP.push(lim);
     b.limN.push(lim === null ? null : -lim);
+    b.axis.push(num(col('axis_um', i)));
+    b.radial.push(num(col('radial_um', i)));
     const a = col('active', i);
     if (perEst) {
       // both estimators in every sample (theta0_a1 … theta1_b1, trace_p0, trace_p1)

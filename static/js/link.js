@@ -16,6 +16,7 @@ const CHART_CHANNELS = [
   't_s', 'run_id', 'reference_n', 'force_n', 'reach_min_n', 'reach_max_n', 'command_um', 'slide_um',
   'saturated', 'active', 'trace_p0', 'trace_p1', 'theta0_a1', 'theta0_a2', 'theta0_b0', 'theta0_b1',
   'theta1_a1', 'theta1_a2', 'theta1_b0', 'theta1_b1', 'trace_p', 'theta_a1', 'theta_a2', 'theta_b0', 'theta_b1',
+  'axis_um', 'radial_um',
 ];
 
 /** The server's channel list and sample time into the store (mf.channels, mf.tsS). */

@@ -9,6 +9,7 @@ import { buildEventFilters, startEvents } from './events.js';
 import { loadScenarios, renderControls, syncControls, wireForms } from './controls.js';
 import { backfill, connect, loadChannels } from './link.js';
 import { makeCharts, startRedrawing } from './charts.js';
+import { makeHybrid } from './hybrid.js';
 import { mf, onState } from './state.js';
 import { loadScene } from './scene.js';
 import { renderDesign } from './design.js';
@@ -22,6 +23,7 @@ async function main() {
   // the channel list first: the charts' units and the telemetry requests come from it
   try { await loadChannels(); } catch (e) { mf.channels = null; }
   makeCharts();
+  makeHybrid();
   buildEventFilters();
   wireForms();
   await Promise.all([loadScenarios(), loadScene(), backfill()]);

@@ -1,0 +1,67 @@
+"""The hybrid axis and the NC blocks: the coordination switched live, the block records, the produced
+surface against the plan, and the repeat pass (docs/hybrid.md). Reads of the simulator's records run in
+the loop thread between steps (they are not thread-safe); the numerical work on what they copied runs in
+the request's thread."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Query
+
+from app.api.deps import JSONText, LoopDep
+from app.api.schemas import CoordinationIn, NcBlocksOut, NcSurfaceOut, RepeatIn
+from app.jsonvalues import jsonable
+from app.live.surface import MAX_POINTS_RANGE, in_loop, read_surface
+from controller import Simulator
+
+router = APIRouter(prefix="/api", tags=["hybrid axis"])
+
+
+
+@router.patch("/coordination", response_class=JSONText, summary="Change the coordination of the hybrid axis")
+def patch_coordination(body: CoordinationIn, loop: LoopDep) -> JSONText:
+    """Any of mode (slide, hybrid, hybrid+feed), recentre_rad_s, feedforward, allowance_um,
+    tolerance_um, feed_min, feed_max, feed_rate_1_s; applied from the next sample, the axis continues
+    from its present command. Answers with the state it produced (``coordination`` in it)."""
+    changes = body.changes()
+    loop.sim.coordination.replace(**changes)  # validated as a whole here: CoordinationError → 422
+    return JSONText(loop.call(lambda sim: sim.set_coordination(**changes)))
+
+
+def _blocks(sim: Simulator) -> dict[str, Any]:
+    return {"blocks": sim.nc_report(), "out_of_tolerance": sim.out_of_tolerance(),
+            "history": [list(h) for h in sim.nc_history], "tolerance_um": sim.coordination.tolerance_um,
+            "repeating": sim.repeating, "repeat_blocks": sim.repeat_blocks}  # fmt: skip
+
+
+@router.get("/nc/blocks", response_class=JSONText, summary="The NC block records",
+            responses={200: {"model": NcBlocksOut}})  # fmt: skip
+def get_nc_blocks(loop: LoopDep) -> JSONText:
+    """Per NC block in path order: number, x range, planned radial position, largest stock left and
+    overcut, time out of tolerance, within tolerance or why not; the earlier passes' records."""
+    return JSONText(jsonable(in_loop(loop, _blocks)))
+
+
+@router.get("/nc/surface", response_class=JSONText, summary="The produced surface against the plan",
+            responses={200: {"model": NcSurfaceOut}})  # fmt: skip
+def get_nc_surface(
+    loop: LoopDep,
+    max_points: Annotated[int, Query(ge=MAX_POINTS_RANGE[0], le=MAX_POINTS_RANGE[1],
+                                     description="at most this many points")] = 5000,
+) -> JSONText:
+    """The surface the machine produced along x (bin centres; the deepest radial position the tool
+    reached, never shallower than the surface it cut; null where the stock is fresh) against the plan,
+    over the bins from the first to the last one cut, and the tolerance. Positions in µm, + towards the
+    material."""
+    return JSONText(read_surface(loop, max_points))
+
+
+@router.post("/nc/repeat", response_class=JSONText, summary="Repeat NC blocks along the plan")
+def post_nc_repeat(body: RepeatIn, loop: LoopDep) -> JSONText:
+    """Re-cut the listed blocks (or every block out of tolerance) along the planned path over the
+    surface the pass left, then return under force control (docs/hybrid.md). An unknown block: 422
+    naming it; a repeat while one runs: 409. Nothing changes on either. Answers with the state
+    (``repeating``, ``repeat_blocks``)."""
+    blocks = body.blocks
+    return JSONText(loop.call(lambda sim: sim.repeat(blocks)))

@@ -1,0 +1,181 @@
+/* The hybrid axis (docs/hybrid.md): the slide and the Y axis position together over time (and their sum,
+ * the tool's radial position), the produced surface against the plan along x with the tolerance band and
+ * the blocks to repeat (GET /api/nc/surface, /api/nc/blocks), the coordination mode selector
+ * (PATCH /api/coordination) and the repeat of the out-of-tolerance blocks (POST /api/nc/repeat).
+ * Positions in µm, + towards the material. */
+
+import { api } from './api.js';
+import { $, cssVar as C } from './dom.js';
+import { MAX_POINTS, axis, slice, unitVal, xAxis, xRange, xSeries } from './charts.js';
+import { showResult } from './controls.js';
+import { lowerBound } from './history.js';
+import { mf, onState, unitOf } from './state.js';
+
+const REDRAW_MS = 200;             // the axis chart's redraw period
+const NC_POLL_MS = 1000;           // surface and block records, while the machine time moves on
+const BLOCK_SHADE = 'rgba(255, 123, 114, 0.16)';
+const TOL_BAND = 'rgba(86, 211, 100, 0.12)';
+
+const hy = mf.hybrid = { axisChart: null, surfaceChart: null, blocks: null, surface: null, polledAt: null };
+
+function makeAxisChart() {
+  const sU = unitOf('t_s') || 's', yU = unitOf('axis_um') || 'µm';
+  return new uPlot({
+    width: 600, height: 170,
+    scales: { x: { time: false } },
+    cursor: { drag: { x: false, y: false } },
+    series: [
+      xSeries(sU),
+      { label: 'slide', stroke: C('--act'), width: 1.5, value: unitVal(yU, 1) },
+      { label: 'Y axis', stroke: C('--ref'), width: 1.8, value: unitVal(yU, 1) },
+      { label: 'tool (axis + slide)', stroke: C('--cmd'), width: 1.2, dash: [6, 3], value: unitVal(yU, 1) },
+    ],
+    axes: [xAxis(sU), axis({ values: (u, vals) => vals.map((v) => v.toFixed(0) + ' ' + yU) })],
+  }, [[], [], [], []], $('ch-axis'));
+}
+
+// the x ranges of the blocks out of tolerance, shaded over the whole height of the surface plot
+function drawBlocks(u) {
+  const bad = (hy.blocks && hy.blocks.blocks || []).filter((b) => b.cut && !b.within_tolerance);
+  const { left, top, width, height } = u.bbox;
+  const ctx = u.ctx;
+  ctx.save();
+  ctx.fillStyle = BLOCK_SHADE;
+  ctx.font = `${11 * devicePixelRatio}px system-ui, sans-serif`;
+  for (const b of bad) {
+    const x0 = Math.max(left, u.valToPos(b.x_from_mm, 'x', true));
+    const x1 = Math.min(left + width, u.valToPos(b.x_to_mm, 'x', true));
+    if (x1 <= x0) continue;
+    ctx.fillRect(x0, top, x1 - x0, height);
+    ctx.fillStyle = C('--bad');
+    ctx.fillText('N' + b.number, x0 + 3 * devicePixelRatio, top + 12 * devicePixelRatio);
+    ctx.fillStyle = BLOCK_SHADE;
+  }
+  ctx.restore();
+}
+
+function makeSurfaceChart() {
+  const mm = 'mm', yU = unitOf('deviation_um') || 'µm';
+  return new uPlot({
+    width: 600, height: 170,
+    scales: { x: { time: false } },
+    cursor: { drag: { x: false, y: false } },
+    series: [
+      { label: 'x', value: (u, v) => (v == null ? '—' : v.toFixed(2) + ' ' + mm) },
+      { label: 'produced', stroke: C('--force'), width: 1.5, value: unitVal(yU, 1) },
+      { label: 'planned', stroke: C('--ref'), width: 1.5, dash: [7, 4], value: unitVal(yU, 1) },
+      { label: '+tolerance', stroke: 'rgba(86, 211, 100, 0.75)', width: 1, value: unitVal(yU, 1) },
+      { label: '−tolerance', stroke: 'rgba(86, 211, 100, 0.75)', width: 1, value: unitVal(yU, 1) },
+    ],
+    bands: [{ series: [3, 4], fill: TOL_BAND }],
+    axes: [xAxis(mm), axis({ values: (u, vals) => vals.map((v) => v.toFixed(0) + ' ' + yU) })],
+    hooks: { drawClear: [drawBlocks] },
+  }, [[], [], [], [], []], $('ch-surface'));
+}
+
+function sizeHybrid() {
+  for (const u of [hy.axisChart, hy.surfaceChart]) {
+    const w = Math.max(200, Math.floor(u.root.parentElement.clientWidth));
+    if (u.width !== w) u.setSize({ width: w, height: u.height });
+  }
+}
+
+function drawAxis() {
+  if (mf.frozen || !hy.axisChart) return;
+  const b = mf.buffers;
+  const xr = xRange();
+  if (!xr) return;
+  const i0 = lowerBound(b.t, xr.min);
+  const stride = Math.max(1, Math.ceil((b.t.length - i0) / MAX_POINTS));
+  hy.axisChart.setData(slice([b.t, b.slide, b.axis, b.radial], i0, stride), false);
+  hy.axisChart.setScale('x', xr);
+}
+
+function drawSurface() {
+  const s = hy.surface;
+  if (!s || !hy.surfaceChart) return;
+  const tol = s.tolerance_um;
+  const hi = s.planned_um.map((p) => p + tol), lo = s.planned_um.map((p) => p - tol);
+  hy.surfaceChart.setData([s.x_mm, s.surface_um, s.planned_um, hi, lo]);
+}
+
+function renderBlocks() {
+  const r = hy.blocks;
+  const btn = $('btn-repeat');
+  if (!r) return;
+  const bad = r.out_of_tolerance;
+  btn.disabled = r.repeating || !bad.length;
+  $('nc-status').textContent = r.repeating
+    ? `repeat pass running: blocks ${r.repeat_blocks.join(', ') || '(returning)'}`
+    : bad.length ? `out of tolerance (±${r.tolerance_um} µm): ${r.blocks.filter((b) => bad.includes(b.number))
+      .map((b) => `N${b.number} ${b.max_overcut_um > r.tolerance_um ? 'overcut' : 'stock'}`).join(', ')}`
+      : `${r.blocks.filter((b) => b.cut).length} of ${r.blocks.length} blocks cut, all within ±${r.tolerance_um} µm`;
+}
+
+/** Fetch the block records and the surface now (and redraw them). */
+export async function pollNc() {
+  try {
+    const [blocks, surface] = await Promise.all([api('GET', '/api/nc/blocks'), api('GET', '/api/nc/surface?max_points=2000')]);
+    hy.blocks = blocks;
+    hy.surface = surface;
+    renderBlocks();
+    drawSurface();
+  } catch (e) { /* the next poll tries again; the link's own status says when the server is away */ }
+}
+
+function syncCoordination(st) {
+  const c = st && st.coordination;
+  if (!c) return;
+  const sel = $('in-coordination');
+  if (document.activeElement !== sel && !sel.dataset.dirty) sel.value = c.mode;
+  const rc = $('in-recentre');
+  if (document.activeElement !== rc && !rc.dataset.dirty) rc.value = c.recentre_rad_s;
+  $('coordination-now').textContent = `now ${c.mode}, re-centring ${c.recentre_rad_s} rad/s, allowance ${c.allowance_um} µm` +
+    (Number.isFinite(st.axis_um) ? ` · Y ${st.axis_um.toFixed(1)} µm` : '') +
+    (st.allowance_limited ? ' · the allowance limits the force' : '');
+  // a new machine time: the block records may have changed (throttled to NC_POLL_MS of wall time)
+  if (st.t_s !== hy.polledAt && !(hy.lastPoll > performance.now() - NC_POLL_MS)) {
+    hy.polledAt = st.t_s;
+    hy.lastPoll = performance.now();
+    pollNc();
+  }
+}
+
+function wireHybrid() {
+  const form = $('f-coordination');
+  for (const el of [$('in-coordination'), $('in-recentre')]) el.addEventListener('input', () => { el.dataset.dirty = '1'; });
+  form.addEventListener('submit', async (ev) => {
+    ev.preventDefault();
+    const out = $('err-coordination');
+    const body = { mode: $('in-coordination').value };
+    const raw = $('in-recentre').value.trim();
+    if (raw !== '') body.recentre_rad_s = Number(raw);
+    try {
+      const st = await api('PATCH', '/api/coordination', body);
+      delete $('in-coordination').dataset.dirty;
+      delete $('in-recentre').dataset.dirty;
+      showResult(out, null, `coordination ${st.coordination.mode}, re-centring ${st.coordination.recentre_rad_s} rad/s`);
+    } catch (e) { showResult(out, e); }
+  });
+  $('btn-repeat').addEventListener('click', async () => {
+    const out = $('err-repeat');
+    try {
+      const st = await api('POST', '/api/nc/repeat', { blocks: 'out_of_tolerance' });
+      showResult(out, null, `repeating blocks ${st.repeat_blocks.join(', ')}`);
+      hy.lastPoll = 0;
+      pollNc();
+    } catch (e) { showResult(out, e); }
+  });
+}
+
+/** The hybrid-axis panel: its two charts, its controls, its redraw and its polling. */
+export function makeHybrid() {
+  hy.axisChart = makeAxisChart();
+  hy.surfaceChart = makeSurfaceChart();
+  sizeHybrid();
+  new ResizeObserver(sizeHybrid).observe($('hybrid-panel'));
+  wireHybrid();
+  onState(syncCoordination);
+  setInterval(drawAxis, REDRAW_MS);
+  if (location.hash === '#hybrid-panel') requestAnimationFrame(() => $('hybrid-panel').scrollIntoView());
+}
