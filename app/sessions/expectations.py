@@ -4,6 +4,7 @@ kinds of check over a time window, and :func:`evaluate`."""
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -158,6 +159,27 @@ def _x_no_alarms(s: Samples, e: Expectation, w: np.ndarray) -> tuple[bool, float
     return not hits, len(hits), f"{len(hits)} alarms{first}, expected none"
 
 
+_BLOCK = re.compile(r"block (\d+):")  # how nc_repeat_result and nc_deviation name a block
+
+
+def _x_no_block_out_of_tolerance(s: Samples, e: Expectation, w: np.ndarray) -> tuple[bool, Any, str]:
+    """The NC blocks out of tolerance: after the last repeat pass that ended in the window (its
+    ``nc_repeat_result`` event lists the blocks still out and why), or, without one, every block the
+    deviation trigger (``nc_deviation``) named in the window."""
+    hi = math.inf if e.to_s is None else e.to_s
+    inside = [(t, k, d) for t, k, d in s.events if e.from_s - 1e-9 <= t <= hi + 1e-9]
+    results = [(t, d) for t, k, d in inside if k == "nc_repeat_result"]
+    if results:
+        t, detail = results[-1]
+        bad = sorted({int(n) for n in _BLOCK.findall(detail)})
+        what = f"after the repeat pass ending at t = {t:.4f} s"
+    else:
+        bad = sorted({int(n) for _, k, d in inside if k == "nc_deviation" for n in _BLOCK.findall(d)})
+        what = "no repeat pass in the window; the deviation trigger"
+    named = ", ".join(map(str, bad)) if bad else "none"
+    return not bad, bad, f"{what}: blocks out of tolerance {named}, expected none"
+
+
 Check = Callable[[Samples, Expectation, np.ndarray], tuple[bool, Any, str]]
 # kind -> (check, required parameters with their types)
 EXPECTATIONS: dict[str, tuple[Check, dict[str, type]]] = {
@@ -170,6 +192,7 @@ EXPECTATIONS: dict[str, tuple[Check, dict[str, type]]] = {
     "saturated_fraction_below": (_x_saturated_fraction_below, {"value": float}),
     "reachable_is": (_x_reachable_is, {"value": bool}),
     "no_alarms": (_x_no_alarms, {}),
+    "no_block_out_of_tolerance": (_x_no_block_out_of_tolerance, {}),
 }
 
 

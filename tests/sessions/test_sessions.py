@@ -198,7 +198,7 @@ def test_bad_flag_exit_2_names_flag(capsys):
     assert "--seed" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("name", ["paper-fig7", "paper-fig8", "compare-controllers"])
+@pytest.mark.parametrize("name", ["paper-fig7", "paper-fig8", "compare-controllers", "recontour"])
 def test_shipped_sessions_pass_at_their_own_seed(name):
     # what `millforce session NAME` runs for a new user: every expectation of the examples must hold
     from app.sessions.format import resolve_session_path
@@ -211,8 +211,33 @@ def test_shipped_sessions_pass_at_their_own_seed(name):
 def test_shipped_sessions_parse():
     from app.sessions.format import resolve_session_path
 
-    for name in ("paper-fig7", "paper-fig8", "compare-controllers"):
+    for name in ("paper-fig7", "paper-fig8", "compare-controllers", "recontour"):
         s = load_session(resolve_session_path(name))
         assert s.expectations and s.scenario().name == load_scenario(s.scenario_name).name
     s = load_session(resolve_session_path("compare-controllers"))
     assert s.controllers == ("paper", "robust", "fixed", "off")
+
+
+def test_no_block_out_of_tolerance_judges_the_block_records(tmp_path):
+    """On `recontour` (headless): the first pass leaves blocks out of tolerance, which the expectation
+    names (the blocks of the simulator's own records); after the repeat pass none are."""
+    from controller import Simulator
+
+    path = write(tmp_path, textwrap.dedent("""
+        name = "recontour-check"
+        scenario = "recontour"
+        controller = "robust"
+        [[expect]]
+        kind = "no_block_out_of_tolerance"
+        to_s = 1.2
+        [[expect]]
+        kind = "no_block_out_of_tolerance"
+        from_s = 1.25
+    """))
+    rep = run_session(load_session(path), record=False)
+    first, after = rep.outcomes
+    sim = Simulator(load_scenario("recontour"), mode="robust", seed=0)
+    for _ in range(round(1.2 / sim.ts_s)):
+        sim.step()
+    assert not first.passed and first.measured == sorted(sim.out_of_tolerance()) and first.measured
+    assert after.passed and after.measured == [] and "after the repeat pass" in after.message
