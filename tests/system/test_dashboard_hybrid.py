@@ -1,0 +1,116 @@
+"""The dashboard's hybrid-axis panel in a real browser (Playwright on /usr/bin/chromium) against a real
+server on loopback: the slide + axis chart and the surface plot carry what the API serves, the
+coordination selector changes the live coordination (and shows the server's refusal of a bad value,
+changing nothing), the repeat button starts the repeat pass of the blocks out of tolerance. `recontour`
+without its scheduled repeat, stepped to the end of the first pass before the page opens.
+Skipped only when /usr/bin/chromium is missing and MILLFORCE_REQUIRE_BROWSER is unset (set, it fails)."""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+import tomllib
+import urllib.request
+from collections.abc import Callable
+from importlib import resources
+from typing import Any
+
+import pytest
+
+CHROMIUM = "/usr/bin/chromium"
+ARGS = ["--headless", "--no-sandbox", "--disable-background-networking", "--disable-component-update",
+        "--disable-sync", "--no-first-run", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
+
+if not os.path.exists(CHROMIUM):
+    _reason = f"{CHROMIUM} not installed (apt-get install chromium): the dashboard tests need a browser"
+    if os.environ.get("MILLFORCE_REQUIRE_BROWSER"):
+        raise RuntimeError(_reason + " and MILLFORCE_REQUIRE_BROWSER is set")
+    pytest.skip(_reason, allow_module_level=True)
+
+from playwright.sync_api import sync_playwright  # noqa: E402
+
+from app.api.server import Server  # noqa: E402
+from app.live.loop import LiveLoop  # noqa: E402
+from app.main import create_app  # noqa: E402
+from controller import scenario_from_dict  # noqa: E402
+
+
+def get(url: str) -> Any:
+    with urllib.request.urlopen(url, timeout=10) as r:
+        return json.loads(r.read())
+
+
+def wait_for(pred: Callable[[], Any], timeout: float, what: str) -> Any:
+    deadline = time.monotonic() + timeout
+    last: Any = None
+    while time.monotonic() < deadline:
+        last = pred()
+        if last:
+            return last
+        time.sleep(0.1)
+    raise AssertionError(f"timed out after {timeout} s waiting for {what} (last: {last!r})")
+
+
+def test_hybrid_panel_charts_and_controls() -> None:
+    raw = tomllib.loads((resources.files("controller") / "scenarios" / "recontour.toml").read_text("utf-8"))
+    del raw["schedule"]  # the repeat is the button's to start
+    loop = LiveLoop(scenario_from_dict(raw, name="recontour"), running=False, ring_capacity=20_000)
+    loop.start()
+    loop.run("step", 6250)  # 1.25 s: the first pass is through block 60
+    server = Server(create_app(loop, runs=False, scene=False), "127.0.0.1", 0).start()
+    url = server.url
+    errors: list[str] = []
+    try:
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+            try:
+                page = browser.new_page(viewport={"width": 1280, "height": 800})
+                page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+                page.on("pageerror", lambda e: errors.append(f"uncaught: {e}"))
+                page.goto(url + "/?scene=off", timeout=60_000)
+                js = page.evaluate
+                # the surface plot holds exactly what the API serves; the blocks to repeat are named
+                wait_for(lambda: js("() => window.millforce.hybrid?.surfaceChart?.data[0].length ?? 0"), 60,
+                         "the surface plot")  # fmt: skip
+                surf = get(url + "/api/nc/surface?max_points=2000")
+                plotted = js("() => window.millforce.hybrid.surfaceChart.data")
+                assert plotted[0] == surf["x_mm"] and plotted[1] == surf["surface_um"]
+                assert plotted[2] == surf["planned_um"]
+                assert plotted[3] == [v + surf["tolerance_um"] for v in surf["planned_um"]]
+                bad = get(url + "/api/nc/blocks")["out_of_tolerance"]
+                assert {40, 50} <= set(bad)
+                status = page.locator("#nc-status").inner_text()
+                assert all(f"N{n}" in status for n in bad), status
+                # the slide + axis chart: the slide and Y axis channels of the telemetry
+                chart = "window.millforce.hybrid.axisChart.data"
+                n = wait_for(lambda: js(f"() => {chart}[0].length"), 30, "axis chart")
+                axis_last = js(f"() => {chart}[2][{chart}[2].length - 1]")
+                assert n > 100 and axis_last == pytest.approx(loop.state()["axis_um"], abs=1e-9)
+                # the coordination selector: a bad re-centring bandwidth is refused and changes nothing
+                before = loop.state()["coordination"]
+                page.fill("#in-recentre", "99")
+                page.click("#f-coordination button[type=submit]")
+                err = wait_for(lambda: page.locator("#err-coordination").inner_text(), 20, "the refusal")
+                assert "recentre_rad_s" in err and "[0.01, 40]" in err, err
+                assert loop.state()["coordination"] == before
+                page.select_option("#in-coordination", "hybrid+feed")
+                page.fill("#in-recentre", "6")
+                page.click("#f-coordination button[type=submit]")
+                wait_for(lambda: loop.state()["coordination"]["mode"] == "hybrid+feed", 20, "the mode change")
+                assert loop.state()["coordination"]["recentre_rad_s"] == 6.0
+                # the repeat button starts the repeat pass of the blocks out of tolerance
+                assert page.locator("#btn-repeat").is_enabled()
+                page.click("#btn-repeat")
+                wait_for(lambda: loop.state()["repeating"], 20, "the repeat pass")
+                assert loop.state()["repeat_blocks"] == bad
+                loop.run("step", 5000)
+                wait_for(lambda: "all within" in page.locator("#nc-status").inner_text(), 30, "all within")
+                assert page.locator("#btn-repeat").is_disabled()
+            finally:
+                browser.close()
+    finally:
+        server.stop(2.0)
+        loop.stop(2.0)
+    # the one refusal asked for above is the browser's only complaint
+    assert [e for e in errors if "status of 422" not in e] == [] and len(errors) == 1, errors
