@@ -140,6 +140,32 @@ def slide_figure(runs: Sequence[RecordedRun]) -> Figure:
     return fig
 
 
+def axis_figure(runs: Sequence[RecordedRun]) -> Figure:
+    """The hybrid axis per run (µm over s, + towards the material): slide, Y axis offset, the tool's
+    radial position (axis + slide), the plan, and the produced surface − plan at the tool."""
+    fig, axes = _grid(len(runs), 1, "Hybrid axis: slide, Y axis and the tool; deviation from the plan")
+    for ax, run in zip(axes[0], runs, strict=True):
+        d = run.data
+        if "axis_um" not in d:  # recorded before the runs carried the axis
+            ax.text(0.5, 0.5, "no axis channels in this run", ha="center", va="center",
+                    transform=ax.transAxes, color="0.4", gid="no_axis")  # fmt: skip
+            _column(ax, run)
+            continue
+        k = _stride(len(run))
+        t = d["t_s"][::k]
+        ax.plot(t, d["slide_um"][::k], color="tab:purple", lw=0.8, label="slide y", gid="slide")
+        ax.plot(t, d["axis_um"][::k], color="tab:olive", lw=1.0, label="Y axis", gid="axis")
+        ax.plot(t, d["radial_um"][::k], color="tab:blue", lw=0.8, ls="--", label="tool (axis + slide)",
+                gid="radial")  # fmt: skip
+        ax.plot(t, d["planned_um"][::k], color="k", lw=0.8, ls=":", label="planned", gid="planned")
+        ax.plot(t, d["deviation_um"][::k], color="tab:red", lw=0.7, label="produced − planned",
+                gid="deviation")  # fmt: skip
+        _column(ax, run)
+    axes[0][0].set_ylabel("radial position (µm)")
+    axes[0][0].legend(fontsize=7, loc="lower right")
+    return fig
+
+
 def _no_estimator(ax: Any, run: RecordedRun) -> None:
     ax.text(0.5, 0.5, f"no estimator\n(mode {run.config.get('controller')})", ha="center", va="center",
             transform=ax.transAxes, color="0.4", gid="no_estimator")  # fmt: skip
@@ -184,7 +210,7 @@ def trace_p_figure(runs: Sequence[RecordedRun]) -> Figure:
     return fig
 
 
-FIGURES = {"force": force_figure, "slide": slide_figure, "estimates": estimates_figure,
+FIGURES = {"force": force_figure, "slide": slide_figure, "axis": axis_figure, "estimates": estimates_figure,
            "trace_p": trace_p_figure}  # fmt: skip
 
 

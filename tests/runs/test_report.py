@@ -10,7 +10,16 @@ import numpy as np
 import pytest
 
 from app.cli.main import main
-from app.runs.report import DPI, estimates_figure, force_figure, load_runs, slide_figure, trace_p_figure
+from app.runs.report import (
+    DPI,
+    _stride,
+    axis_figure,
+    estimates_figure,
+    force_figure,
+    load_runs,
+    slide_figure,
+    trace_p_figure,
+)
 from app.runs.store import RunStore
 from app.runs.writer import record_result
 from controller import simulate
@@ -64,6 +73,11 @@ def test_slide_estimates_trace_figures(runs):
     assert np.array_equal(a1, results[0].theta_a1, equal_nan=True)
     assert by_gid(fig.axes[1], "no_estimator")  # the off run has no estimator
     plt.close(fig)
+    fig = axis_figure(rr)  # the hybrid axis: the recorded channels as they are
+    for gid, name in (("axis", "axis_um"), ("radial", "radial_um"), ("deviation", "deviation_um")):
+        line = by_gid(fig.axes[0], gid)[0]
+        assert np.array_equal(line.get_ydata(), results[0].data[name][:: _stride(len(results[0].data[name]))])
+    plt.close(fig)
     fig = trace_p_figure(rr)
     assert fig.axes[0].get_yscale() == "log" and by_gid(fig.axes[0], "trace_p")
     assert by_gid(fig.axes[1], "no_estimator")
@@ -74,7 +88,7 @@ def test_report_cli_writes_pngs_and_table(runs, tmp_path, capsys):
     root, ids, results = runs
     out = tmp_path / "rep"
     assert main(["report", *ids, "--out", str(out), "--runs-dir", str(root)]) == 0
-    for name in ("force", "slide", "estimates", "trace_p"):
+    for name in ("force", "slide", "axis", "estimates", "trace_p"):
         img = mpimg.imread(out / f"{name}.png")
         w = img.shape[1]
         assert w == round(2 * 4.2 * DPI)  # two columns
