@@ -268,3 +268,36 @@ def test_port_is_read_back_when_busy() -> None:
 def test_needs_a_state_fn(server: viser.ViserServer) -> None:
     with pytest.raises(ValueError, match="state_fn"):
         viser_scene.SlideScene(server)
+
+
+def test_the_y_carriage_carries_the_guide_and_the_surface_is_drawn(server: viser.ViserServer) -> None:
+    """A real hybrid run: the carriage, the magnets and the slide move by the axis offset (scaled like the
+    slide), the slide by axis + slide; the produced surface and the plan are drawn on the part where the
+    simulator's surface memory says."""
+    sim = Simulator(load_scenario("hybrid-fig8"))
+    for _ in range(2500):  # 0.5 s: the axis has taken over most of the slide's offset
+        sim.step()
+    snap = sim.snapshot()
+    assert snap["axis_um"] > 100.0
+    prof = sim.surface_profile()
+    surf_um = [None if v != v else v for v in prof["surface_um"].tolist()]
+    surface = {"x_mm": prof["x_mm"].tolist(), "surface_um": surf_um,
+               "planned_um": prof["planned_um"].tolist()}
+    sc = viser_scene.SlideScene(server, lambda: snap, surface_fn=lambda: surface)
+    sc.update_once()
+    h = sc.handles
+    ax = snap["axis_um"] * 1e-6 * K
+    assert y_of(h["carriage"]) == pytest.approx(ax)
+    assert y_of(h["slide"]) == pytest.approx((snap["axis_um"] + snap["slide_um"]) * 1e-6 * K)
+    centred = view.SLIDE_HALF_WIDTH_M + 700e-6 * K + view.MAGNET_SIZE_M[1] / 2  # the magnets at axis 0
+    assert y_of(h["magnet/Y+1"]) == pytest.approx(ax + centred)
+    travel_m = snap["travel_um"] * 1e-6 * K
+    assert y_of(h["envelope/-y"]) == pytest.approx(ax - view.SLIDE_HALF_WIDTH_M - travel_m)
+    assert h["label/axis"].text.startswith(f"Y axis {snap['axis_um']:+.1f} µm")
+    # the surface line: one segment per pair of neighbouring cut bins, at r_tool + surface (exaggerated)
+    segs = h["surface"].points
+    cut = [(x, s) for x, s in zip(surface["x_mm"], surface["surface_um"], strict=True) if s is not None]
+    assert len(segs) == len(cut) - 1
+    assert float(segs[-1, 1, 1]) == pytest.approx(view.TOOL_RADIUS_M + cut[-1][1] * 1e-6 * K, rel=1e-5)
+    assert float(segs[0, 0, 0]) == pytest.approx(cut[0][0] * view.PATH_SCALE_M_PER_MM, rel=1e-5)
+    assert len(h["planned"].points) == len(surface["x_mm"]) - 1
