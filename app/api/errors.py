@@ -171,19 +171,19 @@ def install(app: FastAPI) -> None:
                 it["message"] = f"unknown field; allowed: {', '.join(known)}"
         return JSONText({"detail": items}, status_code=422)
 
-    @app.exception_handler(TuningError)
-    async def _tuning(request: Request, exc: TuningError) -> JSONText:
-        return JSONText(error_body(exc.field, _allowed_message(exc.allowed), type_="tuning_error",
-                                   allowed=exc.allowed, value=exc.value), status_code=422)  # fmt: skip
+    async def _out_of_range(request: Request, exc: Exception) -> JSONText:
+        # TuningError and CoordinationError both name the field, the value and what is allowed
+        kind = "coordination_error" if isinstance(exc, CoordinationError) else "tuning_error"
+        field, allowed, value = exc.field, exc.allowed, exc.value  # type: ignore[attr-defined]
+        body = error_body(field, _allowed_message(allowed), type_=kind, allowed=allowed, value=value)
+        return JSONText(body, status_code=422)
+
+    app.add_exception_handler(TuningError, _out_of_range)
+    app.add_exception_handler(CoordinationError, _out_of_range)
 
     @app.exception_handler(ScenarioError)
     async def _scenario(request: Request, exc: ScenarioError) -> JSONText:
         return JSONText(error_body("scenario", str(exc), type_="scenario_error"), status_code=422)
-
-    @app.exception_handler(CoordinationError)
-    async def _coordination(request: Request, exc: CoordinationError) -> JSONText:
-        return JSONText(error_body(exc.field, _allowed_message(exc.allowed), type_="coordination_error",
-                                   allowed=exc.allowed, value=exc.value), status_code=422)  # fmt: skip
 
     @app.exception_handler(NcError)
     async def _nc(request: Request, exc: NcError) -> JSONText:
