@@ -16,7 +16,9 @@ const NC_POLL_MS = 1000;           // surface and block records, while the machi
 const BLOCK_SHADE = 'rgba(255, 123, 114, 0.16)';
 const TOL_BAND = 'rgba(86, 211, 100, 0.12)';
 
-const hy = mf.hybrid = { axisChart: null, surfaceChart: null, blocks: null, surface: null, polledAt: null };
+// visible: the panel is on screen (off screen it neither redraws nor polls: the page's other charts keep
+// the main thread)
+const hy = mf.hybrid = { axisChart: null, surfaceChart: null, blocks: null, surface: null, polledAt: null, visible: false };
 
 function makeAxisChart() {
   const sU = unitOf('t_s') || 's', yU = unitOf('axis_um') || 'µm';
@@ -81,7 +83,7 @@ function sizeHybrid() {
 }
 
 function drawAxis() {
-  if (mf.frozen || !hy.axisChart) return;
+  if (mf.frozen || !hy.axisChart || !hy.visible) return;
   const b = mf.buffers;
   const xr = xRange();
   if (!xr) return;
@@ -134,7 +136,7 @@ function syncCoordination(st) {
     (Number.isFinite(st.axis_um) ? ` · Y ${st.axis_um.toFixed(1)} µm` : '') +
     (st.allowance_limited ? ' · the allowance limits the force' : '');
   // a new machine time: the block records may have changed (throttled to NC_POLL_MS of wall time)
-  if (st.t_s !== hy.polledAt && !(hy.lastPoll > performance.now() - NC_POLL_MS)) {
+  if (hy.visible && st.t_s !== hy.polledAt && !(hy.lastPoll > performance.now() - NC_POLL_MS)) {
     hy.polledAt = st.t_s;
     hy.lastPoll = performance.now();
     pollNc();
@@ -174,6 +176,10 @@ export function makeHybrid() {
   hy.surfaceChart = makeSurfaceChart();
   sizeHybrid();
   new ResizeObserver(sizeHybrid).observe($('hybrid-panel'));
+  new IntersectionObserver((entries) => {
+    hy.visible = entries.some((e) => e.isIntersecting);
+    if (hy.visible) { drawAxis(); hy.lastPoll = 0; hy.polledAt = null; if (mf.state) syncCoordination(mf.state); }
+  }).observe($('hybrid-panel'));
   wireHybrid();
   onState(syncCoordination);
   setInterval(drawAxis, REDRAW_MS);

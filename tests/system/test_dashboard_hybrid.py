@@ -70,6 +70,7 @@ def test_hybrid_panel_charts_and_controls() -> None:
                 page.on("pageerror", lambda e: errors.append(f"uncaught: {e}"))
                 page.goto(url + "/?scene=off", timeout=60_000)
                 js = page.evaluate
+                page.locator("#hybrid-panel").scroll_into_view_if_needed()  # off screen it does not poll
                 # the surface plot holds exactly what the API serves; the blocks to repeat are named
                 wait_for(lambda: js("() => window.millforce.hybrid?.surfaceChart?.data[0].length ?? 0"), 60,
                          "the surface plot")  # fmt: skip
