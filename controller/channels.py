@@ -65,6 +65,14 @@ CHANNELS: Final = (
     Channel("model_gain_wn_n_per_um", "N/µm", "float", "model gain |G| at ωn (every 50 ms, held)"),
     Channel("true_gain_wn_n_per_um", "N/µm", "float", "linearised plant gain |G| at ωn (every 50 ms, held)"),
     Channel("rejections", "", "int", "estimates the guard rejected since the controller started"),
+    # the hybrid axis (radial, + towards the material, 0 on the nominal path)
+    Channel("axis_um", "µm", "float", "Y axis offset"),
+    Channel("axis_command_um", "µm", "float", "Y axis offset command"),
+    Channel("radial_um", "µm", "float", "radial tool position (axis + slide)"),
+    Channel("radial_command_um", "µm", "float", "radial position command of the force controller"),
+    Channel("planned_um", "µm", "float", "planned radial position of the NC block"),
+    Channel("deviation_um", "µm", "float", "produced surface − planned at the tool"),
+    Channel("feed_override", "", "float", "feed override (fraction)"),
 )
 
 FIELDS: Final = tuple(c.name for c in CHANNELS)

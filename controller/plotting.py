@@ -24,9 +24,9 @@ from typing import Any
 
 import numpy as np
 
-PANELS = ("force", "slide", "theta_a", "theta_b", "trace_p")
-Y_LABELS = {"force": "force (N)", "slide": "slide (µm)", "theta_a": "a1, a2", "theta_b": "b0, b1 (N/µm)",
-            "trace_p": "trace P"}  # fmt: skip
+PANELS = ("force", "slide", "axis", "theta_a", "theta_b", "trace_p")
+Y_LABELS = {"force": "force (N)", "slide": "slide (µm)", "axis": "radial position (µm)", "theta_a": "a1, a2",
+            "theta_b": "b0, b1 (N/µm)", "trace_p": "trace P"}  # fmt: skip
 MAX_POINTS = 20_000  # per line: plenty for a PNG, keeps a 60 s live run (300 k samples) fast
 
 Band = tuple[np.ndarray, np.ndarray, np.ndarray]  # (t_s, min_n, max_n)
@@ -76,6 +76,18 @@ def draw(axes: Sequence[Any], data: Mapping[str, np.ndarray], panels: Sequence[s
             ax.plot(t, data["slide_um"][::k], color="tab:purple", lw=0.8, label="position y", gid="slide")
             for sgn in (1, -1):
                 ax.axhline(sgn * travel_um, color="tab:red", ls=":", lw=1.0, gid="travel")
+        elif panel == "axis":  # the hybrid axis, + towards the material
+            if "axis_um" in data:
+                ax.plot(t, data["slide_um"][::k], color="tab:purple", lw=0.8, label="slide y", gid="slide")
+                ax.plot(t, data["axis_um"][::k], color="tab:olive", lw=1.0, label="Y axis", gid="axis")
+                ax.plot(t, data["radial_um"][::k], color="tab:blue", lw=0.8, ls="--",
+                        label="tool (axis + slide)", gid="radial")  # fmt: skip
+                ax.plot(t, data["planned_um"][::k], color="k", lw=0.8, ls=":", label="planned", gid="planned")
+                ax.plot(t, data["deviation_um"][::k], color="tab:red", lw=0.7, label="produced − planned",
+                        gid="deviation")  # fmt: skip
+            else:  # recorded before the runs carried the axis
+                ax.text(0.5, 0.5, "no axis channels in this run", ha="center", va="center",
+                        transform=ax.transAxes, color="0.4", gid="no_axis")  # fmt: skip
         elif panel in ("theta_a", "theta_b"):
             names = ("theta_a1", "theta_a2") if panel == "theta_a" else ("theta_b0", "theta_b1")
             if "theta_a1" in data and np.any(np.isfinite(data["theta_a1"])):
@@ -100,7 +112,7 @@ def label_column(axes: Sequence[Any], panels: Sequence[str], title: str, *, firs
     if first:
         for ax, panel in zip(axes, panels, strict=True):
             ax.set_ylabel(Y_LABELS[panel])
-            if panel in ("force", "slide"):
+            if panel in ("force", "slide", "axis"):
                 ax.legend(fontsize=7, loc="lower right")
 
 

@@ -59,6 +59,14 @@ def fill(sim: Simulator, out: list[float], at: int) -> None:
     out[at + 18] = m.k_scale
     out[at + 19] = m.fz_mm
     out[at + 20], out[at + 21] = sim.held_gains_at_wn()
+    out[at + 23] = m.axis.position_um
+    out[at + 24] = m.axis.command_um
+    out[at + 25] = m.radial_um
+    out[at + 26] = sim.radial_command_um
+    mon = sim.monitor
+    out[at + 27] = mon.planned_um
+    out[at + 28] = mon.deviation_um
+    out[at + 29] = sim.feed_override
 
 
 def record(sim: Simulator, n: int) -> dict[str, list[float]]:

@@ -27,6 +27,8 @@ from app.api.deps import JSONText
 from app.api.schemas import FIELD_RANGES, INTEGER_FIELDS
 from app.live.loop import LoopConflictError, LoopUnavailableError
 from controller import ScenarioError, TuningError
+from controller.nc import NcError
+from controller.params import CoordinationError
 from controller.simulator import AlarmError
 
 log = logging.getLogger("millforce.api")
@@ -187,8 +189,7 @@ def _long_number_errors(body: bytes, model: type[BaseModel] | None) -> list[dict
     return items
 
 
-def _tuning_message(exc: TuningError) -> str:
-    allowed = exc.allowed
+def _allowed_message(allowed: str) -> str:
     if allowed.startswith("["):
         return f"must lie in {allowed}"
     if allowed.startswith("unknown"):
@@ -230,10 +231,15 @@ def install(app: FastAPI) -> None:
                 it["message"] = f"unknown field; allowed: {', '.join(known)}"
         return JSONText({"detail": items}, status_code=422)
 
-    @app.exception_handler(TuningError)
-    async def _tuning(request: Request, exc: TuningError) -> JSONText:
-        return JSONText(error_body(exc.field, _tuning_message(exc), type_="tuning_error",
-                                   allowed=exc.allowed, value=exc.value), status_code=422)  # fmt: skip
+    async def _out_of_range(request: Request, exc: Exception) -> JSONText:
+        # TuningError and CoordinationError both name the field, the value and what is allowed
+        kind = "coordination_error" if isinstance(exc, CoordinationError) else "tuning_error"
+        field, allowed, value = exc.field, exc.allowed, exc.value  # type: ignore[attr-defined]
+        body = error_body(field, _allowed_message(allowed), type_=kind, allowed=allowed, value=value)
+        return JSONText(body, status_code=422)
+
+    app.add_exception_handler(TuningError, _out_of_range)
+    app.add_exception_handler(CoordinationError, _out_of_range)
 
     @app.exception_handler(AlarmError)
     async def _alarm(request: Request, exc: AlarmError) -> JSONText:
@@ -242,6 +248,14 @@ def install(app: FastAPI) -> None:
     @app.exception_handler(ScenarioError)
     async def _scenario(request: Request, exc: ScenarioError) -> JSONText:
         return JSONText(error_body("scenario", str(exc), type_="scenario_error"), status_code=422)
+
+    @app.exception_handler(NcError)
+    async def _nc(request: Request, exc: NcError) -> JSONText:
+        # a repeat while one runs does not fit the state (409); anything else is bad input (422)
+        running = exc.field == "repeat" and "running" in str(exc)
+        message = str(exc).removeprefix(f"{exc.field}: ")
+        return JSONText(error_body(exc.field, message, type_="conflict" if running else "nc_error"),
+                        status_code=409 if running else 422)  # fmt: skip
 
     @app.exception_handler(LoopConflictError)
     async def _conflict(request: Request, exc: LoopConflictError) -> JSONText:

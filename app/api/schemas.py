@@ -8,12 +8,22 @@ import dataclasses
 from enum import StrEnum
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, create_model, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    ValidatorFunctionWrapHandler,
+    create_model,
+    field_validator,
+    model_validator,
+)
 
 from app.live.loop import ACTIONS, MAX_STEP, RUN_STATES, SPEED_RANGE
 from app.live.ring import RING_CHANNELS
 from app.runs.store import INDEX_METRICS, KINDS
 from controller import MODES, Tuning
+from controller.params import COORDINATION_MODES, COORDINATION_RANGES
 from controller.teach import FACTOR_RANGE, REVOLUTIONS_RANGE
 from controller.tuning import RANGES, THETA_BOUND, field_names
 
@@ -36,6 +46,7 @@ FIELD_RANGES: dict[str, tuple[float, float]] = {
     "theta0": (-THETA_BOUND, THETA_BOUND),  # each element
     "seed": SEED_RANGE,
     "lag_ms": LAG_MS_RANGE,
+    **COORDINATION_RANGES,
 }
 INTEGER_FIELDS = frozenset({"steps", "since", "every", "limit", "seed"})
 
@@ -150,6 +161,61 @@ class SpeedIn(Strict):
     factor: Annotated[float, Field(ge=SPEED_RANGE[0], le=SPEED_RANGE[1], strict=True)] | None = Field(
         description="real-time factor, or null for as fast as possible"
     )
+
+
+CoordinationMode = StrEnum("CoordinationMode", {m: m for m in COORDINATION_MODES})  # type: ignore[misc]
+_COORDINATION_DESCRIPTIONS = {
+    "recentre_rad_s": "bandwidth of the axis's re-centring law: Y velocity = recentre_rad_s · slide (rad/s)",
+    "allowance_um": "how far beyond the planned contour the tool may go (µm)",
+    "tolerance_um": "|produced − planned| above this puts an NC block out of tolerance (µm)",
+    "feed_min": "lowest feed override (fraction of the programmed feed)",
+    "feed_max": "highest feed override (fraction of the programmed feed)",
+    "feed_rate_1_s": "rate of change of the feed override (fraction per s)",
+}
+
+
+def _coordination_field(name: str) -> tuple[Any, Any]:
+    lo, hi = COORDINATION_RANGES[name]
+    return float, Field(default=None, ge=lo, le=hi, strict=True, description=_COORDINATION_DESCRIPTIONS[name])
+
+
+class _CoordinationBase(Strict):
+    mode: CoordinationMode = Field(default=None, description="slide | hybrid | hybrid+feed")
+    feedforward: bool = Field(default=None, strict=True,
+                              description="subtract the axis motion, as it arrives, from the slide command")
+
+    def changes(self) -> dict[str, Any]:
+        """The fields the client sent (the mode as its plain string)."""
+        out = {k: getattr(self, k) for k in self.model_fields_set}
+        if "mode" in out:
+            out["mode"] = out["mode"].value
+        return out
+
+
+# Bounds from controller.params.COORDINATION_RANGES (the one source of truth).
+CoordinationIn = create_model(  # type: ignore[call-overload]
+    "CoordinationIn",
+    __base__=_CoordinationBase,
+    __doc__="Any subset of the coordination of the hybrid axis; the rest stay as they are.",
+    **{n: _coordination_field(n) for n in COORDINATION_RANGES},
+)
+
+
+class RepeatIn(Strict):
+    """NC blocks to re-cut along the plan: a list of block numbers, or "out_of_tolerance"."""
+
+    blocks: Annotated[list[Annotated[int, Field(strict=True, ge=0)]], Field(min_length=1)] | Literal[
+        "out_of_tolerance"
+    ] = Field(description='block numbers, or "out_of_tolerance" (every block the trigger named)')
+
+    @field_validator("blocks", mode="wrap")
+    @classmethod
+    def _one_message(cls, v: Any, handler: ValidatorFunctionWrapHandler) -> Any:
+        try:
+            return handler(v)
+        except ValidationError:  # say what is allowed once, not once per member of the union
+            allowed = '"out_of_tolerance" or a non-empty list of block numbers (whole numbers ≥ 0)'
+            raise ValueError(allowed) from None
 
 
 # -- responses: the documented shapes (OpenAPI), which the client's types follow -------------------------
@@ -349,8 +415,9 @@ class ReachableOut(Out):
 
 
 class EstimatorOut(Out):
-    theta: Annotated[list[float], Field(min_length=4, max_length=4)] = Field(
-        description="estimated model θ = [a1, a2, b0, b1] (b in N/µm)"
+    theta: Annotated[list[float | None], Field(min_length=2, max_length=4)] = Field(
+        description="estimated model: θ = [a1, a2, b0, b1] (b in N/µm) of an ARX estimator, or [ĝ (N/µm),"
+        " ĉ (N)] of the known-plant loop (ĉ null before the first sample)"
     )
     trace_p: float = Field(description="trace of the covariance P")
     last_reset_step: int = Field(description="machine step k of the last covariance reset")
@@ -369,6 +436,9 @@ class DesignOut(Out):
     desired_poles: list[Complex] = Field(description="the two desired poles from ωn and ξ")
     guard_ok: bool = Field(description="the design guard accepts the estimate")
     guard_reason: str = Field(description="why the guard refused ('' when it accepts)")
+    structure: Literal["known plant"] | None = Field(
+        default=None, description="'known plant': guide and revolution mean known, gain and offset estimated")
+    integral: bool | None = Field(default=None, description="R contains (z − 1) (known-plant design)")
 
 
 class _AlarmOut(Out):
@@ -422,6 +492,35 @@ class HealthOut(Out):
     step_us: float | None = Field(description="wall cost of one sample with its telemetry (µs); null: none")
 
 
+class CoordinationOut(Out):
+    """The coordination of the hybrid axis (controller.params.Coordination)."""
+
+    mode: Literal[COORDINATION_MODES] = Field(description="slide, hybrid or hybrid+feed")  # type: ignore[valid-type]
+    recentre_rad_s: float = Field(description="re-centring bandwidth of the Y axis (rad/s)")
+    feedforward: bool = Field(description="the known axis motion is taken out of the slide command")
+    allowance_um: float = Field(description="how far beyond the planned contour the tool may go (µm)")
+    tolerance_um: float = Field(description="|produced − planned| beyond this is out of tolerance (µm)")
+    feed_min: float = Field(description="lowest feed override (fraction)")
+    feed_max: float = Field(description="highest feed override (fraction)")
+    feed_rate_1_s: float = Field(description="rate of the feed override lever (1/s)")
+
+
+class TeachOut(Out):
+    teaching: bool = Field(description="a teach-in cut is running")
+    taught_reference_n: float | None = Field(description="the reference the last teach-in learned (N)")
+    tool: str = Field(description="the scenario's tool name")
+    material: str = Field(description="the scenario's material name")
+    start_model: TaughtModelOut | None = Field(description="the taught model the estimator started from")
+
+
+class EstimateOut(Out):
+    model_gain_wn_n_per_um: float | None = Field(description="|G| of the active model at ωn (N/µm)")
+    true_gain_wn_n_per_um: float | None = Field(description="|G| of the linearised true plant at ωn (N/µm)")
+    ratio: float | None = Field(description="model over true gain at ωn")
+    rejections: int = Field(description="estimates the guard rejected (or gains projected) so far")
+    rejections_per_s: float = Field(description="rejections per second of machine time")
+
+
 class StateOut(Out):
     """The latest snapshot of the live machine (docs/api.md, state); every write answers with it.
     Non-finite numbers are sent as null."""
@@ -462,6 +561,22 @@ class StateOut(Out):
     alarms: list[MachineAlarmOut | LoopAlarmOut] = Field(description="the machine's alarms, then the loop's")
     feed_hold: bool = Field(description="an alarm holds the feed")
     retracted: bool = Field(description="an alarm retracted the slide (mode off at −travel)")
+    axis_um: float = Field(description="Y axis offset (µm, + towards the material, 0 on the path)")
+    axis_command_um: float = Field(description="Y axis offset command (µm)")
+    radial_um: float = Field(description="radial tool position: axis + slide (µm)")
+    radial_command_um: float = Field(description="radial position command of the force controller (µm)")
+    planned_um: float | None = Field(description="planned radial position of the NC block at the tool (µm)")
+    deviation_um: float | None = Field(description="produced − planned surface at the tool (µm)")
+    feed_override: float = Field(description="feed override (fraction of the programmed feed)")
+    coordination: CoordinationOut
+    allowance_limited: bool = Field(description="the allowance, not the travel, limits the force now")
+    radial_limits_um: list[float] = Field(description="[lo, hi] of the force controller's command (µm)")
+    reachable_slide: ReachableOut = Field(description="the force range of the slide's travel alone")
+    nc_block: int | None = Field(description="number of the NC block at the tool")
+    repeating: bool = Field(description="a repeat pass runs")
+    repeat_blocks: list[int] = Field(description="blocks the running repeat still has to cut")
+    teach: TeachOut
+    estimate: EstimateOut
     health: HealthOut
 
 
@@ -559,6 +674,49 @@ def json_body(model: type[BaseModel], description: str = "Successful Response") 
 
 CSV_BODY: dict[int | str, Any] = {200: {"content": {"text/csv": {"schema": {"type": "string"}}},
                                         "description": "CSV: a header row, one row per sample"}}  # fmt: skip
+
+
+class NcBlockOut(BaseModel):
+    """One NC block's record of the present pass: x range (mm), planned radial position (µm, + towards
+    the material), the largest stock left and overcut (µm), the time out of tolerance (s), when it first
+    went out (s, null: never), whether it was cut, whether it is within tolerance and, if not, why."""
+
+    number: int
+    x_from_mm: float
+    x_to_mm: float
+    planned_um: float
+    max_stock_um: float
+    max_overcut_um: float
+    out_of_tolerance_s: float
+    first_out_t_s: float | None
+    cut: bool
+    within_tolerance: bool
+    reason: str
+
+
+class NcBlocksOut(BaseModel):
+    """The block records now, the blocks out of tolerance, the records of the earlier passes (kept when a
+    repeat pass began, oldest first), the tolerance (µm), whether a repeat pass runs and what it still
+    has to cut."""
+
+    blocks: list[NcBlockOut]
+    out_of_tolerance: list[int]
+    history: list[list[NcBlockOut]]
+    tolerance_um: float
+    repeating: bool
+    repeat_blocks: list[int]
+
+
+class NcSurfaceOut(BaseModel):
+    """The produced surface against the plan along x: bin centres (mm), the surface (µm, null: fresh
+    stock) and the plan (µm), the tolerance (µm) and the width a point stands for (mm; when bins are
+    grouped to at most ``max_points``, each point is the bin of its group farthest from the plan)."""
+
+    x_mm: list[float]
+    surface_um: list[float | None]
+    planned_um: list[float]
+    tolerance_um: float
+    bin_mm: float
 
 
 ERROR_RESPONSES: dict[int | str, dict[str, Any]] = {

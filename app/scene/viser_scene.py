@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import functools
 import logging
+import math
 import threading
 import time
 from collections.abc import Callable, Mapping
@@ -66,6 +67,7 @@ from app.scene.view import (
     exaggerated_m,
     label_specs,
     snapshot_number,
+    surface_segments,
 )
 from controller import Scenario, builtin_names, load_scenario
 
@@ -82,6 +84,9 @@ def _same(a: Any, b: Any) -> bool:
     if isinstance(a, tuple) and isinstance(b, tuple):
         return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
     return bool(a == b)
+SURFACE_EVERY_S = 1.0  # wall time between two reads of the produced surface
+SURFACE_RGB = (90, 200, 255)  # the produced surface on the part
+PLANNED_RGB = (242, 204, 96)  # the planned contour
 
 
 
@@ -101,10 +106,13 @@ class SlideScene:
     scenario_fn: name → Scenario for the workpiece drawing (default: the built-in scenarios); when it
     returns None the part is drawn flat from the snapshot's ap_mm / ae_mm.
     rate_hz: update rate of the scene (the loop's own rate does not matter: latest state wins).
+    surface_fn: returns the produced surface against the plan (``x_mm``, ``surface_um``, ``planned_um``:
+    app.live.surface.read_surface) or None; drawn on the part every SURFACE_EVERY_S. None: not drawn.
 
     ``handles`` maps names to viser handles (slide, ghost, magnet/Y+1, gap/Y+1, wall/+y, envelope/+y,
     force, reference, table, part, trail, and the labels of :func:`app.scene.view.label_specs`:
-    label/status, label/alarm, label/mode, label/slide, label/force, label/gap/+y, label/gap/-y, …) so
+    label/status, label/alarm, label/mode, label/slide, label/force, label/gap/+y, label/gap/-y, …;
+    carriage (the Y axis), surface, planned) so
     tests can read positions, colours and texts.
     """
 
@@ -118,6 +126,7 @@ class SlideScene:
         rate_hz: float = DEFAULT_RATE_HZ,
         exaggeration: float = DEFAULT_EXAGGERATION,
         scenario_fn: Callable[[str], Scenario | None] = builtin_scenario,
+        surface_fn: Callable[[], Mapping[str, Any] | None] | None = None,
     ) -> None:
         if state_fn is None:
             raise ValueError("SlideScene needs a state_fn returning the latest state snapshot")
@@ -129,6 +138,9 @@ class SlideScene:
         )
         self.state_fn = state_fn
         self.scenario_fn = scenario_fn
+        self.surface_fn = surface_fn
+        self._surface_at = -math.inf  # wall time (monotonic) of the last surface drawn
+        self._surface_k = math.nan  # the exaggeration it was drawn at
         self.period_s = 1.0 / rate_hz
         self.handles: dict[str, Any] = {}
         self.last_view: SceneView | None = None
@@ -188,7 +200,10 @@ class SlideScene:
                        position=(0.0, 0.1 + s * 0.2, -0.045))  # fmt: skip
             sc.add_box(f"/rail/y{s:+d}", color=(90, 95, 105), dimensions=(0.04, 1.2, 0.04),
                        position=(s * 0.16, 0.0, 1.21))  # fmt: skip
-        sc.add_box("/carriage/y", color=(110, 115, 125), dimensions=(0.40, 0.36, 0.06), position=(0, 0, 1.15))
+        # the Y carriage (the conventional axis) carries the guide: its offset moves carriage, magnets, walls,
+        # envelope and slide together, drawn at the slide's scale
+        h["carriage"] = sc.add_box("/carriage/y", color=(110, 115, 125), dimensions=(0.40, 0.36, 0.06),
+                                   position=(0, 0, 1.15))  # fmt: skip
 
         # the slide assembly moves as one node: body, spindle, tool and force arrows are its children
         h["slide"] = sc.add_frame("/slide", show_axes=False)
@@ -238,6 +253,7 @@ class SlideScene:
         # the X table carries the workpiece under the tool; its x follows the tool's path position
         h["table"] = sc.add_frame("/table", show_axes=False)
         h["trail"] = sc.add_box("/table/trail", color=(235, 110, 30), dimensions=(0.001, 0.006, 0.006))
+        h["surface"] = h["planned"] = None  # the produced surface and the plan (line segments on the part)
 
         # every label stands at its world position in one flat group (view.label_specs places them so
         # that none overlaps another at the default camera); texts and positions follow each update
@@ -289,6 +305,7 @@ class SlideScene:
         with self._lock:
             scenario = str(snap.get("scenario") or "")
             self._ensure_part(scenario, snap, k)
+            self._update_surface(k)
             view = compute_view(snap, k, self._x_start_mm)
             if view == self.last_view:
                 return False
@@ -308,23 +325,47 @@ class SlideScene:
         setattr(self.handles[key], attr, np.asarray(value, np.float32) if attr == "points" else value)
         self._sent[(key, attr)] = value
 
+    def _update_surface(self, k: float) -> None:
+        """Redraw the produced surface and the plan on the part (every SURFACE_EVERY_S, or at once when
+        the exaggeration changed)."""
+        now = time.monotonic()
+        if self.surface_fn is None or (k == self._surface_k and now - self._surface_at < SURFACE_EVERY_S):
+            return
+        self._surface_at, self._surface_k = now, k
+        try:
+            prof = self.surface_fn()
+        except Exception:  # the loop may be busy or stopping: keep what is drawn
+            log.debug("surface read failed", exc_info=True)
+            return
+        if not prof or len(prof["x_mm"]) < 2:
+            return
+        surf = [math.nan if v is None else v for v in prof["surface_um"]]
+        for name, values, rgb, z in (("surface", surf, SURFACE_RGB, TOOL_TIP_Z_M + 0.004),
+                                     ("planned", prof["planned_um"], PLANNED_RGB, TOOL_TIP_Z_M + 0.002)):
+            segs = surface_segments(prof["x_mm"], values, k, z)
+            if len(segs):
+                self.handles[name] = self.server.scene.add_line_segments(
+                    f"/table/{name}", segs, colors=rgb, thickness=3.0, thickness_units="screen")
+
     def _apply(self, v: SceneView) -> None:
         zc = (SLIDE_Z_LO_M + SLIDE_Z_HI_M) / 2
         put = self._set
+        cy = v.carrier_y_m
+        put("carriage", "position", (0.0, cy, 1.15))
         put("slide", "position", (0.0, v.slide_y_m, 0.0))
         put("slide/body", "color", v.slide_rgb)
         put("ghost", "position", (0.0, v.ghost_y_m, zc))
         for m, gap, rgb in zip(MAGNETS, v.gaps_um, v.gap_colours, strict=True):
             gap_m = exaggerated_m(gap, v.exaggeration)
             face = v.slide_y_m + m.side * SLIDE_HALF_WIDTH_M  # the slide's face towards this magnet
-            put(f"magnet/{m.name}", "position", (m.x_m, m.side * v.magnet_y_m, m.z_m))
+            put(f"magnet/{m.name}", "position", (m.x_m, cy + m.side * v.magnet_y_m, m.z_m))
             put(f"magnet/{m.name}", "color", rgb)
             put(f"gap/{m.name}", "position", (m.x_m, face + m.side * gap_m / 2, m.z_m))
             put(f"gap/{m.name}", "dimensions", (MAGNET_SIZE_M[0], max(gap_m, 1e-4), MAGNET_SIZE_M[2]))
             put(f"gap/{m.name}", "color", rgb)
         for s, tag in ((1, "+y"), (-1, "-y")):
-            put(f"wall/{tag}", "position", (0.0, s * v.wall_y_m, zc))
-            put(f"envelope/{tag}", "position", (0.0, s * v.envelope_y_m, zc))
+            put(f"wall/{tag}", "position", (0.0, cy + s * v.wall_y_m, zc))
+            put(f"envelope/{tag}", "position", (0.0, cy + s * v.envelope_y_m, zc))
             put(f"envelope/{tag}", "color", v.envelope_rgb)
         fz = self._force_z_m
         put("force", "points", (((0.0, 0.0, fz), (0.0, -v.force_len_m, fz)),))
