@@ -512,7 +512,7 @@ class Simulator:
             m.engaged = True
             self._repeat_phase = REPEAT_NONE
             self._apply_override(self._override)
-            self.controller = make_controller(self.mode, self.tuning, self.ts_s)
+            self.controller = make_controller(self.mode, self.tuning, self.ts_s, self.machine)
             self.controller.reset(start_um=self._repeat_target_um)
             self.log("nc_repeat_done", f"back at x = {m.x_mm:.3f} mm under force control")
 
