@@ -13,7 +13,7 @@ import numpy as np
 from fastapi import APIRouter, Request
 
 from app.api.deps import JSONText, LoopDep
-from app.api.schemas import AnalysisOut, StoredModelOut, TeachInIn
+from app.api.schemas import AnalysisOut, StateOut, StoredModelOut, TeachInIn, json_body
 from app.jsonvalues import jsonable
 from app.live.loop import LiveLoop, LoopConflictError, LoopUnavailableError
 from app.runs.taught import TaughtModels
@@ -29,7 +29,8 @@ BODE_POINTS = 300  # log-spaced frequencies of the response sent
 STEP_POINTS = 300  # samples of the promised step response sent
 
 
-@router.post("/teach-in", response_class=JSONText, summary="Start a teach-in cut")
+@router.post("/teach-in", response_class=JSONText, summary="Start a teach-in cut",
+             responses=json_body(StateOut, "The state the command produced"))
 def post_teach_in(body: TeachInIn, loop: LoopDep) -> JSONText:
     """The slide is held for ``revolutions`` spindle revolutions at the programmed feed; then F_ref =
     ``factor`` × their mean force and the controller runs from there (state ``teach``)."""

@@ -388,6 +388,8 @@ def _tuning_out_field(f: dataclasses.Field[Any]) -> tuple[Any, Any]:
     desc = _DESCRIPTIONS.get(f.name, f.name)
     if f.name == "theta0":
         return Annotated[list[float], Field(min_length=4, max_length=4)], Field(description=desc)
+    if f.type in (bool, "bool"):
+        return bool, Field(description=desc)
     return (int if f.name in INTEGER_FIELDS else float), Field(description=desc)
 
 
@@ -570,7 +572,8 @@ class StateOut(Out):
     feed_override: float = Field(description="feed override (fraction of the programmed feed)")
     coordination: CoordinationOut
     allowance_limited: bool = Field(description="the allowance, not the travel, limits the force now")
-    radial_limits_um: list[float] = Field(description="[lo, hi] of the force controller's command (µm)")
+    radial_limits_um: list[float | None] = Field(
+        description="[lo, hi] of the force controller's command (µm); null: not yet set")
     reachable_slide: ReachableOut = Field(description="the force range of the slide's travel alone")
     nc_block: int | None = Field(description="number of the NC block at the tool")
     repeating: bool = Field(description="a repeat pass runs")

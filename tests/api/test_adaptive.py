@@ -62,9 +62,9 @@ def test_teach_in_sets_the_reference_from_the_held_cut(client: TestClient) -> No
     st = client.post("/api/run", json={"action": "step", "steps": n_hold + 20}).json()
     assert st["teach"]["teaching"] is False
     # the hold takes the force each of its samples starts from: rows k0 … k0 + n − 1
-    _, cols = loop.ring.read(k0 - 1, fields=("force_n", "command_um"))
+    _, cols = loop.ring.read(k0 - 1, fields=("force_n", "radial_command_um"))
     held = cols["force_n"][:n_hold]
-    assert np.ptp(cols["command_um"][: n_hold + 1]) == 0.0  # the slide is held
+    assert np.ptp(cols["radial_command_um"][: n_hold + 1]) == 0.0  # the tool is held (axis + slide)
     assert st["teach"]["taught_reference_n"] == pytest.approx(1.3 * float(np.mean(held)), rel=1e-9)
     assert st["tuning"]["reference_n"] == st["teach"]["taught_reference_n"]
     kinds = [e["detail"] for e in client.get("/api/events").json()["events"] if e["kind"] == "teach_in"]

@@ -24,7 +24,7 @@ def robust():  # type: ignore[no-untyped-def]
 def test_every_panel_holds_the_results_arrays(robust) -> None:  # type: ignore[no-untyped-def]
     fig = robust.plot()
     assert isinstance(fig, Figure) and len(fig.axes) == len(PANELS)
-    force_ax, slide_ax, a_ax, b_ax, p_ax = fig.axes
+    force_ax, slide_ax, axis_ax, a_ax, b_ax, p_ax = fig.axes
     [force] = by_gid(force_ax, "force")
     assert np.array_equal(force.get_xdata(), robust.t_s) and np.array_equal(force.get_ydata(), robust.force_n)
     assert np.array_equal(by_gid(force_ax, "reference")[0].get_ydata(), robust.reference_n)
@@ -32,6 +32,8 @@ def test_every_panel_holds_the_results_arrays(robust) -> None:  # type: ignore[n
     assert by_gid(force_ax, "reachable")[0].get_paths()[0].vertices[:, 1].max() == pytest.approx(hi.max())
     assert np.array_equal(by_gid(slide_ax, "slide")[0].get_ydata(), robust.slide_um)
     assert sorted(ln.get_ydata()[0] for ln in by_gid(slide_ax, "travel")) == [-200.0, 200.0]
+    assert np.array_equal(by_gid(axis_ax, "axis")[0].get_ydata(), robust.axis_um)
+    assert np.array_equal(by_gid(axis_ax, "radial")[0].get_ydata(), robust.radial_um)
     assert np.array_equal(by_gid(a_ax, "theta_a2")[0].get_ydata(), robust.theta_a2, equal_nan=True)
     assert np.array_equal(by_gid(b_ax, "theta_b0")[0].get_ydata(), robust.theta_b0, equal_nan=True)
     assert p_ax.get_yscale() == "log"

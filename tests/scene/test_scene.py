@@ -44,6 +44,7 @@ def server() -> Iterator[viser.ViserServer]:
 def demo_snapshot(**override: Any) -> dict[str, Any]:
     """A real snapshot of the demo scenario (all keys as the loop delivers them), fields overridden."""
     sim = Simulator(load_scenario("demo"))
+    sim.set_coordination(mode="slide")  # the slide alone: the Y axis stays at 0
     for _ in range(50):
         sim.step()
     snap = sim.snapshot()
