@@ -15,7 +15,7 @@ from fastapi import APIRouter, Request
 from app.api.deps import JSONText, LoopDep
 from app.api.schemas import AnalysisOut, StateOut, StoredModelOut, TeachInIn, json_body
 from app.jsonvalues import jsonable
-from app.live.loop import LiveLoop, LoopConflictError, LoopUnavailableError
+from app.live.loop import LiveLoop, LoopConflictError
 from app.runs.taught import TaughtModels
 from controller import Simulator
 from controller.gain_adaptive import GainAdaptiveController
@@ -42,10 +42,10 @@ def post_teach_in(body: TeachInIn, loop: LoopDep) -> JSONText:
 def post_teach_model(request: Request, loop: LoopDep) -> JSONText:
     """The known-plant estimate now, with the taught reference, stored for the scenario's tool and
     material beside the recorded runs: a run started later for the same pair starts from it. 409 when
-    the loop has no known-plant estimator, 503 without a runs directory."""
+    the loop has no known-plant estimator (``mode``) or the service keeps no runs (``runs``)."""
     runs = getattr(request.app.state, "runs", None)
     if runs is None:
-        raise LoopUnavailableError("no runs directory to store the model in (the app runs without runs)")
+        raise LoopConflictError("runs", "no runs directory to store the model in (the app runs without runs)")
     got: list[TaughtModel] = []
 
     def read(sim: Simulator) -> None:

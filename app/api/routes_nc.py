@@ -10,7 +10,7 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Query
 
 from app.api.deps import JSONText, LoopDep
-from app.api.schemas import CoordinationIn, NcBlocksOut, NcSurfaceOut, RepeatIn
+from app.api.schemas import CoordinationIn, NcBlocksOut, NcSurfaceOut, RepeatIn, StateOut, json_body
 from app.jsonvalues import jsonable
 from app.live.surface import MAX_POINTS_RANGE, in_loop, read_surface
 from controller import Simulator
@@ -19,7 +19,8 @@ router = APIRouter(prefix="/api", tags=["hybrid axis"])
 
 
 
-@router.patch("/coordination", response_class=JSONText, summary="Change the coordination of the hybrid axis")
+@router.patch("/coordination", response_class=JSONText, summary="Change the coordination of the hybrid axis",
+              responses=json_body(StateOut, "The state the change produced"))
 def patch_coordination(body: CoordinationIn, loop: LoopDep) -> JSONText:
     """Any of mode (slide, hybrid, hybrid+feed), recentre_rad_s, feedforward, allowance_um,
     tolerance_um, feed_min, feed_max, feed_rate_1_s; applied from the next sample, the axis continues
@@ -57,7 +58,8 @@ def get_nc_surface(
     return JSONText(read_surface(loop, max_points))
 
 
-@router.post("/nc/repeat", response_class=JSONText, summary="Repeat NC blocks along the plan")
+@router.post("/nc/repeat", response_class=JSONText, summary="Repeat NC blocks along the plan",
+             responses=json_body(StateOut, "The state the repeat started from"))
 def post_nc_repeat(body: RepeatIn, loop: LoopDep) -> JSONText:
     """Re-cut the listed blocks (or every block out of tolerance) along the planned path over the
     surface the pass left, then return under force control (docs/hybrid.md). An unknown block: 422

@@ -66,7 +66,8 @@ def test_a_long_number_in_a_field_without_a_range_names_the_field(client: TestCl
 
 
 def test_events_limit_returns_the_newest_unless_asked_for_the_oldest(client: TestClient) -> None:
-    client.post("/api/run", json={"action": "step", "steps": 5000})  # 1 s of the demo: dozens of events
+    client.put("/api/controller", json={"mode": "paper"})  # its covariance resets: dozens of events a second
+    client.post("/api/run", json={"action": "step", "steps": 5000})
     full = client.get("/api/events?limit=10000").json()
     ids = [e["id"] for e in full["events"]]
     assert len(ids) > 20 and ids == list(range(ids[0], ids[0] + len(ids)))

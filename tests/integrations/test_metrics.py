@@ -53,6 +53,7 @@ def metrics_server() -> Iterator[Callable[..., tuple[Server, LiveLoop]]]:
 
 def test_metrics_match_the_state_events_and_telemetry(metrics_server: Callable[..., Any]) -> None:
     srv, loop = metrics_server("paper-fig8")
+    loop.call(lambda sim: sim.set_tuning(known_plant=False))  # the ARX loop: its guard trips on this cut
     loop.run("step", steps=5000)  # 1 s of machine time: saturation and a guard trip on this scenario
     loop.call(lambda sim: sim.raise_alarm("test_alarm", "raised by the test"))
     with httpx.Client(base_url=srv.url) as http:
