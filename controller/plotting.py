@@ -41,7 +41,7 @@ def new_figure(rows: int, cols: int, *, width_in: float = 4.2, row_height_in: fl
                title: str | None = None) -> tuple[Any, np.ndarray]:  # fmt: skip
     """A matplotlib Figure (not registered with pyplot: nothing to close, safe in servers) with a grid
     of ``rows`` × ``cols`` axes sharing x per column and y per row; returns (figure, axes[rows, cols])."""
-    from matplotlib.figure import Figure
+    from matplotlib.figure import Figure  # type: ignore[import-not-found, unused-ignore]
 
     fig = Figure(figsize=(width_in * cols, row_height_in * rows + 0.6), layout="constrained")
     axes = fig.subplots(rows, cols, sharex="col", sharey="row", squeeze=False)
