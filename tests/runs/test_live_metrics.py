@@ -10,8 +10,8 @@ from app.live.loop import LiveLoop
 from app.runs.live_recorder import LiveRecorder
 from app.runs.store import RunStore
 from app.runs.writer import record_result
+from conftest import wait_for
 from controller import load_scenario, simulate
-from tests.conftest import wait_for
 
 
 @pytest.mark.parametrize("controller", ["robust", "off"])

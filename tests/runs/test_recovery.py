@@ -17,8 +17,8 @@ import pytest
 
 from app.runs.store import RunStore
 from app.runs.writer import RunRecorder
+from conftest import free_port
 from controller import load_scenario, simulate
-from tests.conftest import free_port
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -17,11 +17,11 @@ from typing import Any
 
 import httpx
 import pytest
+from system.test_scene_browser import ARGS, CHROMIUM, green_and_warm_pixels
 
 from app.api.server import Server
 from app.live.loop import LiveLoop
 from app.main import create_app
-from tests.system.test_scene_browser import ARGS, CHROMIUM, green_and_warm_pixels
 
 OPERATOR, VIEWER = "operator-secret", "viewer-secret"
 FRAME_PX = 370  # the scene's frame on a 1280 px wide dashboard
