@@ -354,7 +354,7 @@ class Simulator:
         self._next_at = sched[self._sched_i].at_s if self._sched_i < len(sched) else math.inf
 
     # -- teach-in (controller/teach.py) -------------------------------------------------------
-    def teach_in(self, factor: float = 1.0, revolutions: int = 3) -> None:
+    def teach_in(self, factor: Any = 1.0, revolutions: Any = 3) -> None:
         """Start a teach-in cut: hold the slide for ``revolutions`` spindle revolutions, then set the
         reference to ``factor`` × the mean force over them and run the controller from there (its
         estimator from θ0). TeachError names a bad argument and changes nothing."""

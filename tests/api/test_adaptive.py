@@ -108,8 +108,8 @@ def test_the_taught_model_is_stored_and_a_later_run_starts_from_it(runs_client: 
     assert c.get("/api/state").json()["teach"]["start_model"] is None
 
 
-def test_storing_a_model_without_a_runs_directory_is_503(client: TestClient) -> None:
-    assert client.post("/api/teach-in/model").status_code == 503
+def test_storing_a_model_without_a_runs_directory_is_a_409_on_runs(client: TestClient) -> None:
+    assert client.post("/api/teach-in/model").status_code == 409
 
 
 def test_analysis_of_the_known_plant_design(client: TestClient) -> None:
