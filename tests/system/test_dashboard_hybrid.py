@@ -8,7 +8,6 @@ Skipped only when /usr/bin/chromium is missing and MILLFORCE_REQUIRE_BROWSER is 
 from __future__ import annotations
 
 import json
-import os
 import time
 import tomllib
 import urllib.request
@@ -17,23 +16,15 @@ from importlib import resources
 from typing import Any
 
 import pytest
+from playwright.sync_api import sync_playwright
 
-CHROMIUM = "/usr/bin/chromium"
-ARGS = ["--headless", "--no-sandbox", "--disable-background-networking", "--disable-component-update",
-        "--disable-sync", "--no-first-run", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
+# the browser and its flags, and the skip where none is installed, as the dashboard tests have them
+from system.test_dashboard import ARGS, CHROMIUM
 
-if not os.path.exists(CHROMIUM):
-    _reason = f"{CHROMIUM} not installed (apt-get install chromium): the dashboard tests need a browser"
-    if os.environ.get("MILLFORCE_REQUIRE_BROWSER"):
-        raise RuntimeError(_reason + " and MILLFORCE_REQUIRE_BROWSER is set")
-    pytest.skip(_reason, allow_module_level=True)
-
-from playwright.sync_api import sync_playwright  # noqa: E402
-
-from app.api.server import Server  # noqa: E402
-from app.live.loop import LiveLoop  # noqa: E402
-from app.main import create_app  # noqa: E402
-from controller import scenario_from_dict  # noqa: E402
+from app.api.server import Server
+from app.live.loop import LiveLoop
+from app.main import create_app
+from controller import scenario_from_dict
 
 
 def get(url: str) -> Any:
