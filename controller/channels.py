@@ -3,7 +3,7 @@
 Every path that carries samples follows :data:`CHANNELS` in its order: the headless recording
 (:func:`controller.simulate`), the live loop's ring, the recorded runs' ``data.csv``, the telemetry API
 (``GET /api/channels`` lists them), the Python client, the sessions' expectations and the dashboard.
-Adding a channel is one entry here plus its value in :func:`controller.recording.fill`.
+Adding a channel is one entry here plus its value in :meth:`controller.simulator.Simulator.fill_sample`.
 """
 
 from __future__ import annotations

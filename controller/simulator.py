@@ -22,6 +22,7 @@ import numpy as np
 
 from .adaptive import AdaptiveController
 from .baseline import FixedGainController, OffController
+from .channels import NO_ESTIMATOR
 from .coordination import MODE_HYBRID_FEED, Coordinator
 from .design import RSTDesign
 from .deviation import DeviationMonitor
@@ -301,6 +302,61 @@ class Simulator:
         alarm = self.overload.update(self.t_s, f)
         if alarm is not None:
             self._raise_alarm(alarm)
+
+    def fill_sample(self, out: list[float], at: int) -> None:
+        """Write the channel values of the present sample into ``out[at : at + len(CHANNELS)]``, in the
+        order of :data:`controller.channels.CHANNELS` (the one computation of a sample, headless and
+        live). Booleans are 0.0/1.0; without an estimator ``active`` is NO_ESTIMATOR, θ and trace P are
+        NaN, ``guard_ok`` is 1.0 and ``rejections`` 0. The known-plant controller's θ = [ĝ, ĉ] goes to
+        ``theta_a1``, ``theta_a2`` (``theta_b0``, ``theta_b1`` NaN)."""
+        m = self.machine
+        ctrl = self.controller
+        out[at] = self.t_s
+        out[at + 1] = m.x_mm
+        out[at + 2] = self.reference_n
+        out[at + 3] = self.force_n
+        out[at + 4] = m.ff_n
+        out[at + 5] = m.ffn_n
+        out[at + 6] = self.command_um
+        out[at + 7] = m.guide.position_um
+        out[at + 8] = 1.0 if self.saturated else 0.0
+        if isinstance(ctrl, AdaptiveController):
+            est = ctrl.estimators[ctrl.active]
+            th = est.theta
+            out[at + 9] = float(ctrl.active)
+            out[at + 10] = th[0]
+            out[at + 11] = th[1]
+            out[at + 12] = th[2]
+            out[at + 13] = th[3]
+            out[at + 14] = est.trace_p()
+            out[at + 15] = 1.0 if ctrl.guard_ok else 0.0
+            out[at + 22] = float(ctrl.rejections)
+        elif isinstance(ctrl, GainAdaptiveController):
+            out[at + 9] = 0.0
+            out[at + 10] = ctrl.g
+            out[at + 11] = ctrl.c
+            out[at + 12] = out[at + 13] = math.nan
+            out[at + 14] = ctrl.p00 + ctrl.p11
+            out[at + 15] = 1.0 if ctrl.guard_ok else 0.0
+            out[at + 22] = float(ctrl.rejections)
+        else:
+            out[at + 9] = float(NO_ESTIMATOR)
+            out[at + 10] = out[at + 11] = out[at + 12] = out[at + 13] = out[at + 14] = math.nan
+            out[at + 15] = 1.0
+            out[at + 22] = 0.0
+        out[at + 16] = m.ap_mm
+        out[at + 17] = m.nominal_ae_mm
+        out[at + 18] = m.k_scale
+        out[at + 19] = m.fz_mm
+        out[at + 20], out[at + 21] = self.held_gains_at_wn()
+        out[at + 23] = m.axis.position_um
+        out[at + 24] = m.axis.command_um
+        out[at + 25] = m.radial_um
+        out[at + 26] = self.radial_command_um
+        mon = self.monitor
+        out[at + 27] = mon.planned_um
+        out[at + 28] = mon.deviation_um
+        out[at + 29] = self.feed_override
 
     def step_retracted(self) -> None:
         """One sample of the machine alone with the slide commanded to −travel: no controller, schedule
@@ -694,6 +750,9 @@ class Simulator:
         if self.retracted:
             return (f"off: retracted to {-self.tuning.travel_um:+.0f} µm after an alarm; acknowledge it, "
                     "then resume with a controller")  # fmt: skip
+        if self.mode == "robust" and self.tuning.known_plant:
+            label = MODE_LABELS["robust known-plant"]
+            return label + (" (integral action)" if self.tuning.integral else "")
         return MODE_LABELS[self.mode]
 
     def _alarm_view(self, alarm: dict[str, Any]) -> dict[str, Any]:
@@ -862,5 +921,3 @@ class Simulator:
                 "guard_ok": ctrl.guard_ok, "guard_reason": ctrl.guard_reason,
             }  # fmt: skip
         return snap
-
-

@@ -16,6 +16,8 @@ from .params import range_problem
 MODES = ("robust", "paper", "fixed", "off")
 MODE_LABELS = {
     "robust": "robust: the paper's adaptive loop + plausibility guard, covariance bound, slew limit",
+    "robust known-plant": "robust: gain and offset estimated on the known plant structure, "
+    "RST with a guard and slew limit",
     "paper": "paper: the paper's adaptive algorithm exactly as published (errata corrected only)",
     "fixed": "fixed: fixed-gain integral force control (Koren & Masory baseline)",
     "off": "off: uncontrolled, slide held at its start position",

@@ -54,7 +54,7 @@ from controller import (
 )
 from controller.adaptive import AdaptiveController
 from controller.gain_adaptive import GainAdaptiveController
-from controller.recording import N_CHANNELS, fill
+from controller.recording import N_CHANNELS
 from controller.scenario import check_fault
 from controller.simulator import AlarmError
 from controller.teach import TaughtModel
@@ -623,6 +623,7 @@ class LiveLoop:
             step = sim.step_retracted
         else:
             step = sim.step
+        fill = sim.fill_sample
         if self._end_k is not None:
             n = min(n, self._end_k - sim.k)
         if n <= 0:
@@ -639,6 +640,7 @@ class LiveLoop:
         done = 0
         ctrl: Any = None
         e0 = e1 = None
+        known: GainAdaptiveController | None = None
         try:
             for i in range(n):
                 step()
@@ -649,8 +651,9 @@ class LiveLoop:
                 if sim.controller is not ctrl:  # the schedule (or an alarm) may switch the controller
                     ctrl = sim.controller
                     e0, e1 = ctrl.estimators if isinstance(ctrl, AdaptiveController) else (None, None)
+                    known = ctrl if isinstance(ctrl, GainAdaptiveController) else None
                 at = i * width
-                fill(sim, flat, at)
+                fill(flat, at)
                 j = at + N_CHANNELS
                 flat[j] = reach_lo
                 flat[j + 1] = reach_hi
@@ -659,6 +662,11 @@ class LiveLoop:
                     flat[j + 3] = e1.trace_p()
                     flat[j + 4 : j + 8] = e0.theta
                     flat[j + 8 : j + 12] = e1.theta
+                elif known is not None:  # one estimator, θ = [ĝ, ĉ] in the a1, a2 places
+                    flat[j + 2 : j + 12] = _NO_ESTIMATES
+                    flat[j + 2] = known.p00 + known.p11
+                    flat[j + 4] = known.g
+                    flat[j + 5] = known.c
                 else:
                     flat[j + 2 : j + 12] = _NO_ESTIMATES
                 flat[j + 12] = run_id

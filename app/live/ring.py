@@ -20,7 +20,8 @@ from controller.channels import CHANNELS, Channel, names_of
 
 # Columns as stored and readable, in the documented order (docs/api.md, telemetry): every channel of a
 # sample (controller.channels), then what only the live loop knows: the reachable force range it samples,
-# both estimators' trace P and θ = [a1, a2, b0, b1] (the channels carry the active one's), the run number.
+# both estimators' trace P and θ = [a1, a2, b0, b1] (the channels carry the active one's; the known-plant
+# controller's one estimator is estimator 0 with θ = [ĝ, ĉ, NaN, NaN]), the run number.
 LIVE_CHANNELS = (
     Channel("reach_min_n", "N", "float", "lowest reachable force"),
     Channel("reach_max_n", "N", "float", "highest reachable force"),

@@ -1,6 +1,7 @@
 /* The four live charts (uPlot, the page-wide global `uPlot` served from the installed uplot-python
  * package): force against reference and reachable band, slide command and position against the travel
- * limits, θ of both estimators with the active one and the covariance resets, and trace P. Redrawn from
+ * limits, θ of both estimators with the active one and the covariance resets (or ĝ, ĉ of the known-plant
+ * model), and trace P. Redrawn from
  * the history at most every REDRAW_MS; while paused, a drag-zoom on one chart zooms all four. */
 
 import { $, cssVar as C } from './dom.js';
@@ -87,16 +88,66 @@ function drawActiveStrip(u) {
   shadeRuns(u, act.map((a) => a === 1), C('--e1'), top + height - h, h);
 }
 
+/** Whether the loop estimates the known plant structure, θ = [ĝ, ĉ] (robust mode with known_plant),
+ * rather than the paper's ARX model θ = [a1, a2, b0, b1] of two estimators. */
+export function knownPlant(st) {
+  return Boolean(st && st.mode === 'robust' && st.tuning && st.tuning.known_plant);
+}
+
+const CHART_OPTS = {
+  scales: { x: { time: false } },
+  cursor: { sync: { key: 'millforce' }, drag: { x: true, y: false } },
+  legend: { live: true },
+};
+const THETA_CAPTION = {
+  arx: 'Estimated parameters θ = [a1, a2, b0, b1] of both estimators (shade = active, ticks = covariance resets)',
+  known: 'Estimated plant gain ĝ and force offset ĉ of the known-plant model F = ĝ·u + ĉ',
+};
+
+/** The parameter chart for the model the loop estimates (rebuilt when that changes). */
+function makeThetaChart(known) {
+  const sU = unitOf('t_s');
+  const el = $('ch-theta');
+  el.replaceChildren();
+  $('cap-theta').textContent = known ? THETA_CAPTION.known : THETA_CAPTION.arx;
+  const label = { labelSize: 14, labelFont: '11px system-ui, sans-serif' };
+  const val = (d) => (u, v) => (v == null ? '—' : sig(v, d));
+  let series, axes;
+  if (known) {
+    series = [xSeries(sU),
+      { label: 'ĝ E0 N/µm', stroke: '#7ee787', width: 1.6, scale: 'a', spanGaps: true, value: val(4) },
+      { label: 'ĉ E0 N', stroke: '#d2a8ff', width: 1.6, scale: 'b', spanGaps: true, value: val(4) }];
+    axes = [xAxis(sU), axis({ scale: 'a', values: (u, vs) => vs.map((v) => sig(v, 3)), label: 'ĝ, N/µm', ...label }),
+      axis({ scale: 'b', side: 1, grid: { show: false }, values: (u, vs) => vs.map((v) => sig(v, 3)), label: 'ĉ, N', ...label })];
+  } else {
+    const PC = ['#7ee787', '#39c5cf', '#d2a8ff', '#ff9bce'];
+    const PN = ['a1', 'a2', 'b0', 'b1'];
+    series = [xSeries(sU)];
+    for (let e = 0; e < 2; e++) {
+      for (let p = 0; p < 4; p++) {
+        series.push({
+          label: PN[p] + ' E' + e, stroke: PC[p], width: e === 0 ? 1.6 : 1.3, dash: e === 0 ? undefined : [5, 3],
+          scale: p < 2 ? 'a' : 'b', spanGaps: true, value: val(4),
+        });
+      }
+    }
+    axes = [xAxis(sU), axis({ scale: 'a', values: (u, vs) => vs.map((v) => sig(v, 3)), label: 'a1, a2', ...label }),
+      axis({ scale: 'b', side: 1, grid: { show: false }, values: (u, vs) => vs.map((v) => sig(v, 3)), label: 'b0, b1', ...label })];
+  }
+  const u = new uPlot(Object.assign({}, CHART_OPTS, {
+    width: Math.max(200, Math.floor(el.clientWidth)), height: 160,
+    series, scales: { x: { time: false }, a: {}, b: {} }, axes,
+    hooks: { setScale: [syncZoom], draw: [drawActiveStrip, drawResetTicks] },
+  }), series.map(() => []), el);
+  u._known = known;
+  return u;
+}
+
 /** The four charts into their boxes (units from the server's channel list). */
 export function makeCharts() {
   const sU = unitOf('t_s'), fU = unitOf('force_n'), yU = unitOf('slide_um');
-  const common = (extra) => Object.assign({
-    width: 600, height: 160,
-    scales: { x: { time: false } },
-    cursor: { sync: { key: 'millforce' }, drag: { x: true, y: false } },
-    legend: { live: true },
-    hooks: { setScale: [syncZoom] },
-  }, extra);
+  const common = (extra) => Object.assign({ width: 600, height: 160 }, CHART_OPTS,
+    { hooks: { setScale: [syncZoom] } }, extra);
 
   const force = new uPlot(common({
     series: [
@@ -140,29 +191,7 @@ export function makeCharts() {
     },
   }), [[], [], [], [], []], $('ch-slide'));
 
-  const PC = ['#7ee787', '#39c5cf', '#d2a8ff', '#ff9bce'];
-  const PN = ['a1', 'a2', 'b0', 'b1'];
-  const thSeries = [xSeries(sU)];
-  for (let e = 0; e < 2; e++) {
-    for (let p = 0; p < 4; p++) {
-      thSeries.push({
-        label: PN[p] + ' E' + e, stroke: PC[p], width: e === 0 ? 1.6 : 1.3, dash: e === 0 ? undefined : [5, 3],
-        scale: p < 2 ? 'a' : 'b', spanGaps: true, value: (u, v) => (v == null ? '—' : sig(v, 4)),
-      });
-    }
-  }
-  const theta = new uPlot(common({
-    series: thSeries,
-    scales: { x: { time: false }, a: {}, b: {} },
-    axes: [
-      xAxis(sU),
-      axis({ scale: 'a', values: (u, vals) => vals.map((v) => sig(v, 3)), label: 'a1, a2', labelSize: 14,
-             labelFont: '11px system-ui, sans-serif' }),
-      axis({ scale: 'b', side: 1, grid: { show: false }, values: (u, vals) => vals.map((v) => sig(v, 3)),
-             label: 'b0, b1', labelSize: 14, labelFont: '11px system-ui, sans-serif' }),
-    ],
-    hooks: { setScale: [syncZoom], draw: [drawActiveStrip, drawResetTicks] },
-  }), [[], [], [], [], [], [], [], [], []], $('ch-theta'));
+  const theta = makeThetaChart(knownPlant(mf.state));
 
   const tracep = new uPlot(common({
     series: [
@@ -256,9 +285,15 @@ function draw() {
     const j0 = lowerBound(b.et, xr.min);
     const js = Math.max(1, Math.ceil((b.et.length - j0) / MAX_POINTS));
     const est = slice([b.et, b.act, ...b.th[0], ...b.th[1], b.tr[0], b.tr[1]], j0, js);
+    const known = knownPlant(mf.state);
+    if (mf.charts.theta._known !== known) {
+      mf.charts.theta.destroy();
+      mf.charts.theta = makeThetaChart(known);
+      sizeCharts();
+    }
     const th = mf.charts.theta;
     th._act = est[1];
-    th.setData([est[0], ...est.slice(2, 10)], false);
+    th.setData(known ? [est[0], est[2], est[3]] : [est[0], ...est.slice(2, 10)], false);
     th.setScale('x', xr);
     const tp = mf.charts.tracep;
     tp.setData([est[0], est[10], est[11]], false);

@@ -166,14 +166,32 @@ def test_charts_receive_live_data(dash: Dash) -> None:
     wait_for(lambda: dash.js(newest) >= t0 + 0.2, 10, "the force chart to advance by 0.2 s of machine time")
     t1 = dash.js(newest)
     assert t1 > t0
-    # every chart is fed, and both estimators appear in the parameter and trace-P charts
+    # every chart is fed
     for name in ("slide", "theta", "tracep"):
         wait_for(lambda name=name: dash.js(f"() => window.millforce.charts.{name}.data[0].length") > 10, 5,
                  f"data in the {name} chart")
-    # the newest non-null a1 of estimator 0 (series 1) and of estimator 1 (series 5)
-    last = dash.js("""() => { const u = window.millforce.charts.theta;
-        return [1, 5].map(i => u.data[i].filter(v => v !== null && v !== undefined).at(-1)); }""")
-    assert all(isinstance(v, float | int) for v in last), last
+    newest = """() => { const u = window.millforce.charts.theta;
+        return u.data.slice(1).map(s => s.filter(v => v !== null && v !== undefined).at(-1)); }"""
+    labels = "() => window.millforce.charts.theta.series.slice(1).map(s => s.label)"
+    # the demo's loop estimates the known plant: the parameter chart shows its ĝ and ĉ, as the server has them
+    st = dash.state()
+    assert st["mode"] == "robust" and st["tuning"]["known_plant"]
+    assert [lbl.split()[0] for lbl in dash.js(labels)] == ["ĝ", "ĉ"]
+    assert "ĝ" in dash.page.text_content("#cap-theta")
+    g_n_per_um, c_n = dash.js(newest)
+    g_server, c_server = dash.state()["estimators"][0]["theta"]
+    assert g_n_per_um == pytest.approx(g_server, rel=0.2) and c_n == pytest.approx(c_server, abs=2.0)
+    # on the ARX model the chart is rebuilt for both estimators' a1 … b1
+    status, _ = http_json(dash.url + "/api/tuning", "PATCH", {"known_plant": False})
+    assert status == 200
+    try:
+        wait_for(lambda: len(dash.js(labels)) == 8, 5, "the parameter chart rebuilt for two ARX estimators")
+        assert dash.js(labels)[0] == "a1 E0" and "both estimators" in dash.page.text_content("#cap-theta")
+        wait_for(lambda: all(isinstance(v, float | int) for v in (dash.js(newest)[i] for i in (0, 4))), 10,
+                 "a1 of estimator 0 (series 1) and of estimator 1 (series 5)")
+    finally:
+        http_json(dash.url + "/api/tuning", "PATCH", {"known_plant": True})
+    wait_for(lambda: len(dash.js(labels)) == 2, 5, "the parameter chart back to ĝ and ĉ")
     # the force chart carries the reachable band, the slide chart the travel limits
     st = dash.state()
     band = dash.js("() => [3, 4].map(i => window.millforce.charts.force.data[i].at(-1))")
