@@ -22,7 +22,7 @@ from app.runs.store import RunStore
 from app.runs.writer import record_result
 from app.sessions.runner import LIVE_FIELDS, samples_from_columns, samples_from_result
 from controller import CHANNELS, FIELDS, NO_ESTIMATOR, simulate
-from controller.recording import N_CHANNELS, fill
+from controller.recording import N_CHANNELS
 
 N = 400
 
@@ -34,15 +34,15 @@ def test_the_registry_is_consistent() -> None:
     assert {c.name: c.no_value for c in CHANNELS if c.no_value is not None} == {"active": NO_ESTIMATOR}
 
 
-@pytest.mark.parametrize("mode", ["robust", "fixed"])
-def test_fill_writes_every_channel_and_nothing_else(mode: str) -> None:
+@pytest.mark.parametrize("mode", ["robust", "paper", "fixed", "off"])
+def test_fill_sample_writes_every_channel_and_nothing_else(mode: str) -> None:
     from controller import Simulator, load_scenario
 
     sim = Simulator(load_scenario("demo"), mode=mode)
     sim.step()
     sentinel = -12345.678
     out = [sentinel] * (N_CHANNELS + 2)
-    fill(sim, out, 1)
+    sim.fill_sample(out, 1)
     assert out[0] == sentinel and out[-1] == sentinel
     assert sentinel not in out[1:-1]
     assert len(FIELDS) == N_CHANNELS
