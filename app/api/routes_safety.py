@@ -10,6 +10,7 @@ thread once for ``lag_ms`` (1 … 500 ms, default 100) to exercise the lagging-l
 from __future__ import annotations
 
 import contextlib
+import math
 import threading
 import time
 from typing import Literal
@@ -52,11 +53,21 @@ def post_fault(body: FaultIn, loop: LoopDep) -> JSONText:
     return JSONText(loop.inject_fault(body.fault))
 
 
+_REASONS = ("real-time factor", "tick lateness", "dropped", "overrun")  # judge_loop_health's findings
+
+
+def _reason(detail: str) -> str:
+    """Which of judge_loop_health's findings a detail reports."""
+    return next((r for r in _REASONS if r in detail), detail)
+
+
 class HealthWatch:
     """A service (start/stop) that judges the loop's health every ``period_s`` of wall time with
-    :func:`controller.faults.judge_loop_health` and, on a transition to lagging (or new overruns), logs
-    ``fault_detected`` and raises a latched ``lagging_loop`` alarm in the machine (message only: the
-    machine keeps its own safe state; what lags is the service's pacing, not the control law)."""
+    :func:`controller.faults.judge_loop_health` and, for each of its findings (real-time factor, tick
+    lateness, dropped machine time, overruns) at its onset and then at most every REPORT_EVERY_S while it
+    lasts, logs ``fault_detected`` and raises a latched ``lagging_loop`` alarm in the machine (message
+    only: the machine keeps its own safe state; what lags is the service's pacing, not the control law).
+    A new run (reset, scenario switch) forgets its alarms, so its first lag is an onset again."""
 
     REPORT_EVERY_S = 10.0  # while lagging, at most one report per this much wall time
 
@@ -82,9 +93,13 @@ class HealthWatch:
     def _run(self) -> None:
         prev_overruns = self.loop.overruns
         prev_dropped = float(self.loop.health().get("dropped_s") or 0.0)
-        last_report = -float("inf")
+        reported: dict[str, float] = {}  # reason → when it was last reported, in the present run
+        run_id = self.loop.run_id
         while not self._stop.wait(self.period_s):
             loop = self.loop
+            if loop.run_id != run_id:  # a new run forgot its alarms: the next lag is an onset again
+                run_id = loop.run_id
+                reported.clear()
             if not loop.alive or loop.run_state != RUNNING:
                 prev_overruns = loop.overruns
                 prev_dropped = float(loop.health().get("dropped_s") or 0.0)
@@ -95,13 +110,16 @@ class HealthWatch:
             prev_overruns = int(h.get("overruns") or 0)
             prev_dropped = float(h.get("dropped_s") or 0.0)
             now = time.monotonic()
+            # each reason at its onset, then at most every REPORT_EVERY_S while it lasts: a persistently
+            # slow machine must not flood the bounded event log, but a stall that drops machine time is
+            # reported even while the lateness is already known
+            fresh = [d for _, d in evs if now - reported.get(_reason(d), -math.inf) >= self.REPORT_EVERY_S]
             with contextlib.suppress(LoopError):
-                # report the onset, then at most every REPORT_EVERY_S while it lasts: a persistently slow
-                # machine must not flood the bounded event log and push the other events out
-                if evs and (not self.lagging or now - last_report >= self.REPORT_EVERY_S):
+                if fresh:
                     self.lagging = True
-                    last_report = now
-                    msg = "; ".join(d for _, d in evs)
+                    for d in fresh:
+                        reported[_reason(d)] = now
+                    msg = "; ".join(fresh)
 
                     def report(sim: object, msg: str = msg) -> None:
                         sim.log(FAULT_DETECTED, msg)  # type: ignore[attr-defined]

@@ -474,6 +474,13 @@ class OverrunOut(Out):
     at: float = Field(description="wall-clock time of the late tick (Unix time, s)")
     t_s: float = Field(description="machine time then (s)")
     late_ms: float = Field(description="how late the tick woke (ms)")
+    gc_ms: float = Field(description="of that, the garbage collector's runs (ms; they hold the GIL)")
+
+
+class GcOut(Out):
+    collections: list[int] = Field(description="the cyclic garbage collector's runs per generation 0, 1, 2")
+    longest_ms: float = Field(description="its longest run (ms)")
+    total_ms: float = Field(description="all its runs (ms)")
 
 
 class HealthOut(Out):
@@ -486,6 +493,7 @@ class HealthOut(Out):
     lateness_p99_ms: float | None = Field(description="99th percentile of the lateness (ms); null: none")
     overruns: int = Field(description="ticks that woke more than one tick (10 ms) late, since start")
     last_overruns: list[OverrunOut] = Field(description="the latest overruns, oldest first")
+    gc: GcOut = Field(description="the garbage collector's runs in the server process since the loop started")
     thread_priority: Literal["fifo", "nice", "normal", "unchanged"] = Field(
         description="how the OS schedules the loop thread"
     )

@@ -173,6 +173,7 @@ class LiveLoop:
         sys.setswitchinterval(0.001)
         self._stop = False
         self._anchor(time.perf_counter())
+        self.stats.gc.install()
         self._thread = threading.Thread(target=self._main, name="millforce-loop", daemon=True)
         self._thread.start()
 
@@ -186,6 +187,7 @@ class LiveLoop:
             t.join(timeout)
             ended = not t.is_alive()
         self._commands.fail_pending(LoopUnavailableError("the loop has stopped"))
+        self.stats.gc.remove()
         return ended
 
     @property
@@ -509,14 +511,14 @@ class LiveLoop:
             return
         self.stats.lateness.append(tick.late_s)
         if tick.overrun:  # missed a deadline; the due samples catch up (or the backlog is dropped)
-            self._overrun(tick.late_s)
+            self._overrun(tick.late_s, now)
         if tick.steps > 0:
             self._timed_advance(tick.steps)
         self.stats.tick(now, self._machine_s, self._work_s)
         self.stats.dropped_s += self._pacer.finish(tick, time.perf_counter())
 
-    def _overrun(self, late_s: float) -> None:
-        self.stats.overrun(time.time(), self.sim.t_s, late_s)
+    def _overrun(self, late_s: float, now: float) -> None:
+        self.stats.overrun(time.time(), self.sim.t_s, late_s, now)
 
     def _stepping(self) -> bool:
         return self.run_state == RUNNING or (self.run_state == FAULT and self._fault_left > 0)

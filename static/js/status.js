@@ -24,12 +24,14 @@ function alarmText(a) {
   return String(a.message || '').split('; ').map((p) => (p.startsWith(pre) ? p.slice(pre.length) : p)).join('; ');
 }
 
-// The latest overrun for the health tooltip: how late, at which machine time, how long ago.
+// The latest overrun for the health tooltip: how late, at which machine time, how long ago, and how much
+// of it the server's garbage collector took.
 function lastOverrun(log) {
   if (!Array.isArray(log) || !log.length) return '';
   const e = log[log.length - 1];
   const ago = Math.max(0, Date.now() / 1000 - e.at);
-  return ` (last ${fmt(e.late_ms, 1)} ms late at t = ${fmt(e.t_s, 2)} s, ${fmt(ago, 0)} s ago)`;
+  const gc = Number.isFinite(e.gc_ms) ? `, ${fmt(e.gc_ms, 1)} ms of it garbage collection` : '';
+  return ` (last ${fmt(e.late_ms, 1)} ms late at t = ${fmt(e.t_s, 2)} s, ${fmt(ago, 0)} s ago${gc})`;
 }
 
 function renderStatusBar(st) {

@@ -215,13 +215,12 @@ def test_service_lag_injection_raises_a_lagging_loop_alarm(make_loop) -> None:  
         assert c.post("/api/faults", json={"fault": "lag", "lag_ms": 200}).status_code == 200
         assert loop.overruns > before  # a 200 ms stall is a missed tick
         deadline = time.monotonic() + 5.0
-        alarms: list[dict] = []
-        while time.monotonic() < deadline:
-            alarms = [a for a in c.get("/api/state").json()["alarms"] if a["kind"] == "lagging_loop"]
-            if alarms:
-                break
+        dropped: list[dict] = []  # 200 ms > the 100 ms catch-up allowance (a busy host may add others)
+        while time.monotonic() < deadline and not dropped:
+            alarms = c.get("/api/state").json()["alarms"]
+            dropped = [a for a in alarms if a["kind"] == "lagging_loop" and "dropped" in a["message"]]
             time.sleep(0.1)
-        assert alarms and "dropped" in alarms[0]["message"]  # 200 ms > the 100 ms catch-up allowance
+        assert dropped
         evs = c.get("/api/events").json()["events"]
         assert any(e["kind"] == "fault_detected" and e["detail"].startswith("lagging_loop") for e in evs)
         assert any(e["kind"] == "fault" and e["detail"].startswith("lag:") for e in evs)

@@ -251,7 +251,13 @@ def test_telemetry_rows_match_the_state_of_the_known_plant_loop(make_loop: MakeL
     assert st["active"] == 0 and cols["active"][-1] == 0
     assert [cols["theta_a1"][-1], cols["theta_a2"][-1]] == pytest.approx(est["theta"])  # [ĝ, ĉ]
     assert np.isnan(cols["theta_b0"]).all() and np.isnan(cols["theta_b1"]).all()
-    assert np.isnan(cols["theta0_a1"]).all() and np.isnan(cols["trace_p1"]).all()  # no ARX estimators
+    # its one estimator is estimator 0 of the per-estimator columns: θ0 = [ĝ, ĉ, NaN, NaN], no estimator 1
+    np.testing.assert_array_equal(cols["theta0_a1"], cols["theta_a1"])
+    np.testing.assert_array_equal(cols["theta0_a2"], cols["theta_a2"])
+    np.testing.assert_array_equal(cols["trace_p0"], cols["trace_p"])
+    assert np.isnan(cols["theta0_b0"]).all() and np.isnan(cols["theta0_b1"]).all()
+    assert all(np.isnan(cols[f"theta1_{c}"]).all() for c in ("a1", "a2", "b0", "b1"))
+    assert np.isnan(cols["trace_p1"]).all()
     assert cols["trace_p"][-1] == pytest.approx(est["trace_p"])
     assert cols["rejections"][-1] == st["estimate"]["rejections"]
     # the gains at ωn are evaluated at sample 1 and held (next at 251): the model's is ĝ times the
