@@ -123,7 +123,7 @@ def run(seconds: float, scene: bool) -> dict[str, Any]:
         except subprocess.TimeoutExpired:
             proc.kill()
     h = st1["health"]
-    same_run = st1["run_id"] == st0["run_id"]
+    same_run = st1.get("run_id") == st0.get("run_id")  # an older server has no run number
     return {
         "seconds": wall,
         "scene": scene,
@@ -139,6 +139,8 @@ def run(seconds: float, scene: bool) -> dict[str, Any]:
         "vm_steal_ms": stolen,
         "lateness_p50_ms": h["lateness_p50_ms"],
         "lateness_p99_ms": h["lateness_p99_ms"],
+        "gc": {k: h["gc"][k] - (st0["health"]["gc"][k] if k == "total_ms" else 0)
+               for k in ("collections", "longest_ms", "total_ms")} if "gc" in h else None,
         "server_cpu_pct": 100.0 * srv_cpu / wall,
         "browser_cpu_pct": 100.0 * brw_cpu / wall,
     }
@@ -166,9 +168,14 @@ def report(res: dict[str, Any]) -> None:
             f"    t = {o['t_s']:8.3f} s: {o['late_ms']:6.1f} ms late, host steal meanwhile"
             f" {o['steal_ms']:.0f} ms (a window that long saw ≥ 10 ms of steal"
             f" {100 * o['steal_by_chance']:.1f} % of the run)"
+            + (f", garbage collection {o['gc_ms']:.1f} ms" if "gc_ms" in o else "")
         )
     print(f"  lagging_loop      {res['lagging_loop_alarms']} alarms (machine time dropped in all:"
           f" {1e3 * res['dropped_s']:.0f} ms)")  # fmt: skip
+    if res.get("gc"):
+        g = res["gc"]
+        print(f"  garbage collector runs per generation since start {g['collections']}, longest"
+              f" {g['longest_ms']:.1f} ms, {g['total_ms']:.0f} ms during the run")  # fmt: skip
     print(f"  tick lateness     p50 {res['lateness_p50_ms']:.3f} ms, p99 {res['lateness_p99_ms']:.3f} ms")
     print(f"  CPU               server {res['server_cpu_pct']:.0f} %, browser {res['browser_cpu_pct']:.0f} %"
           " of one core")  # fmt: skip

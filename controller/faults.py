@@ -96,6 +96,15 @@ class FaultDetectors:
         cut after a recovery from a retract."""
         self._level_hold = samples
 
+    def reengage(self, samples: int) -> None:
+        """The tool is brought into the cut on purpose (a repeat pass enters a block or hands back to the
+        force controller): for the next ``samples`` samples the level detectors stay quiet while the
+        recent level follows the force, and the spike detector's revolution history starts afresh (a
+        revolution half in and half out of the cut is no spike)."""
+        self.hold_level(samples)
+        self._buf_f[:] = [math.nan] * len(self._buf_f)
+        self._buf_n[:] = [math.nan] * len(self._buf_n)
+
     def rebase(self, force_n: float) -> None:
         """The operating point was changed on purpose: restart the recent level from ``force_n`` (N)."""
         if math.isfinite(force_n):

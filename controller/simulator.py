@@ -46,6 +46,7 @@ Controller = AdaptiveController | GainAdaptiveController | FixedGainController |
 SPIKE_N: Final = 25.0  # size of an injected dynamometer spike
 INCLUSION_K: Final = 1.8  # coefficient scale of an injected hard inclusion
 RECOVER_SETTLE_S: Final = 0.5  # after a recovery: the force returns to the cut, no level alarms meanwhile
+REENGAGE_SETTLE_S: Final = 0.1  # a repeat pass enters the cut: ten revolutions at 6000 rpm, no level alarms
 GAIN_EVERY: Final = 250  # samples between two evaluations of the recorded gains at ωn (50 ms)
 ALARM_KEEP: Final = 100  # alarms kept in Simulator.alarms (the oldest acknowledged ones go first)
 # a repeat pass positions the tool clear of the material, then feeds in: settled when the radial position
@@ -124,6 +125,10 @@ class Simulator:
         self.detectors = FaultDetectors(self.safety, self.ts_s, self.machine.samples_per_rev)
         self.alarms: list[dict[str, Any]] = []
         self._known_gain_key = (math.nan, math.nan)
+        # the state's pole lists, kept with what they were computed from: they change only with the
+        # design (known plant: its closed-loop polynomial does not depend on ĝ) or the tuning
+        self._poles_of: tuple[object, list[list[float]]] = (None, [])
+        self._desired_of: tuple[tuple[float, float, float], list[list[float]]] = ((math.nan,) * 3, [])
         self._known_gain = math.nan
         self._held_gains = (math.nan, math.nan)
         self._held_block = -1
@@ -542,6 +547,7 @@ class Simulator:
                 m.engaged = True
                 m.set_feed(self._feed_base if self._feed_held is None else 0.0)
                 self._repeat_phase = REPEAT_CUT
+                self.detectors.reengage(round(REENGAGE_SETTLE_S / self.ts_s))
         elif phase == REPEAT_CUT:
             i = self._repeat_block
             mon = self.monitor
@@ -552,6 +558,7 @@ class Simulator:
                     self._repeat_block = q[0]
                     self._repeat_target_um = mon._planned[q[0]]
                     mon.clear(q[0])
+                    self.detectors.reengage(round(REENGAGE_SETTLE_S / self.ts_s))
                 elif q:
                     self._start_block(q[0])
                 else:
@@ -566,6 +573,7 @@ class Simulator:
                     self._log_repeat_result()
         elif phase == REPEAT_RETURN and self._settled():
             m.engaged = True
+            self.detectors.reengage(round(REENGAGE_SETTLE_S / self.ts_s))
             self._repeat_phase = REPEAT_NONE
             self._apply_override(self._override)
             self.controller = make_controller(self.mode, self.tuning, self.ts_s, self.machine)
@@ -842,6 +850,14 @@ class Simulator:
         top = p + self.coordination.allowance_um
         return self.machine.force_range(p - reach, min(p + reach, top))
 
+    def _desired_poles(self) -> list[list[float]]:
+        """The poles of Am for the present ωn, ξ, Ts as [re, im] pairs (computed once per tuning)."""
+        key = (self.tuning.wn_rad_s, self.tuning.xi, self.ts_s)
+        if self._desired_of[0] != key:
+            m1, m2 = desired_poles(*key)
+            self._desired_of = (key, [[float(p.real), float(p.imag)] for p in np.roots([1.0, m1, m2])])
+        return [p[:] for p in self._desired_of[1]]
+
     def snapshot(self) -> dict[str, Any]:
         """The state as docs/api.md describes it (without the live loop's health, run state, alarms)."""
         m = self.machine
@@ -895,11 +911,12 @@ class Simulator:
             snap["active"] = 0
             kd = ctrl.design
             g = ctrl.g
-            m1, m2 = desired_poles(self.tuning.wn_rad_s, self.tuning.xi, self.ts_s)
+            if self._poles_of[0] is not kd:
+                self._poles_of = (kd, [[float(p.real), float(p.imag)] for p in kd.poles()])
             snap["design"] = {
                 "r": list(kd.r), "s": list(kd.s1 / g), "t": [kd.t1 / g],
-                "poles": [[float(p.real), float(p.imag)] for p in kd.poles()],
-                "desired_poles": [[float(p.real), float(p.imag)] for p in np.roots([1.0, m1, m2])],
+                "poles": [p[:] for p in self._poles_of[1]],
+                "desired_poles": self._desired_poles(),
                 "guard_ok": ctrl.guard_ok, "guard_reason": "" if ctrl.guard_ok else "gain projected",
                 "structure": "known plant", "integral": kd.integral,
             }  # fmt: skip
@@ -912,12 +929,10 @@ class Simulator:
             des = self.design()
             assert des is not None
             poles = des.closed_loop_poles()
-            m1, m2 = desired_poles(self.tuning.wn_rad_s, self.tuning.xi, self.ts_s)
-            desired = np.roots([1.0, m1, m2])
             snap["design"] = {
                 "r": list(des.r), "s": list(des.s), "t": list(des.t),
                 "poles": [[float(p.real), float(p.imag)] for p in poles],
-                "desired_poles": [[float(p.real), float(p.imag)] for p in desired],
+                "desired_poles": self._desired_poles(),
                 "guard_ok": ctrl.guard_ok, "guard_reason": ctrl.guard_reason,
             }  # fmt: skip
         return snap

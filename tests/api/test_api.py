@@ -100,6 +100,13 @@ def test_tuning_change_shows_in_the_design(client: TestClient) -> None:
     assert got != before
     for (re, im), z in zip(got, want, strict=True):
         assert re == pytest.approx(z.real, abs=1e-12) and im == pytest.approx(z.imag, abs=1e-12)
+    # the nominal closed loop has Am's poles among its own: the state's poles follow the new design
+    poles = [complex(*p) for p in st["design"]["poles"]]
+    assert all(min(abs(p - z) for p in poles) < 1e-6 for z in want)
+    st = client.patch("/api/tuning", json={"wn_rad_s": 60.0}).json()
+    m1, m2 = desired_poles(60.0, 0.7, TS)
+    poles = [complex(*p) for p in st["design"]["poles"]]
+    assert all(min(abs(p - z) for p in poles) < 1e-6 for z in np.roots([1.0, m1, m2]))
 
 
 def test_controller_switch(client: TestClient) -> None:

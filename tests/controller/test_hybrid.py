@@ -176,6 +176,23 @@ def test_recontour_first_pass_leaves_stock_the_repeat_removes_it(seed):
     assert all(r["within_tolerance"] for r in final.values()), final
     assert any(e[1] == "nc_repeat_result" and "every block" in e[2] for e in sim.events)
     assert not sim.repeating and sim.controller.k > 0  # back under force control
+    # nothing is wrong with tool or material (10 % harder is no inclusion): entering and leaving the cut
+    # on purpose raises no alarm
+    assert [e for e in sim.events if e[1] in ("fault_detected", "alarm")] == []
+
+
+def test_an_inclusion_during_a_repeat_cut_is_still_detected():
+    sim = Simulator(load_scenario("recontour"), seed=0)
+    cutting_n = 0
+    while cutting_n < round(0.15 / sim.ts_s):  # 0.15 s into a repeat cut: past the re-entry's settling
+        sim.step()
+        m = sim.machine
+        cutting_n = cutting_n + 1 if sim.repeating and m.engaged and m.feed_mm_s > 0 and m.ae_mm > 0 else 0
+        assert sim.t_s < 3.0, "no repeat cut"
+    sim.inject_fault("inclusion")
+    for _ in range(round(0.05 / sim.ts_s)):
+        sim.step()
+    assert any(e[1] == "fault_detected" and e[2].startswith("inclusion") for e in sim.events)
 
 
 def test_recontour_under_fixed_gain_control_names_every_build_up():

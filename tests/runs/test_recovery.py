@@ -64,6 +64,8 @@ def test_a_killed_live_recording_is_marked_interrupted_on_the_next_start(tmp_pat
     proc, _ = _serve(runs, port)
     try:
         _wait_up(base)
+        # paused before the reset: a running loop would step on until the recording starts
+        httpx.post(base + "/api/run", json={"action": "pause"}, timeout=5).raise_for_status()
         httpx.post(base + "/api/run", json={"action": "reset"}, timeout=5).raise_for_status()
         run_id = httpx.post(base + "/api/recording", json={"action": "start"}, timeout=5).json()["run_id"]
         httpx.post(base + "/api/run", json={"action": "start"}, timeout=5).raise_for_status()
@@ -94,6 +96,7 @@ def test_a_killed_live_recording_is_marked_interrupted_on_the_next_start(tmp_pat
     header = (runs / run_id / "data.csv").read_text().split("\n", 1)[0].split(",")
     t = np.array([float(r[header.index("t_s")]) for r in rows])
     assert info["duration_s"] == t[-1]
+    assert t[0] == pytest.approx(load_scenario("paper-fig7").machine.ts_s)  # from the first sample on
     # the metrics of the recorded part, by the headless definition: the same cut simulated headless
     # to the same sample gives the same RMS error
     sc = load_scenario("paper-fig7")

@@ -375,12 +375,16 @@ def test_an_overrun_shows_in_the_health_tooltip(dash: Dash) -> None:
     wait_for(lag_logged, 5, "the 200 ms stall among the overruns")
 
     def tooltip_shows_the_latest() -> str:
-        # the tooltip shows the newest overrun (on a busy machine more may follow the stall)
-        h = dash.state()["health"]
+        # the tooltip shows the newest overrun of the state the page has (on a busy machine more overruns
+        # may follow the stall, so the server's newest may already be a later one)
+        h, t = page.evaluate("""() => [window.millforce.state.health,
+                                       document.getElementById('st-health').title]""")
+        if not h["last_overruns"] or h["last_overruns"][-1]["at"] < started_at:
+            return ""
         e = h["last_overruns"][-1]
-        t = page.get_attribute("#st-health", "title") or ""
         want = f"last {e['late_ms']:.1f} ms late at t = {e['t_s']:.2f} s"
-        return t if want in t and f"overruns {h['overruns']}" in t and '"ovr": ticks' in t else ""
+        gc = f"{e['gc_ms']:.1f} ms of it garbage collection"
+        return t if want in t and gc in t and f"overruns {h['overruns']}" in t and '"ovr": ticks' in t else ""
 
     wait_for(tooltip_shows_the_latest, 5, "the latest overrun in the health tooltip")
     # the lagging-loop alarm in the banner names its kind once, not before every part of its message
@@ -487,9 +491,11 @@ def test_a_fresh_page_loads_every_module_and_takes_its_times_from_the_server(das
         st = wait_for(lambda: (s := dash.state())["run"] in {"paused", "finished"} and s, 5, "a standstill")
         last = """() => { const m = window.millforce, b = m.buffers, chart = m.charts.force.data[0];
             return [m.state && m.state.seq, b.lastSeq, b.t.at(-1), b.t.slice(-16), chart.at(-1)]; }"""
+        # state and samples come in separate frames: wait for both (the socket sends every 10th sample)
         _, seq, t_last, t_tail, _ = wait_for(
-            lambda: (v := page.evaluate(last))[0] == st["seq"] and v, 20, "the page to take the paused state")
-        assert st["seq"] - 10 < seq <= st["seq"]  # the socket sends every 10th sample
+            lambda: (v := page.evaluate(last))[0] == st["seq"] and v[1] > st["seq"] - 10 and v, 20,
+            "the page to take the paused state and its newest samples")
+        assert st["seq"] - 10 < seq <= st["seq"]
         assert t_last == pytest.approx((seq - (st["seq"] - st["k"])) * ts_s, abs=1e-9)
         # the chart draws these times (thinned to its point budget: its newest is among the newest few)
         wait_for(lambda: page.evaluate(last)[4] in t_tail, 5, "the chart to draw the newest samples")
