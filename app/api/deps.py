@@ -24,9 +24,18 @@ LoopDep = Annotated[LiveLoop, Depends(get_loop)]
 LoopWsDep = Annotated[LiveLoop, Depends(get_loop_ws)]
 
 
+_encode = json.JSONEncoder(separators=(",", ":"), allow_nan=False, ensure_ascii=False).encode
+
+
 def dumps(obj: Any) -> str:
-    """Compact JSON; the payloads are cleaned of NaN beforehand (JSON has none), so this refuses one."""
-    return json.dumps(obj, separators=(",", ":"), allow_nan=False, ensure_ascii=False)
+    """Compact JSON, the same text as ``json.dumps(obj, separators=(",", ":"), ensure_ascii=False)``; the
+    payloads are cleaned of NaN beforehand (JSON has none), so this refuses one. A dict is encoded member
+    by member: the encoder holds the interpreter lock for as long as one call runs, and a body of
+    thousands of samples in one call (tens of ms) would hold up the live loop; a column at a time, the
+    lock passes to the loop between columns."""
+    if isinstance(obj, dict) and all(type(k) is str for k in obj):
+        return "{" + ",".join(_encode(k) + ":" + _encode(v) for k, v in obj.items()) + "}"
+    return _encode(obj)
 
 
 class JSONText(Response):

@@ -49,6 +49,10 @@ def make_router(scene: Any) -> APIRouter:
     """``scene``: anything with ``port`` (the viser port, read back on every request since viser moves
     to the next free port when its port is busy)."""
     router = APIRouter(tags=["scene"])
+    # one client for the app's life: a new one per request would build a TLS context (the CA bundle) on
+    # the event loop each time, tens of ms holding the interpreter lock while the live loop waits; the
+    # relay speaks plain HTTP to loopback, so it needs no certificates at all
+    relay = httpx.AsyncClient(timeout=10.0, verify=False)
 
     def upstream(path: str, scheme: str) -> str:
         return f"{scheme}://127.0.0.1:{scene.port}/{path}"
@@ -66,8 +70,7 @@ def make_router(scene: Any) -> APIRouter:
         # the embedded page is edited, so it comes uncompressed
         headers = {"accept-encoding": "identity" if embedded else request.headers.get("accept-encoding", "")}
         try:
-            async with httpx.AsyncClient(timeout=10.0) as client, \
-                    client.stream("GET", upstream(path, "http"), headers=headers) as r:  # fmt: skip
+            async with relay.stream("GET", upstream(path, "http"), headers=headers) as r:
                 # as sent (gzip when the browser takes it): the Content-Encoding header is passed on
                 body = b"".join([chunk async for chunk in r.aiter_raw()])
         except httpx.HTTPError as exc:
