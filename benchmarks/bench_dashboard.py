@@ -139,10 +139,21 @@ def run(seconds: float, scene: bool) -> dict[str, Any]:
         "vm_steal_ms": stolen,
         "lateness_p50_ms": h["lateness_p50_ms"],
         "lateness_p99_ms": h["lateness_p99_ms"],
-        "gc": {k: h["gc"][k] - (st0["health"]["gc"][k] if k == "total_ms" else 0)
-               for k in ("collections", "longest_ms", "total_ms")} if "gc" in h else None,
+        "gc": gc_during(st0["health"].get("gc"), h.get("gc")),
         "server_cpu_pct": 100.0 * srv_cpu / wall,
         "browser_cpu_pct": 100.0 * brw_cpu / wall,
+    }
+
+
+def gc_during(before: dict[str, Any] | None, after: dict[str, Any] | None) -> dict[str, Any] | None:
+    """The server's garbage collections between two health readings (None from a server without them):
+    per generation, their total time (ms), and the longest since the server started (ms)."""
+    if before is None or after is None:
+        return None
+    return {
+        "collections": [a - b for a, b in zip(after["collections"], before["collections"], strict=True)],
+        "total_ms": after["total_ms"] - before["total_ms"],
+        "longest_ms": after["longest_ms"],
     }
 
 
@@ -174,8 +185,9 @@ def report(res: dict[str, Any]) -> None:
           f" {1e3 * res['dropped_s']:.0f} ms)")  # fmt: skip
     if res.get("gc"):
         g = res["gc"]
-        print(f"  garbage collector runs per generation since start {g['collections']}, longest"
-              f" {g['longest_ms']:.1f} ms, {g['total_ms']:.0f} ms during the run")  # fmt: skip
+        print(f"  garbage collector {g['collections']} runs per generation during the run,"
+              f" {g['total_ms']:.0f} ms in all; its longest since the server started"
+              f" {g['longest_ms']:.1f} ms")  # fmt: skip
     print(f"  tick lateness     p50 {res['lateness_p50_ms']:.3f} ms, p99 {res['lateness_p99_ms']:.3f} ms")
     print(f"  CPU               server {res['server_cpu_pct']:.0f} %, browser {res['browser_cpu_pct']:.0f} %"
           " of one core")  # fmt: skip
