@@ -60,6 +60,10 @@ class GainAdaptiveController:
         self.r: list[float] = [1.0]
         self.s1: list[float] = [0.0]
         self.b1: list[float] = [0.0]
+        # the coefficients after the first: the per-sample sums run over them zipped with the history
+        self._r_tail: list[float] = []
+        self._s1_tail: list[float] = []
+        self._b1_tail: list[float] = []
         self.t1 = 0.0
         self._alpha = 0.0
         self._m1 = self._m2 = self._am1 = 0.0
@@ -92,6 +96,9 @@ class GainAdaptiveController:
         self.r = [float(v) for v in des.r]
         self.s1 = [float(v) for v in des.s1]
         self.b1 = [float(v) for v in b1]
+        self._r_tail = self.r[1:]
+        self._s1_tail = self.s1[1:]
+        self._b1_tail = self.b1[1:]
         self._alpha = -float(a1[1])
         self.t1 = des.t1
         # a running controller keeps its past; a longer history is extended with its oldest value
@@ -157,10 +164,11 @@ class GainAdaptiveController:
     def step(self, force_n: float, reference_n: float) -> float:
         """Measured F(k) and reference F_ref(k) in, clamped slide command u(k) out (µm)."""
         u_hist = self.u_hist
-        b1 = self.b1
         x = self._alpha * self.x_um  # x(k) = α x(k−1) + Σ b1_i u(k−i): A1 = 1 − α q⁻¹
-        for i in range(1, len(b1)):
-            x += b1[i] * u_hist[i - 1]
+        # zip without strict=: the history may be longer than a tail, and mypyc compiles only a zip of
+        # positional arguments into an index loop
+        for b, v in zip(self._b1_tail, u_hist):  # noqa: B905 (b1_i, u(k−i) for i = 1, 2, …)
+            x += b * v
         self.x_um = x
         if not self._started:
             self._started = True
@@ -189,14 +197,12 @@ class GainAdaptiveController:
                 self._estimate(x, force_n, z if self._instrumental else x)
             g = self.g
             c = self.c
-            s1 = self.s1
-            acc = self.t1 * (reference_n - c) - s1[0] * (force_n - c)
-            for j in range(1, len(s1)):
-                acc -= s1[j] * (f_hist[j - 1] - c)
+            acc = self.t1 * (reference_n - c) - self.s1[0] * (force_n - c)
+            for s, f in zip(self._s1_tail, f_hist):  # noqa: B905 (s1_j, F(k−j) for j = 1, 2, …)
+                acc -= s * (f - c)
             acc /= g
-            r = self.r
-            for i in range(1, len(r)):
-                acc -= r[i] * u_hist[i - 1]
+            for a, v in zip(self._r_tail, u_hist):  # noqa: B905 (r_i, u(k−i) for i = 1, 2, …)
+                acc -= a * v
             u = acc
             prev = u_hist[0]
             slew = self._slew_um

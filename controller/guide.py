@@ -25,6 +25,7 @@ class MagneticGuide:
         self._alpha = math.exp(-ts_s / params.tau_mag_s)
         # mean of the lag output over one interval, as a weight on (y_start − u): τ/Ts·(1 − α)
         self._mean_w = params.tau_mag_s / ts_s * (1.0 - self._alpha)
+        self._travel_um = params.travel_um  # per-sample copy: params is a plain-Python dataclass
         self.stuck = False
         self.reset()
 
@@ -35,7 +36,7 @@ class MagneticGuide:
 
     def step(self, command_um: float) -> float:
         """Advance one interval; returns the mean actual position over it (what cuts)."""
-        c = safe_command(command_um, self.command_um, self.params.travel_um)
+        c = safe_command(command_um, self.command_um, self._travel_um)
         self.command_um = c
         c = self._delay.push(c)
         y0 = self.position_um
