@@ -199,7 +199,7 @@ class AdaptiveController:
             self._started = True
             self.f1 = self.f2 = force_n
             self.ref1 = reference_n
-            self._hold = 0 if math.isfinite(force_n) else 2
+            self._hold = 0 if force_n - force_n == 0.0 else 2  # 0: finite
         if self.k >= self._next_reset_check:
             self._schedule_resets()
             n = self._reset_steps

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 from .tuning import Tuning
 
 
@@ -21,6 +19,7 @@ class FixedGainController:
 
     def set_tuning(self, tuning: Tuning) -> None:
         self.tuning = tuning
+        self._ki_um_per_ns = tuning.ki_um_per_ns  # per-sample copy: Tuning is a plain-Python dataclass
         self.set_limits(-tuning.travel_um, tuning.travel_um)
 
     def set_limits(self, lo_um: float, hi_um: float) -> None:
@@ -36,8 +35,8 @@ class FixedGainController:
         self.k += 1
         lo, hi = self._lo_um, self._hi_um
         u = self.u_um
-        if math.isfinite(force_n):
-            u += self.tuning.ki_um_per_ns * self.ts_s * (reference_n - force_n)
+        if force_n - force_n == 0.0:  # finite (math.isfinite is a call into Python from compiled code)
+            u += self._ki_um_per_ns * self.ts_s * (reference_n - force_n)
         self.u_um = hi if u > hi else lo if u < lo else u
         return self.u_um
 

@@ -247,7 +247,7 @@ class GainAdaptiveController:
         self.p10 = p10 - k1 * w0
         self.p11 = p11 - k1 * w1
         p_sum = self.p00 + self.p01 + self.p10 + self.p11
-        if not (math.isfinite(g) and math.isfinite(c) and math.isfinite(p_sum)):
+        if not (g - g == 0.0 and c - c == 0.0 and p_sum - p_sum == 0.0):  # x − x = 0: x finite
             self.events.append((self.k, "estimator_fault", "non-finite estimate, re-initialised"))
             self._reset_estimator()
             self.c = force_n - self.g * x

@@ -12,6 +12,7 @@ forces in N.
 from __future__ import annotations
 
 import math
+from typing import Final
 
 import numpy as np
 
@@ -23,6 +24,11 @@ from .params import MIN_RPM, MachineParams, OperatingPoint, check_feed, check_rp
 from .revolution_mean import RevolutionMean
 from .surface import Surface
 from .workpiece import Workpiece
+
+# bound once: compiled code calls a math function without a native counterpart through the module's
+# attribute on every call
+_ACOS: Final = math.acos
+_HYPOT: Final = math.hypot
 
 
 class Faults:
@@ -287,7 +293,7 @@ class Machine:
             lo = hi = 0.0
         else:
             c = 1.0 - ae * self._two_over_d
-            phi_ex = math.pi if c <= -1.0 else math.acos(c)
+            phi_ex = math.pi if c <= -1.0 else _ACOS(c)
             lo, hi = (0.0, phi_ex) if self._up else (math.pi - phi_ex, math.pi)
         dphi = self._dphi
         phi = self.phi
@@ -322,7 +328,7 @@ class Machine:
         mf, mn = self.mean.push(ff, ffn, dphi, tf, tn, frac)
         self.mean_ff_n = mf
         self.mean_ffn_n = mn
-        self.force_n = math.hypot(mf, mn)
+        self.force_n = _HYPOT(mf, mn)
 
     def _faulty_measurement(self, mf: float, mn: float) -> tuple[float, float]:
         f = self.faults

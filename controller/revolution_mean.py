@@ -82,7 +82,7 @@ class RevolutionMean:
         self._len = n
         self._pushes += 1
         sf, sn, sa = self._sf, self._sn, self._sa
-        if not (math.isfinite(sf) and math.isfinite(sn)) or self._pushes >= c:
+        if not (sf - sf == 0.0 and sn - sn == 0.0) or self._pushes >= c:  # x − x = 0: x finite
             self._pushes = 0
             sf, sn, sa = self._resum(old, n)
         if sa < TWO_PI:  # less than one revolution seen so far: the mean of what there is
