@@ -39,13 +39,21 @@ def reachable_band(sc: Scenario, d: Mapping[str, np.ndarray],
     reach_um = travel if sc.coordination.mode == "slide" else travel + sc.machine.axis.travel_um
     allowance = sc.coordination.allowance_um
     base = np.linspace(-1.0, 1.0, 9)
-    for j, i in enumerate(idx):
-        p = d["planned_um"][i]
-        top = min(p + reach_um, p + allowance)
-        ys = np.unique(np.clip(p + base * reach_um, None, top)) * 1e-3
-        vals = [mean_force_per_rev(cut, ae_mm=d["nominal_ae_mm"][i] + y, ap_mm=d["ap_mm"][i],
-                                   fz_mm=d["fz_mm"][i], k_scale=d["k_scale"][i])[2] for y in ys]  # fmt: skip
-        lo[j], hi[j] = min(vals), max(vals)
+    # the inputs of each evaluated sample; a band is computed once per distinct input (keyed by the bits
+    # of the values: they stay constant along most of a path)
+    names = ("planned_um", "nominal_ae_mm", "ap_mm", "fz_mm", "k_scale")
+    inputs = np.column_stack([np.asarray(d[c], dtype=float)[idx] for c in names])
+    bands: dict[bytes, tuple[float, float]] = {}
+    for j, row in enumerate(inputs):
+        key = row.tobytes()
+        band = bands.get(key)
+        if band is None:
+            p, ae, ap, fz, k = row
+            top = min(p + reach_um, p + allowance)
+            ys = np.unique(np.clip(p + base * reach_um, None, top)) * 1e-3
+            vals = [mean_force_per_rev(cut, ae_mm=ae + y, ap_mm=ap, fz_mm=fz, k_scale=k)[2] for y in ys]
+            band = bands[key] = (min(vals), max(vals))
+        lo[j], hi[j] = band
     return idx, lo, hi
 
 
