@@ -1,18 +1,27 @@
 """Speed of the numerical core on one core: µs per 200 µs sample and real-time factor.
 
     python benchmarks/bench_core.py [--repeat 5]
+    python benchmarks/bench_core.py --against PYTHON PYTHON ... [--rounds 3] [--repeat 5]
 
 Prints, per controller: the machine + controller step alone (Simulator.step), the machine step alone,
 and the whole headless ``simulate("paper-fig7")`` (with per-sample recording), as the best of N
 repeats of CPU time per sample, and the real-time factor (200 µs of machine time per sample / time per
 sample). Also prints the wall-clock real-time factor of one ``simulate`` for comparison.
+
+``--against`` compares installs in one session: this benchmark runs under each interpreter in turn (a
+subprocess each, ``--rounds`` times, alternating, so that load on the machine falls on all of them
+alike) and every figure is the best over the rounds. Each interpreter imports its own installed
+``controller`` (run it from outside the checkout: the header of each names the core that ran).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
+import subprocess
+import sys
 import time
 
 from controller import MODES, Simulator, load_scenario, native_core, simulate
@@ -29,20 +38,16 @@ def best_of(fn, repeat: int) -> float:
     return best
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeat", type=int, default=5)
-    args = ap.parse_args()
+def measure(repeat: int) -> dict:
+    """The figures of one session: header fields, per controller (step, machine, simulate) in s per
+    sample, and the wall-clock s per sample of one simulate."""
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})  # one core
     sc = load_scenario("paper-fig7")
     ts = sc.machine.ts_s
     n = round(sc.duration_s / ts)
-    core = "compiled (mypyc)" if native_core() else "plain Python"
-    print(f"python {platform.python_version()} on {platform.machine()}, one core, {n} samples per run,"
-          f" core {core}")
-    head = ("controller", "step µs", "machine µs", "simulate µs", "RTF simulate")
-    print(f"{head[0]:10s} {head[1]:>8s} {head[2]:>10s} {head[3]:>11s} {head[4]:>12s}")
+    out: dict = {"python": platform.python_version(), "machine": platform.machine(), "n": n, "ts_s": ts,
+                 "core": "compiled (mypyc)" if native_core() else "plain Python", "rows": {}}  # fmt: skip
     for mode in MODES:
         def steps(mode: str = mode) -> int:
             sim = Simulator(sc, mode=mode, seed=0)
@@ -60,13 +65,58 @@ def main() -> None:
         def whole(mode: str = mode) -> int:
             return len(simulate(sc, controller=mode, seed=0))
 
-        s, m, w = best_of(steps, args.repeat), best_of(machine_only, args.repeat), best_of(whole, args.repeat)
-        print(f"{mode:10s} {s * 1e6:8.2f} {m * 1e6:10.2f} {w * 1e6:11.2f} {ts / w:11.1f}×")
+        out["rows"][mode] = [best_of(steps, repeat), best_of(machine_only, repeat), best_of(whole, repeat)]
     t0 = time.perf_counter()
     r = simulate(sc, controller="robust", seed=0)
-    wall = (time.perf_counter() - t0) / len(r)
+    out["wall"] = (time.perf_counter() - t0) / len(r)
+    return out
+
+
+def report(fig: dict, label: str = "") -> None:
+    ts = fig["ts_s"]
+    print(f"{label}python {fig['python']} on {fig['machine']}, one core, {fig['n']} samples per run,"
+          f" core {fig['core']}")
+    head = ("controller", "step µs", "machine µs", "simulate µs", "RTF simulate")
+    print(f"{head[0]:10s} {head[1]:>8s} {head[2]:>10s} {head[3]:>11s} {head[4]:>12s}")
+    for mode, (s, m, w) in fig["rows"].items():
+        print(f"{mode:10s} {s * 1e6:8.2f} {m * 1e6:10.2f} {w * 1e6:11.2f} {ts / w:11.1f}×")
+    wall = fig["wall"]
     print(f"wall clock: simulate('paper-fig7', controller='robust') {wall * 1e6:.2f} µs/sample"
           f" = {ts / wall:.1f}× real time")
+
+
+def compare(pythons: list[str], rounds: int, repeat: int) -> None:
+    """Each interpreter in turn, ``rounds`` times; the best figure of each over the rounds."""
+    best: dict[str, dict] = {}
+    for _ in range(rounds):
+        for py in pythons:
+            run = subprocess.run([py, __file__, "--repeat", str(repeat), "--json"], check=True,
+                                 capture_output=True, text=True)  # fmt: skip
+            fig = json.loads(run.stdout)
+            old = best.get(py)
+            if old is not None:
+                for mode, row in fig["rows"].items():
+                    fig["rows"][mode] = [min(a, b) for a, b in zip(row, old["rows"][mode], strict=True)]
+                fig["wall"] = min(fig["wall"], old["wall"])
+            best[py] = fig
+    for py in pythons:
+        report(best[py], f"{py}: ")
+        print()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--against", nargs="+", metavar="PYTHON", help="compare these interpreters' installs")
+    ap.add_argument("--rounds", type=int, default=3, help="with --against: sessions per interpreter")
+    ap.add_argument("--json", action="store_true", help="print the figures as JSON (for --against)")
+    args = ap.parse_args()
+    if args.against:
+        compare(args.against, args.rounds, args.repeat)
+    elif args.json:
+        json.dump(measure(args.repeat), sys.stdout)
+    else:
+        report(measure(args.repeat))
 
 
 if __name__ == "__main__":
