@@ -2,9 +2,9 @@
 sample (the loop behind :func:`controller.simulate`). The one computation of a sample's channel values
 is :meth:`controller.simulator.Simulator.fill_sample`; the live loop calls it too.
 
-The samples are filled into one reused block of ``BLOCK_SAMPLES`` rows and each full block is packed
-into bytes as C doubles (exact: the bits of every float, NaN included, are kept), so the Python floats
-of a block are freed while they are still in the cache and the columns are made once at the end."""
+The samples are filled into one reused block of ``BLOCK_SAMPLES`` rows; each full block is packed into
+C doubles (exact: the bits of every float, NaN included, are kept) and copied, transposed, into the
+columns, so a block's Python floats are replaced while they are still in the cache."""
 
 from __future__ import annotations
 
@@ -28,17 +28,17 @@ def record(sim: Simulator, n: int) -> dict[str, np.ndarray]:
     rows = BLOCK_SAMPLES
     flat: list[float] = [0.0] * (rows * width)
     pack = struct.Struct(f"{rows * width}d").pack
-    blocks: list[bytes] = []
-    left = n
-    while left > 0:
-        m = rows if left >= rows else left
+    table = np.empty((width, n))
+    done = 0
+    while done < n:
+        m = rows if n - done >= rows else n - done
         for i in range(m):
             sim.step()
             sim.fill_sample(flat, i * width)
         if m < rows:  # the last, shorter block
             del flat[m * width :]
             pack = struct.Struct(f"{m * width}d").pack
-        blocks.append(pack(*flat))
-        left -= m
-    table = np.frombuffer(b"".join(blocks), dtype=float).reshape(n, width).T.copy()
+        # a block's rows become the columns' next m values (transposed while the block is in the cache)
+        table[:, done : done + m] = np.frombuffer(pack(*flat), dtype=float).reshape(m, width).T
+        done += m
     return {name: table[j] for j, name in enumerate(FIELDS)}
