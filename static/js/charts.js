@@ -110,6 +110,8 @@ function makeThetaChart(known) {
   const el = $('ch-theta');
   el.replaceChildren();
   $('cap-theta').textContent = known ? THETA_CAPTION.known : THETA_CAPTION.arx;
+  $('cap-tracep').textContent = known ? 'Covariance trace P of the estimator of ĝ and ĉ (log scale)'
+    : 'Covariance trace P of both estimators (log scale)';
   const label = { labelSize: 14, labelFont: '11px system-ui, sans-serif' };
   const val = (d) => (u, v) => (v == null ? '—' : sig(v, d));
   let series, axes;

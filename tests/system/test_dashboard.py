@@ -178,6 +178,7 @@ def test_charts_receive_live_data(dash: Dash) -> None:
     assert st["mode"] == "robust" and st["tuning"]["known_plant"]
     assert [lbl.split()[0] for lbl in dash.js(labels)] == ["ĝ", "ĉ"]
     assert "ĝ" in dash.page.text_content("#cap-theta")
+    assert "of the estimator of ĝ and ĉ" in dash.page.text_content("#cap-tracep")
     g_n_per_um, c_n = dash.js(newest)
     g_server, c_server = dash.state()["estimators"][0]["theta"]
     assert g_n_per_um == pytest.approx(g_server, rel=0.2) and c_n == pytest.approx(c_server, abs=2.0)
