@@ -492,11 +492,14 @@ def test_a_fresh_page_loads_every_module_and_takes_its_times_from_the_server(das
         st = wait_for(lambda: (s := dash.state())["run"] in {"paused", "finished"} and s, 5, "a standstill")
         last = """() => { const m = window.millforce, b = m.buffers, chart = m.charts.force.data[0];
             return [m.state && m.state.seq, b.lastSeq, b.t.at(-1), b.t.slice(-16), chart.at(-1)]; }"""
-        # state and samples come in separate frames: wait for both (the socket sends every 10th sample)
+        # state and samples come in separate frames: wait for both. The newest sample the page can have is
+        # the newest at its decimation: the socket sends every 10th sample, the backfill every `every`-th
+        # (a run that stood still before the page opened came through the backfill alone)
+        step = max(10, int(query["every"]))
         _, seq, t_last, t_tail, _ = wait_for(
-            lambda: (v := page.evaluate(last))[0] == st["seq"] and v[1] > st["seq"] - 10 and v, 20,
+            lambda: (v := page.evaluate(last))[0] == st["seq"] and v[1] > st["seq"] - step and v, 20,
             "the page to take the paused state and its newest samples")
-        assert st["seq"] - 10 < seq <= st["seq"]
+        assert st["seq"] - step < seq <= st["seq"] and (seq % 10 == 0 or seq % int(query["every"]) == 0)
         assert t_last == pytest.approx((seq - (st["seq"] - st["k"])) * ts_s, abs=1e-9)
         # the chart draws these times (thinned to its point budget: its newest is among the newest few)
         wait_for(lambda: page.evaluate(last)[4] in t_tail, 5, "the chart to draw the newest samples")
