@@ -34,6 +34,7 @@ from typing import Final
 from .design import DesignError, solve_rst
 from .poles import am_at_one, desired_poles
 from .rls import RLS
+from .safety import held_within
 from .tuning import Tuning
 
 _COND_MIN: Final = 1e-3  # guard: |b0²·A(−b1/b0)| relative to its terms, below which A and B nearly cancel
@@ -223,11 +224,7 @@ class AdaptiveController:
                 prev = u_hist[0]
                 slew = self._slew_um
                 u = prev + slew if u > prev + slew else prev - slew if u < prev - slew else u
-        if u - u != 0.0:
-            u = u_hist[0]
-        lo = self._lo_um
-        hi = self._hi_um
-        u = hi if u > hi else lo if u < lo else u
+        u = held_within(u, u_hist[0], self._lo_um, self._hi_um)
         u_hist.pop()
         u_hist.insert(0, u)
         self.f2 = self.f1

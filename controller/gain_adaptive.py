@@ -34,6 +34,7 @@ from typing import Final
 
 from .known_plant import design_known, known_plant
 from .poles import am_at_one, desired_poles
+from .safety import held_within
 from .tuning import Tuning
 
 _P_GAIN0_REL: Final = 1.0  # initial standard deviation of ĝ relative to ĝ0
@@ -207,11 +208,7 @@ class GainAdaptiveController:
             prev = u_hist[0]
             slew = self._slew_um
             u = prev + slew if u > prev + slew else prev - slew if u < prev - slew else u
-        if u - u != 0.0:
-            u = u_hist[0]
-        lo = self.lo_um
-        hi = self.hi_um
-        u = hi if u > hi else lo if u < lo else u
+        u = held_within(u, u_hist[0], self.lo_um, self.hi_um)
         u_hist.pop()
         u_hist.insert(0, u)
         if f_hist:
