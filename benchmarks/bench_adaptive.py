@@ -7,7 +7,8 @@ table:    steady RMS error of every controller on every built-in scenario (the R
           active model's gain at ωn over the true one and the guard's rejections per second.
 gains:    a +10 % set-point step at process gains ×0.25 … ×4 (all cutting coefficients scaled, F_ref
           scaled with them so the slide works at the same place): 90 % rise time and overshoot of
-          ``robust`` and ``fixed`` against the design's analytic values (controller.known_plant).
+          ``robust`` and ``fixed`` against the design's analytic values (controller.known_plant), at
+          the default set-point dynamics and at the paper's (ωn 40 rad/s, ξ 0.95; regulation default).
 estimate: the active model's gain at ωn against the plant's true small-signal gain at the operating point
           (finite differences of the cutting model) in the steady part of three scenarios.
 teach:    start-up error (RMS of the first 0.3 s) of a run from θ0 and of one from a taught-in model.
@@ -124,14 +125,21 @@ def _step_response(sc: object, sc_flat: object, mode: str, ref: float, seeds: in
     return np.mean(diffs, axis=0) / (0.1 * ref)
 
 
-def section_gains(seeds: int) -> None:
-    sc0, _ = _gain_scenario(1.0)
+def section_gains(seeds: int, setpoint: dict[str, float] | None = None) -> None:
+    """``setpoint``: wn_rad_s and xi of the set-point response (the reference model), else the default."""
+    model = setpoint or {}
+
+    def scenario(k: float, step: bool = True) -> tuple[object, float]:
+        sc, ref = _gain_scenario(k, step=step)
+        return (sc.with_tuning(**model) if model else sc), ref
+
+    sc0, _ = scenario(1.0)
     tun = sc0.tuning
     ts = sc0.machine.ts_s
     m = Simulator(sc0).machine
     a1, b1 = known_plant(sc0.machine.guide.tau_mag_s, m.guide.delay_steps, ts, m.samples_per_rev)
     m1, m2 = desired_poles(tun.wn_rad_s, tun.xi, ts)
-    des = design_known(a1, b1, m1, m2, integral=tun.integral)
+    des = design_known(a1, b1, m1, m2, integral=tun.integral)  # its reference model: tun.wn_rad_s, tun.xi
     n_all = round(STEP_DUR_S / ts)
     i0 = round(STEP_AT_S / ts)
     promised = np.concatenate([np.zeros(i0), des.promised_step(n_all - i0)])
@@ -139,7 +147,8 @@ def section_gains(seeds: int) -> None:
     t_rise, over = _step_figures(promised, ts)  # smoothed as the measurements are
     print(f"\n## +10 % set-point step at process gains ×0.25 … ×4 (mean of {seeds} seeds, each minus its run "
           "without the step)\n")
-    print(f"design (ωn = {tun.wn_rad_s:g} rad/s, ξ = {tun.xi:g}, integral = {tun.integral}): "
+    print(f"design (set-point ωn = {tun.wn_rad_s:g} rad/s, ξ = {tun.xi:g}; regulation ωn_reg = "
+          f"{tun.wn_reg_rad_s:g} rad/s, ξ_reg = {tun.xi_reg:g}; integral = {tun.integral}): "
           f"90 % rise time {t_rise_raw * 1e3:.1f} ms ({t_rise * 1e3:.1f} ms after the same "
           f"{SMOOTH_S * 1e3:g} ms centred mean as the runs), overshoot {over:.1f} %; targets: rise "
           f"within ±25 % "
@@ -148,8 +157,8 @@ def section_gains(seeds: int) -> None:
           "fixed overshoot (%) |")
     print("|---|---|---|---|---|---|")
     for k in GAINS:
-        sc, ref = _gain_scenario(k)
-        flat, _ = _gain_scenario(k, step=False)
+        sc, ref = scenario(k)
+        flat, _ = scenario(k, step=False)
         res = {mode: _step_figures(_step_response(sc, flat, mode, ref, seeds), ts)
                for mode in ("robust", "fixed")}  # fmt: skip
         (rr, ro), (fr, fo) = res["robust"], res["fixed"]
@@ -212,6 +221,8 @@ def main() -> None:
                      ("teach", section_teach)):  # fmt: skip
         if args.section in ("all", name):
             fn(args.seeds)
+        if name == "gains" and args.section in ("all", "gains"):  # the paper's set-point dynamics as well
+            section_gains(args.seeds, {"wn_rad_s": 40.0, "xi": 0.95})
     print(f"\n({time.perf_counter() - t0:.0f} s)")
 
 

@@ -73,6 +73,7 @@ CHANNELS: Final = (
     Channel("planned_um", "µm", "float", "planned radial position of the NC block"),
     Channel("deviation_um", "µm", "float", "produced surface − planned at the tool"),
     Channel("feed_override", "", "float", "feed override (fraction)"),
+    Channel("repeating", "", "bool", "a repeat pass owns the tool (position control along the plan)"),
 )
 
 FIELDS: Final = tuple(c.name for c in CHANNELS)

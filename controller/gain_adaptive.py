@@ -9,22 +9,25 @@ the material):
 1. x(k) = α·x(k−1) + Σ b1_i u(k−i) (A1 = 1 − α q⁻¹) from the *applied* (clamped) commands;
 2. a two-state recursive estimator of θ with random-walk drift, P += Q, Q = diag((q_g·ĝ)², (q_c·F)²) (the
    gain drifts by a fraction q_g of itself per sample, the offset by a fraction q_c of the force), then
-   the instrumental-variable update with regressor φ = [x, 1] and instrument ζ = [z, 1], z = Am(1)/Am·F_ref
-   started at the first force (the response the design promises, noise-free):
+   the instrumental-variable update with regressor φ = [x, 1] and instrument ζ = [z, 1],
+   z = Am_r(1)/Am_r·F_ref (the reference model of ωn, ξ) started at the first force (the response the
+   design promises, noise-free):
    K = Pζ/(σ² + φᵀPζ), θ += K·(F − φᵀθ), P −= K·φᵀP. With ζ = φ (``instrumental`` false) this is the
    Kalman filter of a random-walk θ, i.e. least squares. In closed loop the noise of F reaches x through
    the controller, so least squares follows that correlation where the plant gives little excitation;
    the instrument is uncorrelated with the noise. Without excitation (a constant reference) it carries
    no information and the estimate stays where it is (measurements: docs/adaptive.md). ĝ is projected
    onto [g_min, g_max] (a rejection);
-3. u(k) = (T1·(F_ref(k) − ĉ) − Σ s1_j (F(k−j) − ĉ)) / ĝ − Σ_{i≥1} r_i u(k−i), slew limited and clamped to
+3. u(k) = (T·z(k) − T1·ĉ − Σ s1_j (F(k−j) − ĉ)) / ĝ − Σ_{i≥1} r_i u(k−i), slew limited and clamped to
    [lo, hi]; the clamped value re-enters the R recursion (Åström–Wittenmark anti-windup with A0 = 1).
+   T = Am/B1(1) with Am the regulation polynomial (ωn_reg, ξ_reg) and T1 = T(1); z, the reference
+   model's output, is the set-point response the design promises (ωn, ξ): two degrees of freedom.
 
-R, S1, T1 come from :func:`controller.known_plant.design_known` (off the hot path: when ωn, ξ, the
-integral flag or the revolution change). R does not depend on ĝ: per sample only the estimator and a
-division run. Input hygiene as in :mod:`controller.adaptive`: a non-finite force holds the last command
-and suspends the estimator and the S part until it has left the F history; a non-finite estimate is
-re-initialised (event ``estimator_fault``).
+R, S1, T1 come from :func:`controller.known_plant.design_known` (off the hot path: when ωn, ξ,
+ωn_reg, ξ_reg, the integral flag or the revolution change). R does not depend on ĝ: per sample only
+the estimator and a division run. Input hygiene as in :mod:`controller.adaptive`: a non-finite force
+holds the last command and suspends the estimator and the S part until it has left the F history; a
+non-finite estimate is re-initialised (event ``estimator_fault``).
 """
 
 from __future__ import annotations
@@ -39,6 +42,11 @@ from .tuning import Tuning
 
 _P_GAIN0_REL: Final = 1.0  # initial standard deviation of ĝ relative to ĝ0
 _P_OFFSET0_N: Final = 10.0  # initial standard deviation of ĉ (N)
+
+
+def _design_key(t: Tuning) -> tuple[float, float, float, float, bool]:
+    """The tunables R, S1, T and the reference model depend on."""
+    return (t.wn_rad_s, t.xi, t.wn_reg_rad_s, t.xi_reg, t.integral)
 
 
 class GainAdaptiveController:
@@ -67,7 +75,8 @@ class GainAdaptiveController:
         self._b1_tail: list[float] = []
         self.t1 = 0.0
         self._alpha = 0.0
-        self._m1 = self._m2 = self._am1 = 0.0
+        self._m1 = self._m2 = self._am1 = 0.0  # the reference model Am_r (ωn, ξ)
+        self._p1 = self._p2 = self._ty = 0.0  # the regulation polynomial Am (ωn_reg, ξ_reg); 1/B1(1)
         self._z1 = self._z2 = 0.0
         self.u_hist: list[float] = []
         self.f_hist: list[float] = []
@@ -92,7 +101,11 @@ class GainAdaptiveController:
         m1, m2 = desired_poles(t.wn_rad_s, t.xi, self.ts_s)
         self._m1, self._m2 = m1, m2
         self._am1 = am_at_one(t.wn_rad_s, t.xi, self.ts_s)
-        des = design_known(a1, b1, m1, m2, integral=t.integral, am1=self._am1)
+        p1, p2 = desired_poles(t.wn_reg_rad_s, t.xi_reg, self.ts_s)
+        self._p1, self._p2 = p1, p2
+        pa1 = am_at_one(t.wn_reg_rad_s, t.xi_reg, self.ts_s)
+        des = design_known(a1, b1, p1, p2, integral=t.integral, am1=pa1, reference=(m1, m2, self._am1))
+        self._ty = 1.0 / float(sum(b1))
         self.design = des
         self.r = [float(v) for v in des.r]
         self.s1 = [float(v) for v in des.s1]
@@ -111,11 +124,11 @@ class GainAdaptiveController:
             self.f_hist = (self.f_hist + [self.f_hist[-1]] * ns)[:ns]
 
     def set_tuning(self, tuning: Tuning) -> None:
-        """Apply new tunables between samples (a new ωn, ξ or integral flag redesigns R, S1, T1)."""
+        """Apply new tunables between samples (a new ωn, ξ, ωn_reg, ξ_reg or integral flag redesigns)."""
         old = self.tuning
         self.tuning = tuning
         self._apply_tuning(tuning)
-        if (tuning.wn_rad_s, tuning.xi, tuning.integral) != (old.wn_rad_s, old.xi, old.integral):
+        if _design_key(tuning) != _design_key(old):
             self._redesign()
         if tuning.travel_um != old.travel_um:
             self.set_limits(-tuning.travel_um, tuning.travel_um)
@@ -191,14 +204,19 @@ class GainAdaptiveController:
         else:
             # instrument: the reference through Am(1)/Am, started at the first force: noise-free, so the
             # estimate is not biased by the noise the loop feeds back into x (closed-loop identification)
-            z = self._am1 * reference_n - self._m1 * self._z1 - self._m2 * self._z2
-            self._z2 = self._z1
+            z1 = self._z1
+            z2 = self._z2
+            z = self._am1 * reference_n - self._m1 * z1 - self._m2 * z2
+            self._z2 = z1
             self._z1 = z
             if self.adapt:
                 self._estimate(x, force_n, z if self._instrumental else x)
             g = self.g
             c = self.c
-            acc = self.t1 * (reference_n - c) - self.s1[0] * (force_n - c)
+            # T·z − T(1)·ĉ with T = Am/B1(1), written around Am(1) = T1·B1(1) so that it keeps full
+            # precision when z is steady (1 + p1 + p2 is a difference of numbers near 2)
+            acc = self.t1 * (z - c) - self._ty * (self._p1 * (z - z1) + self._p2 * (z - z2)) \
+                - self.s1[0] * (force_n - c)
             for s, f in zip(self._s1_tail, f_hist):  # noqa: B905 (s1_j, F(k−j) for j = 1, 2, …)
                 acc -= s * (f - c)
             acc /= g

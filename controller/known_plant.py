@@ -24,8 +24,17 @@ Design (Åström & Wittenmark, pole placement): with the estimate ĝ the model i
 Because ĝ multiplies B1 only, S = S1/ĝ with A1·R + B1·S1 = Am: R does not depend on ĝ, and the
 Sylvester solve runs once per (ωn, ξ, revolution, integral flag), not per sample. With integral action
 R = (1 − q⁻¹)·R' and (1 − q⁻¹)·A1·R' + B1·S1 = Am: R(1) = 0, so a constant disturbance (the offset c, a
-wrong ĝ) leaves no steady-state error. T = T1/ĝ with T1 = Am(1)/B1(1) (a constant) gives the promised
-closed loop F/F_ref = B1·Am(1)/Am, of DC gain 1, when ĝ = g.
+wrong ĝ) leaves no steady-state error.
+
+Two degrees of freedom (tracking and regulation apart): Am, the regulation polynomial, sets how a
+disturbance (a depth step, a harder zone) is rejected; the set-point response follows a reference model
+of its own, y* = Am_r(1)/Am_r · F_ref, Am_r = 1 + r1 q⁻¹ + r2 q⁻² (DC gain 1). With T = T(q⁻¹)/ĝ,
+T = Am/B1(1) acting on y*, the closed loop is F = B1·T/Am · y* = B1/B1(1) · y*, so
+
+    F/F_ref = B1 · Am_r(1) / (B1(1) · Am_r)       (when ĝ = g)
+
+whatever Am is: the set-point dynamics are Am_r's, the disturbance dynamics Am's. With Am_r = Am this is
+the one-degree design T·y* = T1·F_ref, T1 = Am(1)/B1(1), exactly (Am·y* = Am(1)·F_ref by construction).
 """
 
 from __future__ import annotations
@@ -112,8 +121,10 @@ def am_poly(m1: float, m2: float) -> np.ndarray:
 
 @dataclass(frozen=True)
 class KnownDesign:
-    """R, S1, T1 for the model ĝ·B1/A1 (ascending powers of q⁻¹); the controller uses S = S1/ĝ,
-    T = T1/ĝ: R·u = T·(F_ref − ĉ) − S·(F − ĉ)."""
+    """R, S1 and T for the model ĝ·B1/A1 (ascending powers of q⁻¹); the controller uses S = S1/ĝ and
+    R·u = (T·y* − T(1)·ĉ − S1·(F − ĉ))/ĝ with y* = am_r1/Am_r · F_ref and T = Am/B1(1).
+    ``am``: the regulation polynomial Am (the closed-loop poles); ``am_r``: the reference model's;
+    ``t1`` = Am(1)/B1(1) = T(1); ``am_r1`` = Am_r(1), computed precisely."""
 
     a1: np.ndarray
     b1: np.ndarray
@@ -122,6 +133,17 @@ class KnownDesign:
     t1: float
     am: np.ndarray
     integral: bool
+    am_r: np.ndarray
+    am_r1: float
+
+    def t_poly(self) -> np.ndarray:
+        """T = Am/B1(1), acting on the reference model's output y* (for ĝ = 1)."""
+        return self.am / float(np.sum(self.b1))
+
+    def reference_filter(self) -> tuple[np.ndarray, np.ndarray]:
+        """(numerator, denominator) of the set-point path F_ref → T·y* (for ĝ = 1):
+        T·am_r1 over Am_r; the loop analysis takes them as its T and reference filter."""
+        return self.t_poly() * self.am_r1, self.am_r
 
     def closed_loop(self, gain_ratio: float = 1.0) -> np.ndarray:
         """A1·R + (g/ĝ)·B1·S1: the closed-loop polynomial when the true gain is gain_ratio × ĝ."""
@@ -140,21 +162,27 @@ class KnownDesign:
         return np.concatenate([np.roots(core), np.zeros(len(cl) - len(core))])
 
     def promised_step(self, n: int) -> np.ndarray:
-        """The step response F/F_ref = B1·T1/Am the design promises (n samples, from k = 0)."""
-        return signal.lfilter(self.b1 * self.t1, self.am, np.ones(n))
+        """The step response F/F_ref = B1·Am_r(1)/(B1(1)·Am_r) the design promises (n samples, from
+        k = 0)."""
+        return signal.lfilter(self.b1 * (self.am_r1 / float(np.sum(self.b1))), self.am_r, np.ones(n))
 
 
 def design_known(a1: np.ndarray, b1: np.ndarray, m1: float, m2: float, *, integral: bool,
-                 am1: float | None = None) -> KnownDesign:  # fmt: skip
-    """Pole placement for ĝ·B1/A1 with Am = 1 + m1 q⁻¹ + m2 q⁻², with or without integral action.
-    ``am1``: Am(1) computed precisely (:func:`controller.poles.am_at_one`); default 1 + m1 + m2."""
+                 am1: float | None = None,
+                 reference: tuple[float, float, float] | None = None) -> KnownDesign:  # fmt: skip
+    """Pole placement for ĝ·B1/A1 with the regulation polynomial Am = 1 + m1 q⁻¹ + m2 q⁻², with or
+    without integral action. ``am1``: Am(1) computed precisely (:func:`controller.poles.am_at_one`);
+    default 1 + m1 + m2. ``reference``: (r1, r2, Am_r(1)) of the set-point reference model; default Am."""
     am = am_poly(m1, m2)
     a = np.convolve(a1, [1.0, -1.0]) if integral else np.asarray(a1, dtype=float)
     r, s1 = diophantine(a, np.asarray(b1, dtype=float), am)
     if integral:
         r = np.convolve(r, [1.0, -1.0])
-    t1 = float((1.0 + m1 + m2 if am1 is None else am1) / np.sum(b1))
-    return KnownDesign(np.asarray(a1, float), np.asarray(b1, float), r, s1, t1, am, integral)
+    one = 1.0 + m1 + m2 if am1 is None else am1
+    t1 = float(one / np.sum(b1))
+    r1, r2, ref1 = (m1, m2, one) if reference is None else reference
+    return KnownDesign(np.asarray(a1, float), np.asarray(b1, float), r, s1, t1, am, integral,
+                       am_poly(r1, r2), float(ref1))  # fmt: skip
 
 
 def rise_time_s(step: np.ndarray, ts_s: float, level: float = 0.9) -> float:

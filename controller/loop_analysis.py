@@ -1,8 +1,9 @@
 """Analysis of an RST loop on a linear plant model: what the design in use promises.
 
-All polynomials in ascending powers of q⁻¹: plant B/A, controller R·u = T·F_ref − S·F. The open loop is
-L = B·S/(A·R) (the loop broken at the plant input), the sensitivity 1/(1 + L), and the closed loop
-F/F_ref = B·T/(A·R + B·S). Frequencies in rad/s up to the Nyquist frequency π/Ts.
+All polynomials in ascending powers of q⁻¹: plant B/A, controller R·u = (T/Tf)·F_ref − S·F (Tf = 1 but
+for a design with a reference model, whose set-point path is T/Tf). The open loop is L = B·S/(A·R) (the
+loop broken at the plant input), the sensitivity 1/(1 + L), and the closed loop
+F/F_ref = B·T/((A·R + B·S)·Tf). Frequencies in rad/s up to the Nyquist frequency π/Ts.
 """
 
 from __future__ import annotations
@@ -25,11 +26,13 @@ def _freqz(num: np.ndarray, den: np.ndarray, w_rad_s: np.ndarray, ts_s: float) -
 
 
 def loop_analysis(a: np.ndarray, b: np.ndarray, r: np.ndarray, s: np.ndarray, t: np.ndarray, ts_s: float, *,
-                  n_freq: int = 4000, step_s: float = 0.3) -> dict[str, Any]:  # fmt: skip
+                  tf: np.ndarray | None = None, n_freq: int = 4000,
+                  step_s: float = 0.3) -> dict[str, Any]:  # fmt: skip
     """Open-loop frequency response, gain margin (factor) and phase margin (degrees) with their
     crossover frequencies, the peak of the sensitivity |1/(1 + L)| and the promised step response of
-    F/F_ref (``step_s`` seconds)."""
+    F/F_ref (``step_s`` seconds); ``tf``: the set-point path's denominator Tf (default 1)."""
     a, b, r, s, t = (np.asarray(v, dtype=float) for v in (a, b, r, s, t))
+    tf = np.ones(1) if tf is None else np.asarray(tf, dtype=float)
     w = np.logspace(0.0, math.log10(math.pi / ts_s), n_freq)
     lnum, lden = np.convolve(b, s), np.convolve(a, r)
     loop = _freqz(lnum, lden, w, ts_s)
@@ -52,7 +55,9 @@ def loop_analysis(a: np.ndarray, b: np.ndarray, r: np.ndarray, s: np.ndarray, t:
             pm, w_pm = m, float(w[i])
     acl = _padd(lden, lnum)
     n = max(2, round(step_s / ts_s))
-    step = signal.lfilter(np.convolve(b, t), acl, np.ones(n))
+    # in cascade, not as one filter over Acl·Tf: two sets of poles near z = 1 in one polynomial are
+    # ill-conditioned
+    step = signal.lfilter(np.convolve(b, t), acl, signal.lfilter([1.0], tf, np.ones(n)))
     return {
         "w_rad_s": w, "open_loop": loop, "open_loop_mag": mag, "open_loop_phase_deg": np.degrees(phase),
         "gain_margin": gm, "gain_margin_w_rad_s": w_gm, "phase_margin_deg": pm, "phase_margin_w_rad_s": w_pm,

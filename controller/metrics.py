@@ -69,7 +69,7 @@ def compute_metrics(sc: Scenario, d: Mapping[str, np.ndarray], *, controller: st
     ref = d["reference_n"]
     err = f - ref
     ts = sc.machine.ts_s
-    after = t >= sc.metrics.transient_s
+    after = force_controlled(d, sc.metrics.transient_s)
     finite = np.isfinite(f)
     out: dict[str, Any] = {
         "scenario": sc.name,
@@ -114,7 +114,7 @@ def compute_metrics(sc: Scenario, d: Mapping[str, np.ndarray], *, controller: st
     for pct in (2, 5):
         out[f"settling_{pct}pct_s"] = _settling(t[seg], fs[seg], ref[seg], pct / 100.0)
     steady_s = sc.metrics.steady_s if sc.metrics.steady_s is not None else sc.metrics.transient_s
-    steady = (t >= steady_s) & finite
+    steady = force_controlled(d, steady_s) & finite
     out["steady_s"] = steady_s
     out["steady_rms_error_n"] = _rms(err[steady])
     out["steady_saturated_fraction"] = float(np.mean(d["saturated"][steady])) if np.any(steady) else math.nan
@@ -133,6 +133,22 @@ def compute_metrics(sc: Scenario, d: Mapping[str, np.ndarray], *, controller: st
     out["reachable_fraction"] = float(np.mean(ok[consider]))
     out["reachable_max_n"] = float(np.min(hi[consider]))
     return out
+
+
+def force_controlled(d: Mapping[str, np.ndarray], transient_s: float) -> np.ndarray:
+    """The samples the force error is judged on: not in a repeat pass (position control along the plan,
+    channel ``repeating``), and ``transient_s`` or more after the force loop took the tool (machine time
+    ≥ transient_s in the first stretch, as ever; after a repeat pass, from its end). A run without that
+    channel has no repeat pass."""
+    t = d["t_s"]
+    n = len(t)
+    rep = np.asarray(d["repeating"], dtype=bool) if "repeating" in d else np.zeros(n, dtype=bool)
+    first = np.zeros(n, dtype=int)  # the first sample of the present stretch (0: the run's first)
+    ends = np.flatnonzero(rep[:-1] & ~rep[1:]) + 1
+    first[ends] = ends
+    first = np.maximum.accumulate(first) if n else first
+    since = t - np.where(first == 0, 0.0, t[first])
+    return ~rep & (since >= transient_s)
 
 
 def _rms(x: np.ndarray) -> float:

@@ -59,6 +59,7 @@ REPEAT_NONE: Final = 0
 REPEAT_APPROACH: Final = 1
 REPEAT_CUT: Final = 2
 REPEAT_RETURN: Final = 3
+REPEAT_REENTER: Final = 4  # back in the cut, position held until the revolution mean sees only the cut
 # what a detected fault raises — condition -> (alarm kind, reaction); spike: event only.
 # stale and stuck also hold the controller's input (see Simulator.step); dropout is held by the controller.
 FAULT_ALARMS = {
@@ -128,7 +129,7 @@ class Simulator:
         # the state's pole lists, kept with what they were computed from: they change only with the
         # design (known plant: its closed-loop polynomial does not depend on ĝ) or the tuning
         self._poles_of: tuple[object, list[list[float]]] = (None, [])
-        self._desired_of: tuple[tuple[float, float, float], list[list[float]]] = ((math.nan,) * 3, [])
+        self._desired_of: dict[tuple[float, float], list[list[float]]] = {}  # (ωn, ξ) → poles
         self._known_gain = math.nan
         self._held_gains = (math.nan, math.nan)
         self._held_block = -1
@@ -362,6 +363,7 @@ class Simulator:
         out[at + 27] = mon.planned_um
         out[at + 28] = mon.deviation_um
         out[at + 29] = self.feed_override
+        out[at + 30] = 1.0 if self._repeat_phase else 0.0
 
     def step_retracted(self) -> None:
         """One sample of the machine alone with the slide commanded to −travel: no controller, schedule
@@ -574,11 +576,26 @@ class Simulator:
         elif phase == REPEAT_RETURN and self._settled():
             m.engaged = True
             self.detectors.reengage(round(REENGAGE_SETTLE_S / self.ts_s))
-            self._repeat_phase = REPEAT_NONE
             self._apply_override(self._override)
-            self.controller = make_controller(self.mode, self.tuning, self.ts_s, self.machine)
-            self.controller.reset(start_um=self._repeat_target_um)
+            self._repeat_phase = REPEAT_REENTER
+            self._settle_k = self.k
+        elif phase == REPEAT_REENTER and self.k - self._settle_k >= self._reenter_samples():
+            # a new controller, so that no history of before the pass acts now; the known-plant gain is
+            # the same tool in the same material: it starts from the gain estimated before the pass
+            old = self.controller
+            new = make_controller(self.mode, self.tuning, self.ts_s, self.machine)
+            if isinstance(old, GainAdaptiveController) and isinstance(new, GainAdaptiveController):
+                new.set_initial_model(old.g)
+            new.reset(start_um=self._repeat_target_um)
+            self.controller = new
+            self._repeat_phase = REPEAT_NONE
             self.log("nc_repeat_done", f"back at x = {m.x_mm:.3f} mm under force control")
+
+    def _reenter_samples(self) -> int:
+        """Samples from re-entering the cut until the revolution mean holds only cutting: a revolution
+        and the guide's dead time, and the sample between command and measurement."""
+        m = self.machine
+        return math.ceil(m.samples_per_rev) + m.guide.delay_steps + 2
 
     def _log_repeat_result(self) -> None:
         bad = [r for r in self.monitor.report() if r["cut"] and not r["within_tolerance"]]
@@ -819,17 +836,18 @@ class Simulator:
         return self._held_gains
 
     def loop_polys(self) -> tuple[np.ndarray, ...] | None:
-        """(A, B, R, S, T) of the loop in use with the active estimate as plant, ascending powers of q⁻¹
-        (controller.loop_analysis); None for a model-free mode."""
+        """(A, B, R, S, T, Tf) of the loop in use with the active estimate as plant, ascending powers of
+        q⁻¹, T/Tf the set-point path (controller.loop_analysis); None for a model-free mode."""
         ctrl = self.controller
         if isinstance(ctrl, GainAdaptiveController):
             des = ctrl.design
             g = ctrl.g
-            return des.a1, des.b1 * g, des.r, des.s1 / g, np.array([des.t1 / g])
+            t, tf = des.reference_filter()
+            return des.a1, des.b1 * g, des.r, des.s1 / g, t / g, tf
         if isinstance(ctrl, AdaptiveController):
             a, b = arx_polys(ctrl.design_theta, self.tuning.d)
             r, s, t = ctrl.design_polys()
-            return a, b, np.array(r), np.array(s[:2]), np.array([0.0, t[0]])
+            return a, b, np.array(r), np.array(s[:2]), np.array([0.0, t[0]]), np.ones(1)
         return None
 
     def loop_analysis(self, **kw: Any) -> dict[str, Any] | None:
@@ -837,8 +855,8 @@ class Simulator:
         polys = self.loop_polys()
         if polys is None:
             return None
-        a, b, r, s, t = polys
-        return loop_analysis(a, b, r, s, t, self.ts_s, **kw)
+        a, b, r, s, t, tf = polys
+        return loop_analysis(a, b, r, s, t, self.ts_s, tf=tf, **kw)
 
     def reachable_range(self) -> tuple[float, float]:
         """(min, max) of the steady mean force here and now over the radial positions the coordination
@@ -850,13 +868,16 @@ class Simulator:
         top = p + self.coordination.allowance_um
         return self.machine.force_range(p - reach, min(p + reach, top))
 
-    def _desired_poles(self) -> list[list[float]]:
-        """The poles of Am for the present ωn, ξ, Ts as [re, im] pairs (computed once per tuning)."""
-        key = (self.tuning.wn_rad_s, self.tuning.xi, self.ts_s)
-        if self._desired_of[0] != key:
-            m1, m2 = desired_poles(*key)
-            self._desired_of = (key, [[float(p.real), float(p.imag)] for p in np.roots([1.0, m1, m2])])
-        return [p[:] for p in self._desired_of[1]]
+    def _desired_poles(self, wn_rad_s: float, xi: float) -> list[list[float]]:
+        """The two poles of ωn, ξ at Ts as [re, im] pairs (the last few pairs computed are kept)."""
+        key = (wn_rad_s, xi)
+        got = self._desired_of.get(key)
+        if got is None:
+            m1, m2 = desired_poles(wn_rad_s, xi, self.ts_s)
+            if len(self._desired_of) > 8:
+                self._desired_of.clear()
+            got = self._desired_of[key] = [[float(p.real), float(p.imag)] for p in np.roots([1.0, m1, m2])]
+        return [p[:] for p in got]
 
     def snapshot(self) -> dict[str, Any]:
         """The state as docs/api.md describes it (without the live loop's health, run state, alarms)."""
@@ -914,9 +935,10 @@ class Simulator:
             if self._poles_of[0] is not kd:
                 self._poles_of = (kd, [[float(p.real), float(p.imag)] for p in kd.poles()])
             snap["design"] = {
-                "r": list(kd.r), "s": list(kd.s1 / g), "t": [kd.t1 / g],
+                "r": list(kd.r), "s": list(kd.s1 / g), "t": list(kd.t_poly() / g),
                 "poles": [p[:] for p in self._poles_of[1]],
-                "desired_poles": self._desired_poles(),
+                "desired_poles": self._desired_poles(self.tuning.wn_rad_s, self.tuning.xi),
+                "regulation_poles": self._desired_poles(self.tuning.wn_reg_rad_s, self.tuning.xi_reg),
                 "guard_ok": ctrl.guard_ok, "guard_reason": "" if ctrl.guard_ok else "gain projected",
                 "structure": "known plant", "integral": kd.integral,
             }  # fmt: skip
@@ -932,7 +954,7 @@ class Simulator:
             snap["design"] = {
                 "r": list(des.r), "s": list(des.s), "t": list(des.t),
                 "poles": [[float(p.real), float(p.imag)] for p in poles],
-                "desired_poles": self._desired_poles(),
+                "desired_poles": self._desired_poles(self.tuning.wn_rad_s, self.tuning.xi),
                 "guard_ok": ctrl.guard_ok, "guard_reason": ctrl.guard_reason,
             }  # fmt: skip
         return snap

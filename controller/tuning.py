@@ -39,6 +39,8 @@ RANGES: dict[str, tuple[float, float]] = {
     "reference_n": (0.0, 200.0),
     "wn_rad_s": (1.0, 500.0),
     "xi": (0.1, 2.0),
+    "wn_reg_rad_s": (1.0, 500.0),
+    "xi_reg": (0.1, 2.0),
     "lam": (0.8, 1.0),
     "reset_steps": (10, 1_000_000),
     "p0": (1e-3, 1e9),
@@ -72,6 +74,9 @@ class Tuning:
     ``robust`` on the known plant structure (controller/gain_adaptive.py; θ = [g, c]): known_plant:
     estimate only the process gain g and offset c on top of the known guide and revolution mean
     (False: the ARX model of ``paper`` with the plausibility guard); integral: R contains (1 − q⁻¹);
+    wn_reg_rad_s, xi_reg: the regulation poles, how a disturbance is rejected, while wn_rad_s, xi shape
+    the set-point response through a reference model (two degrees of freedom; the ARX designs of
+    ``paper`` and ``robust`` without known_plant place wn_rad_s, xi for both);
     gain0_n_per_um: ĝ(0) (N/µm); gain_min/max_n_per_um: projection interval of ĝ; gain_drift: random
     walk of ĝ per sample, relative to ĝ; offset_drift: random walk of ĉ per sample, relative to F;
     force_noise_n: standard deviation of the measured mean force the estimator assumes (N);
@@ -92,6 +97,8 @@ class Tuning:
     slew_um: float = 2.0
     known_plant: bool = True
     integral: bool = True
+    wn_reg_rad_s: float = 80.0
+    xi_reg: float = 0.9
     instrumental: bool = True
     gain0_n_per_um: float = 0.05
     gain_min_n_per_um: float = 1e-3

@@ -93,8 +93,8 @@ def _analysis_body(mode: str, t_s: float, polys: tuple[np.ndarray, ...] | None, 
                    ts_s: float) -> dict[str, Any]:  # fmt: skip
     if polys is None:
         return {"available": False, "mode": mode}
-    a, b, r, s, t = polys
-    an = loop_analysis(a, b, r, s, t, ts_s)
+    a, b, r, s, t, tf = polys
+    an = loop_analysis(a, b, r, s, t, ts_s, tf=tf)
     w = an["w_rad_s"]
     pick = np.unique(np.round(np.linspace(0, len(w) - 1, BODE_POINTS)).astype(int))
     step = an["step"]

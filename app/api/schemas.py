@@ -435,7 +435,12 @@ class DesignOut(Out):
     s: list[float] = Field(description="S")
     t: list[float] = Field(description="T")
     poles: list[Complex] = Field(description="closed-loop poles of the design")
-    desired_poles: list[Complex] = Field(description="the two desired poles from ωn and ξ")
+    desired_poles: list[Complex] = Field(
+        description="the two desired poles from ωn and ξ (the known-plant design: of its reference model, "
+                    "the set-point response)")
+    regulation_poles: list[Complex] | None = Field(
+        default=None, description="the two closed-loop poles from ωn_reg and ξ_reg, how a disturbance is "
+                                  "rejected (known-plant design)")
     guard_ok: bool = Field(description="the design guard accepts the estimate")
     guard_reason: str = Field(description="why the guard refused ('' when it accepts)")
     structure: Literal["known plant"] | None = Field(

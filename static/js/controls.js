@@ -11,8 +11,9 @@ import { esc, fmt, plain, sig } from './format.js';
 import { clearHistory, ingest } from './history.js';
 import { mf, sampleTime } from './state.js';
 
-const FIELD_LABEL = { reference_n: 'F_ref', wn_rad_s: 'ωn', xi: 'ξ', lam: 'λ', reset_steps: 'reset period' };
-const FIELD_UNIT = { reference_n: 'N', wn_rad_s: 'rad/s', xi: '', lam: '', reset_steps: 'steps' };
+const FIELD_LABEL = { reference_n: 'F_ref', wn_rad_s: 'ωn', xi: 'ξ', wn_reg_rad_s: 'ωn,reg', xi_reg: 'ξreg', lam: 'λ',
+  reset_steps: 'reset period' };
+const FIELD_UNIT = { reference_n: 'N', wn_rad_s: 'rad/s', xi: '', wn_reg_rad_s: 'rad/s', xi_reg: '', lam: '', reset_steps: 'steps' };
 
 function bindings(st) {
   const t = st.tuning || {};
@@ -20,6 +21,8 @@ function bindings(st) {
     [$('in-reference'), st.reference_n ?? t.reference_n],
     [$('in-wn'), t.wn_rad_s],
     [$('in-xi'), t.xi],
+    [$('in-wn-reg'), t.wn_reg_rad_s],
+    [$('in-xi-reg'), t.xi_reg],
     [$('in-lam'), t.lam],
     [$('in-reset'), t.reset_steps],
   ];

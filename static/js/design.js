@@ -5,7 +5,7 @@
 import { $, cssVar as C, setPill } from './dom.js';
 import { sig } from './format.js';
 
-function zplaneSvg(svg, vb, poles, desired, labelOne) {
+function zplaneSvg(svg, vb, poles, desired, labelOne, reference = []) {
   const s = vb.w;
   const mk = s * 0.035;
   const sw = 'vector-effect="non-scaling-stroke"';
@@ -19,6 +19,11 @@ function zplaneSvg(svg, vb, poles, desired, labelOne) {
   }
   for (const [re, im] of desired) {
     parts.push(`<circle cx="${re}" cy="${-im}" r="${mk * 1.3}" fill="none" stroke="${C('--ok')}" stroke-width="1.8" ${sw}/>`);
+  }
+  for (const [re, im] of reference) {  // the set-point reference model's poles (two-degree design)
+    const r = mk * 1.5;
+    parts.push(`<path d="M${re} ${-im - r}L${re + r} ${-im}L${re} ${-im + r}L${re - r} ${-im}Z" fill="none" ` +
+      `stroke="${C('--warn')}" stroke-width="1.5" ${sw}/>`);
   }
   const groups = new Map();
   for (const [re, im] of poles) {
@@ -66,21 +71,27 @@ export function renderDesign(st) {
   gr.hidden = !!d.guard_ok || !d.guard_reason;
   gr.textContent = d.guard_ok ? '' : (st.mode === 'paper' ? 'implausible estimate (used anyway): ' : 'last good design kept: ') + (d.guard_reason || '');
   const poles = finitePoints(d.poles);
-  const desired = finitePoints(d.desired_poles);
+  // the known-plant design places the regulation poles; its desired poles are the set-point model's
+  const two = Array.isArray(d.regulation_poles);
+  const desired = finitePoints(two ? d.regulation_poles : d.desired_poles);
+  const reference = two ? finitePoints(d.desired_poles) : [];
+  $('legend-ref').hidden = !two;
+  $('legend-des').textContent = two ? 'placed poles (ωn_reg, ξ_reg)' : 'desired poles';
   const far = poles.reduce((m, p) => Math.max(m, Math.hypot(p[0], p[1])), 1);
   const R = Math.max(1.25, far * 1.08);
-  zplaneSvg($('zplane-full'), { x: -R, y: -R, w: 2 * R }, poles, desired, false);
+  zplaneSvg($('zplane-full'), { x: -R, y: -R, w: 2 * R }, poles, desired, false, reference);
   // zoom around the desired poles (at a fast sample rate they sit just inside z = 1)
   if (desired.length) {
-    const cx = desired.reduce((s, p) => s + p[0], 0) / desired.length;
+    const marks = desired.concat(reference);
+    const cx = marks.reduce((s, p) => s + p[0], 0) / marks.length;
     let hw = Math.abs(1 - cx);
-    for (const p of desired) hw = Math.max(hw, Math.abs(p[0] - cx), Math.abs(p[1]));
+    for (const p of marks) hw = Math.max(hw, Math.abs(p[0] - cx), Math.abs(p[1]));
     for (const p of poles) {
       const dist = Math.hypot(p[0] - cx, p[1]);
       if (dist < Math.max(0.05, 4 * hw)) hw = Math.max(hw, Math.abs(p[0] - cx), Math.abs(p[1]));
     }
     hw = Math.max(hw * 1.35, 1e-4);
-    zplaneSvg($('zplane-zoom'), { x: cx - hw, y: -hw, w: 2 * hw }, poles, desired, true);
+    zplaneSvg($('zplane-zoom'), { x: cx - hw, y: -hw, w: 2 * hw }, poles, desired, true, reference);
     $('zoom-caption').textContent = `near z = 1 (±${sig(hw, 2)})`;
     $('zplane-zoom').setAttribute('aria-label', 'desired poles ' + desired.map((p) => `${sig(p[0], 6)} ${p[1] < 0 ? '−' : '+'} ${sig(Math.abs(p[1]), 3)}j`).join(', '));
   }

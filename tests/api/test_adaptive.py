@@ -123,7 +123,7 @@ def test_analysis_of_the_known_plant_design(client: TestClient) -> None:
     loop: LiveLoop = client.loop  # type: ignore[attr-defined]
     taken: list = []
     loop.call(lambda sim: taken.append(sim.loop_polys()))
-    a, b, r, s, _ = taken[0]
+    a, b, r, s, _, _ = taken[0]
 
     def radius(k: float) -> float:
         ar, bs = np.convolve(a, r), k * np.convolve(b, s)

@@ -90,23 +90,40 @@ def test_setpoint_change_shows_in_telemetry(client: TestClient) -> None:
     assert set(tel) == {"seq", "reference_n", "t_s", "oldest_seq", "newest_seq", "more"}
 
 
-def test_tuning_change_shows_in_the_design(client: TestClient) -> None:
-    before = client.get("/api/state").json()["design"]["desired_poles"]
-    st = client.patch("/api/tuning", json={"wn_rad_s": 120.0, "xi": 0.7}).json()
-    assert st["tuning"]["wn_rad_s"] == 120.0 and st["tuning"]["xi"] == 0.7
-    m1, m2 = desired_poles(120.0, 0.7, TS)
-    want = sorted(np.roots([1.0, m1, m2]), key=lambda z: z.imag)
-    got = sorted(st["design"]["desired_poles"], key=lambda p: p[1])
-    assert got != before
+def _pole_pairs(wn: float, xi: float) -> list[complex]:
+    m1, m2 = desired_poles(wn, xi, TS)
+    return sorted(np.roots([1.0, m1, m2]), key=lambda z: z.imag)
+
+
+def _assert_pairs(got: list[list[float]], want: list[complex]) -> None:
+    got = sorted(got, key=lambda p: p[1])
     for (re, im), z in zip(got, want, strict=True):
         assert re == pytest.approx(z.real, abs=1e-12) and im == pytest.approx(z.imag, abs=1e-12)
-    # the nominal closed loop has Am's poles among its own: the state's poles follow the new design
-    poles = [complex(*p) for p in st["design"]["poles"]]
-    assert all(min(abs(p - z) for p in poles) < 1e-6 for z in want)
+
+
+def _among(poles: list[list[float]], want: list[complex]) -> bool:
+    zs = [complex(*p) for p in poles]
+    return all(min(abs(p - z) for p in zs) < 1e-6 for z in want)
+
+
+def test_tuning_change_shows_in_the_design(client: TestClient) -> None:
+    before = client.get("/api/state").json()["design"]
+    # the known-plant design: ωn, ξ shape the set-point response (the reference model's poles), ωn_reg,
+    # ξ_reg place the closed loop's poles
+    st = client.patch("/api/tuning", json={"wn_rad_s": 120.0, "xi": 0.7}).json()
+    assert st["tuning"]["wn_rad_s"] == 120.0 and st["tuning"]["xi"] == 0.7
+    assert st["design"]["desired_poles"] != before["desired_poles"]
+    _assert_pairs(st["design"]["desired_poles"], _pole_pairs(120.0, 0.7))
+    assert st["design"]["poles"] == before["poles"]
+    assert _among(st["design"]["poles"], _pole_pairs(80.0, 0.9))
+    st = client.patch("/api/tuning", json={"wn_reg_rad_s": 60.0, "xi_reg": 0.7}).json()
+    _assert_pairs(st["design"]["regulation_poles"], _pole_pairs(60.0, 0.7))
+    assert _among(st["design"]["poles"], _pole_pairs(60.0, 0.7))
+    # the paper's ARX design places ωn, ξ for both: the nominal closed loop has Am's poles among its own
+    st = client.put("/api/controller", json={"mode": "paper"}).json()
+    assert _among(st["design"]["poles"], _pole_pairs(120.0, 0.7))
     st = client.patch("/api/tuning", json={"wn_rad_s": 60.0}).json()
-    m1, m2 = desired_poles(60.0, 0.7, TS)
-    poles = [complex(*p) for p in st["design"]["poles"]]
-    assert all(min(abs(p - z) for p in poles) < 1e-6 for z in np.roots([1.0, m1, m2]))
+    assert _among(st["design"]["poles"], _pole_pairs(60.0, 0.7))
 
 
 def test_controller_switch(client: TestClient) -> None:

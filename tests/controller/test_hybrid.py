@@ -181,6 +181,48 @@ def test_recontour_first_pass_leaves_stock_the_repeat_removes_it(seed):
     assert [e for e in sim.events if e[1] in ("fault_detected", "alarm")] == []
 
 
+def test_the_force_loop_takes_the_tool_back_from_a_full_revolution_and_the_gain_before_the_pass():
+    """After a repeat pass the tool re-enters the cut held in position until the revolution mean holds
+    only cutting; then a new known-plant controller starts from the gain estimated before the pass: its
+    offset is taken from a force of the cut (not a mean over air), and the guard never has to act."""
+    r = simulate("recontour", seed=0)
+    rep = r.data["repeating"].astype(bool)
+    assert rep.any() and not rep[-1]
+    begin = int(np.argmax(rep))
+    end = len(rep) - int(np.argmax(rep[::-1]))  # the first sample under force control again
+    g_before = r.data["theta_a1"][begin - 1]
+    assert r.data["theta_a1"][end] == pytest.approx(g_before, rel=0.05)
+    assert abs(r.data["theta_a2"][end] - r.data["force_n"][end]) < 3.0  # ĉ from a force of the cut
+    assert r.data["rejections"][-1] == 0
+    # the re-entry: engaged and fed again, the position held, for a revolution and the dead time
+    sim = Simulator(load_scenario("recontour"), seed=0)
+    while not sim.repeating:
+        sim.step()
+    held: list[float] = []  # the radial commands since the tool last entered the cut
+    while sim.repeating:
+        sim.step()
+        if sim.machine.engaged:
+            held.append(sim.radial_command_um)
+        else:
+            held.clear()
+    held.pop()  # the last sample's command is the new controller's
+    assert len(held) >= math.ceil(sim.machine.samples_per_rev) + sim.machine.guide.delay_steps
+    assert max(held) == min(held)
+
+
+def test_the_force_error_is_judged_under_force_control_only():
+    """metrics.force_controlled: not in a repeat pass, and transient_s after each start of force
+    control (the run's start by machine time, as without a repeat; the end of a pass)."""
+    from controller.metrics import force_controlled
+
+    t = np.arange(1, 1001) * 1e-3  # 1 … 1000 ms
+    rep = (t > 0.4) & (t <= 0.6)
+    mask = force_controlled({"t_s": t, "repeating": rep}, 0.1)
+    want = ((t >= 0.1) & (t <= 0.4)) | (t >= 0.601 + 0.1 - 1e-12)
+    assert np.array_equal(mask, want)
+    assert np.array_equal(force_controlled({"t_s": t}, 0.1), t >= 0.1)
+
+
 def test_an_inclusion_during_a_repeat_cut_is_still_detected():
     sim = Simulator(load_scenario("recontour"), seed=0)
     cutting_n = 0

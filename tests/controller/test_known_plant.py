@@ -44,6 +44,9 @@ def test_identity_and_poles_over_random_known_plants(tau, dead, spr, wn, xi, int
     for p in want:
         assert np.min(np.abs(poles - p)) < 1e-6
     assert np.sum(np.abs(poles) > 1e-6) == 2
+    # with the regulation as reference model, T·y* is the one-degree T1·F_ref: T/Tf = T1
+    t, tf = des.reference_filter()
+    assert np.max(np.abs(t - des.t1 * tf)) < 1e-12 * max(1.0, des.t1)
 
 
 @settings(max_examples=60, deadline=None)
@@ -66,11 +69,13 @@ def test_revolution_mean_weights_a_fractional_window():
     assert len(m) == 38 and m[-1] == pytest.approx(0.5 / 37.5) and np.sum(m) == pytest.approx(1.0)
 
 
-def _exact_loop(integral: bool, n: int, spr: float = 50.0) -> tuple[np.ndarray, np.ndarray]:
-    """The controller (no adaptation, ĝ = g, ĉ = c) on the exact plant F = g·B1/A1·u + c; returns the
-    force and the step the design promises for a unit reference step."""
+def _exact_loop(integral: bool, n: int, spr: float = 50.0, *, disturbance_n: float = 0.0,
+                **tuning: float) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """The controller (no adaptation, ĝ = g, ĉ = c) on the exact plant F = g·B1/A1·u + c (+ an output
+    disturbance from sample 1 on, with the reference then held at c); returns the force minus c and the
+    step the design promises for a unit reference step."""
     g, c = 0.019, 7.76
-    tun = Tuning(integral=integral, slew_um=400.0, gain0_n_per_um=g)
+    tun = Tuning(integral=integral, slew_um=400.0, gain0_n_per_um=g, **tuning)
     ctrl = GainAdaptiveController(tun, TS, tau_mag_s=0.005, dead_steps=5, samples_per_rev=spr, adapt=False)
     ctrl.set_initial_model(g, c)
     ctrl.reset()
@@ -78,12 +83,13 @@ def _exact_loop(integral: bool, n: int, spr: float = 50.0) -> tuple[np.ndarray, 
     zi = np.zeros(max(len(a1), len(b1) - 1) - 1)
     f = np.empty(n)
     force = c
+    ref = c if disturbance_n else c + 1.0
     for k in range(n):
         f[k] = force
-        u = ctrl.step(force, c + 1.0)
+        u = ctrl.step(force, ref)
         # F(k+1) = g·x(k+1) + c with x(k+1) = α x(k) + Σ_{i≥1} b1_i u(k+1−i): filter u(k) through b1[1:]
         x, zi = signal.lfilter(b1[1:], a1, [u], zi=zi)
-        force = g * float(x[0]) + c
+        force = g * float(x[0]) + c + disturbance_n
     promised = ctrl.design.promised_step(n)
     return f - c, promised
 
@@ -101,6 +107,35 @@ def test_exact_plant_loop_equals_the_designed_transfer_function(integral):
     den = _pad(des.am, len(num))
     _, yd = signal.dlsim((num, den, TS), np.ones(1500))
     assert np.max(np.abs(f - yd[:, 0])) < 1e-10
+
+
+@pytest.mark.parametrize("integral", [True, False])
+def test_two_degrees_of_freedom_set_point_and_disturbance_apart(integral):
+    """Reference model (ωn 40, ξ 0.95, the paper's) and regulation (ωn_reg 120, ξ_reg 0.8) apart: the
+    set-point step follows B1·Am_r(1)/(B1(1)·Am_r) (scipy's dlsim of that transfer function), and an
+    output disturbance d is rejected as F − c = A1·R/Am · d with Am of ωn_reg, ξ_reg."""
+    two = {"wn_rad_s": 40.0, "xi": 0.95, "wn_reg_rad_s": 120.0, "xi_reg": 0.8}
+    f, promised = _exact_loop(integral, 1500, **two)
+    a1, b1 = known_plant(0.005, 5, TS, 50.0)
+    r1, r2 = desired_poles(40.0, 0.95, TS)
+    num = b1 * am_at_one(40.0, 0.95, TS) / np.sum(b1)
+    _, yd = signal.dlsim((num, _pad(np.array([1.0, r1, r2]), len(num)), TS), np.ones(1500))
+    assert np.max(np.abs(f - yd[:, 0])) < 1e-10 and np.max(np.abs(f - promised)) < 1e-10
+    # the reference model alone sets it: the same set-point response whatever the regulation
+    f_slow, _ = _exact_loop(integral, 1500, **{**two, "wn_reg_rad_s": 40.0, "xi_reg": 0.95})
+    assert np.max(np.abs(f - f_slow)) < 1e-10
+    # the disturbance path: the sensitivity A1·R/Am of the regulation design
+    d, _ = _exact_loop(integral, 1500, disturbance_n=1.0, **two)
+    p1, p2 = desired_poles(120.0, 0.8, TS)
+    des = design_known(a1, b1, p1, p2, integral=integral)
+    sens = signal.lfilter(np.convolve(a1, des.r), [1.0, p1, p2], np.r_[0.0, np.ones(1499)])
+    assert np.max(np.abs(d - sens)) < 1e-9
+    if integral:
+        assert abs(d[-1]) < 1e-3  # no steady-state error
+    # a faster regulation rejects the same disturbance faster (smaller integrated error)
+    slow = {**two, "wn_reg_rad_s": 40.0, "xi_reg": 0.95}
+    d_slow, _ = _exact_loop(integral, 1500, disturbance_n=1.0, **slow)
+    assert np.sum(np.abs(d)) < 0.6 * np.sum(np.abs(d_slow))
 
 
 def test_exact_plant_loop_at_a_fractional_revolution():
@@ -181,8 +216,10 @@ def _stable(den: np.ndarray) -> bool:
 def test_loop_analysis_margins_match_direct_computation(integral):
     a1, b1 = known_plant(0.005, 5, TS, 50.0)
     m1, m2 = desired_poles(80.0, 0.9, TS)
-    des = design_known(a1, b1, m1, m2, integral=integral)
-    la = loop_analysis(a1, b1, des.r, des.s1, np.array([des.t1]), TS)
+    r1, r2 = desired_poles(40.0, 0.95, TS)
+    des = design_known(a1, b1, m1, m2, integral=integral, reference=(r1, r2, am_at_one(40.0, 0.95, TS)))
+    t, tf = des.reference_filter()
+    la = loop_analysis(a1, b1, des.r, des.s1, t, TS, tf=tf)
     gm = la["gain_margin"]
     assert 1.5 < gm < 50.0
     # the gain margin is where the loop loses stability: just inside stable, just outside not
@@ -195,7 +232,7 @@ def test_loop_analysis_margins_match_direct_computation(integral):
     assert 20.0 < la["phase_margin_deg"] < 120.0
     sens = np.abs(1.0 / (1.0 + la["open_loop"]))
     assert la["sensitivity_peak"] == pytest.approx(float(np.max(sens))) and la["sensitivity_peak"] >= 1.0
-    # the promised step equals the design's transfer function B1·T1/Am
+    # the promised step equals the design's transfer function B1·Am_r(1)/(B1(1)·Am_r)
     assert np.max(np.abs(la["step"] - des.promised_step(len(la["step"])))) < 1e-9
 
 
