@@ -64,3 +64,19 @@ def loop_analysis(a: np.ndarray, b: np.ndarray, r: np.ndarray, s: np.ndarray, t:
         "sensitivity_peak": float(np.max(np.abs(sens))),
         "step_t_s": np.arange(n) * ts_s, "step": step,
     }  # fmt: skip
+
+
+LOOP_KEYS = ("a", "b", "r", "s", "t", "tf")  # the polynomials of a loop, as Simulator.loop_polys orders them
+
+
+def loop_record(polys: tuple[np.ndarray, ...] | None, ts_s: float) -> dict[str, Any] | None:
+    """A loop's polynomials as plain lists (``ts_s`` with them), to store with a run; None: no model."""
+    if polys is None:
+        return None
+    return {"ts_s": float(ts_s), **{k: [float(v) for v in p] for k, p in zip(LOOP_KEYS, polys, strict=True)}}
+
+
+def loop_of_record(rec: dict[str, Any], **kw: Any) -> dict[str, Any]:
+    """:func:`loop_analysis` of a stored :func:`loop_record`."""
+    a, b, r, s, t, tf = (np.asarray(rec[k], dtype=float) for k in LOOP_KEYS)
+    return loop_analysis(a, b, r, s, t, float(rec["ts_s"]), tf=tf, **kw)

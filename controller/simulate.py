@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from .channels import CHANNELS, FIELDS
+from .loop_analysis import loop_record
 from .metrics import compute_metrics, reachable_band
 from .plotting import PANELS, draw, label_column, new_figure
 from .recording import record
@@ -29,6 +30,8 @@ class SimulationResult:
     seed: int
     data: dict[str, np.ndarray]
     events: list[tuple[float, str, str]] = field(default_factory=list)
+    # the design in use at the end (controller.loop_analysis.loop_record); None without a model
+    loop: dict[str, Any] | None = None
 
     def __getattr__(self, name: str) -> np.ndarray:
         data = self.__dict__.get("data", {})
@@ -95,4 +98,5 @@ def simulate(
     sim = Simulator(sc, mode=controller or sc.mode, seed=seed, tuning=tuning)
     cols = record(sim, round(dur / sim.ts_s))
     data = {c.name: c.cast(cols[c.name]) for c in CHANNELS}
-    return SimulationResult(sc, sim.mode, seed, data, list(sim.events))
+    loop = loop_record(sim.loop_polys(), sim.ts_s)
+    return SimulationResult(sc, sim.mode, seed, data, list(sim.events), loop)

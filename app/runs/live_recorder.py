@@ -109,4 +109,16 @@ class LiveRecorder:
             data = read_csv_columns((self.rec.path / "data.csv").read_text(encoding="utf-8"))
             m = recorded_metrics(data, self.rec.config, scenario_of(self.rec.config) or self.loop.scenario)
             m["lost_samples"] = self.lost_samples
-            return self.rec.close(m)
+            return self.rec.close(m, loop=self._loop_now())
+
+    def _loop_now(self) -> dict[str, Any] | None:
+        """The design in use now (controller.loop_analysis.loop_record); None without a model or when
+        the loop cannot be asked (stopped, in fault)."""
+        from controller.loop_analysis import loop_record
+
+        taken: list[Any] = []
+        try:
+            self.loop.call(lambda sim: taken.append(loop_record(sim.loop_polys(), sim.ts_s)))
+        except Exception:  # a loop that is gone has no design to report; the run is kept regardless
+            return None
+        return taken[0] if taken else None

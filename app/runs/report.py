@@ -6,7 +6,10 @@
 - ``slide.png``     slide command and position (µm) with the ±travel limits
 - ``estimates.png`` the active estimate θ = [a1, a2, b0, b1] (two rows: a, b)
 - ``trace_p.png``   trace of the active covariance P (log scale)
-- ``metrics.csv``, ``metrics.md``, ``metrics.html``   one column per run
+- ``loop.png``      the design in use at the end of each run (``loop.json``): open-loop Bode plot with the
+                    gain and phase margins, and the set-point step response the design promises
+- ``metrics.csv``, ``metrics.md``, ``metrics.html``   one column per run (with the loop's margins and
+                    peak sensitivity)
 
 Runs are compared the way the paper's Fig. 7/8 compare controlled and uncontrolled cuts: same axes
 limits across the columns, so one glance shows which controller holds the reference.
@@ -110,10 +113,68 @@ def metrics_table(runs: Sequence[RecordedRun]) -> tuple[list[str], list[list[Any
     rows = [[k, *[r.metrics.get(k, r.config.get(k)) for r in runs]] for k in keys]
     quality = [estimate_quality(r) for r in runs]
     rows += [[k, *[q[k] for q in quality]] for k in ESTIMATE_QUALITY]
+    loops = [loop_analysis_of(r) for r in runs]
+    rows += [[k, *[None if an is None else an[k] for an in loops]] for k in LOOP_FIGURES]
     return header, rows
 
 
 ESTIMATE_QUALITY = ("model_over_true_gain_wn", "guard_rejections_per_s")
+LOOP_FIGURES = ("gain_margin", "gain_margin_w_rad_s", "phase_margin_deg", "phase_margin_w_rad_s",
+                "sensitivity_peak")  # fmt: skip
+
+
+def loop_analysis_of(run: RecordedRun) -> dict[str, Any] | None:
+    """controller.loop_analysis of the design the run ended with (its ``loop.json``); None without one."""
+    from controller.loop_analysis import loop_of_record
+
+    if not run.loop:
+        return None
+    try:
+        return loop_of_record(run.loop)
+    except (KeyError, TypeError, ValueError):  # a damaged or foreign loop.json: no analysis, the rest stays
+        return None
+
+
+def loop_figure(runs: Sequence[RecordedRun]) -> Any:
+    """Open-loop magnitude (dB) and phase (°) against frequency with the margins marked, and the promised
+    set-point step, one column per run; the matplotlib Figure."""
+    from matplotlib.figure import Figure  # type: ignore[import-not-found, unused-ignore]
+
+    fig = Figure(figsize=(COLUMN_W_IN * len(runs), ROW_H_IN * 3 + 0.6), layout="constrained")
+    axes = fig.subplots(3, len(runs), sharey="row", squeeze=False)
+    fig.suptitle("The design in use at the end of the run: open loop L = B·S/(A·R) and the promised step")
+    for j, run in enumerate(runs):
+        mag_ax, ph_ax, step_ax = axes[:, j]
+        mag_ax.set_title(run_title(run), fontsize=9)
+        an = loop_analysis_of(run)
+        if an is None:
+            for ax in (mag_ax, ph_ax, step_ax):
+                ax.text(0.5, 0.5, f"no model\n(mode {run.config.get('controller')})", ha="center",
+                        va="center", transform=ax.transAxes, color="0.4")  # fmt: skip
+            continue
+        w = an["w_rad_s"]
+        mag_ax.semilogx(w, 20.0 * np.log10(an["open_loop_mag"]), lw=1)
+        mag_ax.axhline(0.0, color="0.6", lw=0.6)
+        ph_ax.semilogx(w, an["open_loop_phase_deg"], lw=1)
+        ph_ax.axhline(-180.0, color="0.6", lw=0.6)
+        if np.isfinite(an["phase_margin_w_rad_s"]):
+            for ax in (mag_ax, ph_ax):
+                ax.axvline(an["phase_margin_w_rad_s"], color="tab:green", lw=0.6, ls="--")
+        if np.isfinite(an["gain_margin_w_rad_s"]):
+            for ax in (mag_ax, ph_ax):
+                ax.axvline(an["gain_margin_w_rad_s"], color="tab:red", lw=0.6, ls="--")
+        note = (f"GM {format_value(an['gain_margin'])} · PM {an['phase_margin_deg']:.0f}° · "
+                f"max|S| {an['sensitivity_peak']:.2f}")
+        mag_ax.text(0.02, 0.04, note, transform=mag_ax.transAxes, fontsize=7)
+        step_ax.plot(an["step_t_s"] * 1e3, an["step"], lw=1)
+        step_ax.axhline(1.0, color="0.6", lw=0.6)
+        ph_ax.set_xlabel("ω (rad/s)")
+        step_ax.set_xlabel("t (ms)")
+        if j == 0:
+            mag_ax.set_ylabel("|L| (dB)")
+            ph_ax.set_ylabel("∠L (°)")
+            step_ax.set_ylabel("F / F_ref step")
+    return fig
 
 
 def estimate_quality(run: RecordedRun) -> dict[str, float | None]:
@@ -155,6 +216,9 @@ def write_report(runs: Sequence[RecordedRun], out: str | Path) -> list[Path]:
         p = outdir / f"{name}.png"
         runs_figure(runs, name).savefig(p, dpi=DPI)
         written.append(p)
+    p = outdir / "loop.png"
+    loop_figure(runs).savefig(p, dpi=DPI)
+    written.append(p)
     header, rows = metrics_table(runs)
     p = outdir / "metrics.csv"
     with open(p, "w", encoding="utf-8", newline="") as f:
@@ -170,7 +234,7 @@ def write_report(runs: Sequence[RecordedRun], out: str | Path) -> list[Path]:
     th = "".join(f"<th>{html.escape(h)}</th>" for h in header)
     cell = "<td>{}</td>".format
     trs = "".join("<tr>" + "".join(cell(html.escape(format_value(v))) for v in row) + "</tr>" for row in rows)
-    imgs = "".join(f'<h2>{n}</h2><img src="{n}.png" alt="{n}">' for n in FIGURES)
+    imgs = "".join(f'<h2>{n}</h2><img src="{n}.png" alt="{n}">' for n in (*FIGURES, "loop"))
     p = outdir / "metrics.html"
     p.write_text(f"<!doctype html><meta charset='utf-8'><title>millforce report</title>"
                  f"<style>td,th{{padding:2px 8px;border-bottom:1px solid #ddd;font:13px sans-serif}}"

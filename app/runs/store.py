@@ -11,6 +11,7 @@ working directory; always resolved to an absolute path when a store or recorder 
         data.csv                   one row per sample; header = the recorded channels (controller.CHANNELS)
         events.csv                 t_s,kind,detail
         metrics.json               figures of merit (written when the run ends, or on recovery)
+        loop.json                  the design in use at the end (a model-based controller only)
         verdict.json               {"verdict": "pass" | "fail", "outcomes": [...]} of a session's run
         .writer.lock               held (flock) by the process writing the run while it records
 
@@ -187,6 +188,7 @@ class RecordedRun:
     data: dict[str, np.ndarray]
     events: list[tuple[float, str, str]]
     metrics: dict[str, Any]
+    loop: dict[str, Any] | None = None  # loop.json: the design in use at the end of the run
 
     def __len__(self) -> int:
         return len(self.data.get("t_s", ()))
@@ -398,4 +400,6 @@ def read_run_folder(p: Path, info: RunInfo | None = None) -> RecordedRun:
     metrics = {}
     if (p / "metrics.json").is_file():
         metrics = json.loads((p / "metrics.json").read_text(encoding="utf-8"))
-    return RecordedRun(info or _info_from_folder(p), p, config, data, _read_events(p / "events.csv"), metrics)
+    loop = json.loads((p / "loop.json").read_text(encoding="utf-8")) if (p / "loop.json").is_file() else None
+    return RecordedRun(info or _info_from_folder(p), p, config, data, _read_events(p / "events.csv"), metrics,
+                       loop)  # fmt: skip

@@ -172,8 +172,10 @@ class RunRecorder:
             con.execute(f"UPDATE runs SET {sets} WHERE id = ?", (*cols.values(), self.id))
 
     def close(self, metrics: Mapping[str, Any] | None = None, *, verdict: str | None = None,
-              outcomes: list[dict[str, Any]] | None = None) -> str:  # fmt: skip
-        """Finish the run: write ``metrics.json`` (and ``verdict.json`` with a verdict), mark the index row
+              outcomes: list[dict[str, Any]] | None = None,
+              loop: Mapping[str, Any] | None = None) -> str:  # fmt: skip
+        """Finish the run: write ``metrics.json`` (and ``verdict.json`` with a verdict, ``loop.json`` with
+        the design in use at the end: :func:`controller.loop_analysis.loop_record`), mark the index row
         complete, release the writer lock; returns the run id."""
         if self.closed:
             return self.id
@@ -181,6 +183,8 @@ class RunRecorder:
         self._data.close()
         self._events.close()
         m = jsonable(dict(metrics or {}))
+        if loop is not None:
+            write_json_atomic(self.path / "loop.json", jsonable(dict(loop)))
         write_json_atomic(self.path / "metrics.json", m)
         if verdict is not None:
             write_verdict(self.path, verdict, outcomes)
@@ -228,4 +232,4 @@ def record_result(result: SimulationResult, root: str | os.PathLike[str] | None 
                       columns=cols)  # fmt: skip
     rec.append(result.data)
     rec.add_events(result.events)
-    return rec.close(metrics if metrics is not None else result.metrics(), verdict=verdict)
+    return rec.close(metrics if metrics is not None else result.metrics(), verdict=verdict, loop=result.loop)

@@ -36,3 +36,10 @@ def test_live_and_headless_recordings_of_one_cut_agree(tmp_path, controller):
     everything = float(np.sqrt(np.mean(err**2)))
     assert live.metrics["rms_error_n"] != pytest.approx(everything, rel=1e-3)
     assert run.metrics["post_step_rms_error_n"] == pytest.approx(headless.metrics()["post_step_rms_error_n"])
+    # the design the run ended with is stored with it, live as headless: the same loop
+    if controller == "robust":
+        assert run.loop is not None and store.read(head_id).loop is not None
+        for key in ("a", "b", "r", "s", "t", "tf"):
+            assert run.loop[key] == pytest.approx(store.read(head_id).loop[key], rel=1e-9, abs=1e-15)
+    else:
+        assert run.loop is None

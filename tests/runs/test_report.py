@@ -110,3 +110,44 @@ def test_the_metrics_table_carries_the_estimate_quality(runs):
     assert table["guard_rejections_per_s"][0] == robust.data["rejections"][-1] / robust.data["t_s"][-1]
     assert estimate_quality(off)["model_over_true_gain_wn"] is None  # no model without a controller
     assert table["guard_rejections_per_s"][1] == 0.0
+
+
+def test_the_report_carries_the_loop_analysis_of_the_design_at_the_end(runs, tmp_path):
+    from app.runs.report import loop_figure, metrics_table
+    from controller import Tuning
+    from controller.known_plant import design_known, known_plant
+    from controller.poles import desired_poles
+
+    root, ids, _ = runs
+    robust, off = load_runs(ids, root)
+    assert off.loop is None and not (off.path / "loop.json").exists()  # no model, no design
+    # the stored design is the known-plant design for the gain estimated at the end (rebuilt here)
+    g_end = float(robust.data["theta_a1"][-1])
+    a1, b1 = known_plant(0.005, 5, 2e-4, 50.0)
+    tun = Tuning()
+    des = design_known(a1, b1, *desired_poles(tun.wn_reg_rad_s, tun.xi_reg, 2e-4), integral=True)
+    assert np.allclose(robust.loop["r"], des.r, rtol=1e-9, atol=1e-12)
+    assert np.allclose(robust.loop["s"], des.s1 / g_end, rtol=1e-9)
+    assert np.allclose(robust.loop["b"], b1 * g_end, rtol=1e-12)
+    _, rows = metrics_table([robust, off])
+    table = {row[0]: row[1:] for row in rows}
+    gm = table["gain_margin"][0]
+    assert table["gain_margin"][1] is None and table["sensitivity_peak"][1] is None
+
+    def radius(k: float) -> float:  # the closed loop A·R + k·B·S: stable inside the unit circle
+        return float(np.max(np.abs(des.poles(k))))
+
+    assert 1.5 < gm < 50 and radius(0.98 * gm) < 1.0 < radius(1.02 * gm)
+    assert 20 < table["phase_margin_deg"][0] < 120 and table["sensitivity_peak"][0] >= 1.0
+    fig = loop_figure([robust, off])
+    mag_ax = fig.axes[0]
+    w = mag_ax.lines[0].get_xdata()
+    q = np.exp(-1j * w[100] * 2e-4)
+    lw = np.polyval(np.convolve(robust.loop["b"], robust.loop["s"])[::-1], q) / np.polyval(
+        np.convolve(robust.loop["a"], robust.loop["r"])[::-1], q)
+    assert mag_ax.lines[0].get_ydata()[100] == pytest.approx(20 * np.log10(abs(lw)), abs=1e-9)
+    out = tmp_path / "rep"
+    assert main(["report", *ids, "--out", str(out), "--runs-dir", str(root)]) == 0
+    img = mpimg.imread(out / "loop.png")
+    assert img.shape[1] == round(2 * 4.2 * DPI) and img[..., :3].std() > 0.05
+    assert "loop.png" in (out / "metrics.html").read_text()
