@@ -23,6 +23,28 @@ def test_the_bode_plot_shows_the_server_s_analysis(dash: Dash) -> None:  # noqa:
     assert not d.console_errors
 
 
+def test_the_design_panel_shows_placed_and_set_point_poles_apart(dash: Dash) -> None:  # noqa: F811
+    """The known-plant design places the regulation poles (ωn_reg, ξ_reg) and follows a reference model
+    (ωn, ξ): the z-plane marks both (circles, diamonds), the legend says which is which, and the
+    regulation inputs send their tunables to the server."""
+    d = dash
+    st = d.state()
+    assert st["design"]["regulation_poles"] and st["design"]["desired_poles"]
+    wait_for(lambda: d.js("document.getElementById('legend-ref').hidden") is False, 10,
+             "the set-point model's legend")  # fmt: skip
+    assert "ωn_reg" in d.js("document.getElementById('legend-des').textContent")
+    assert d.js("document.querySelectorAll('#zplane-zoom path[fill=\"none\"][d$=\"Z\"]').length") == 2
+    assert d.page.input_value("#in-wn-reg") == f"{st['tuning']['wn_reg_rad_s']:g}"
+    d.page.fill("#in-wn-reg", "100")
+    d.page.press("#in-wn-reg", "Enter")
+    wait_for(lambda: d.state()["tuning"]["wn_reg_rad_s"] == 100.0, 10, "ωn_reg on the server")
+    assert d.state()["tuning"]["wn_rad_s"] == st["tuning"]["wn_rad_s"]  # the set-point model unchanged
+    back = {"wn_reg_rad_s": st["tuning"]["wn_reg_rad_s"]}
+    status, _ = http_json(d.url + "/api/tuning", method="PATCH", body=back)
+    assert status == 200
+    assert not d.console_errors
+
+
 def _click(d: Dash, selector: str) -> None:
     """A click event on the element: the page's own handlers run as for the operator's click (on a loaded
     machine the alarm banners come and go and move the page, so a click at coordinates may miss)."""
