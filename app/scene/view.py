@@ -20,6 +20,7 @@ the scene, because a 200 µm travel is invisible at machine scale:
 from __future__ import annotations
 
 import math
+import textwrap
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -307,9 +308,11 @@ class PartProfile:
 
 # -- the default camera and the in-scene labels -------------------------------------------------------
 # from the front (+x), a little to the −y side and above: y (the gap direction) runs across the screen,
-# so the two rows of gaps sit left and right of the slide
-CAMERA_POSITION: Vec3 = (1.35, -0.45, 0.95)
-CAMERA_LOOK_AT: Vec3 = (0.0, 0.04, 0.5)
+# so the two rows of gaps sit left and right of the slide; aimed below the slide's middle and far enough
+# back that the machine fills the upper two thirds of the narrowest view (NARROW_VIEW_PX), over the
+# readout column in its bottom third
+CAMERA_POSITION: Vec3 = (1.55, -0.56, 0.85)
+CAMERA_LOOK_AT: Vec3 = (0.0, 0.0, 0.33)
 CAMERA_UP: Vec3 = (0.0, 0.0, 1.0)
 CAMERA_FOV_RAD = math.radians(75.0)  # viser's default vertical field of view
 
@@ -320,7 +323,11 @@ LABEL_EM_PX = 12.0
 LABEL_LINE_EM = 1.2
 LABEL_PAD_LINES = 0.2
 LABEL_CHAR_EM = 0.65
-ALARM_TEXT_MAX_CHARS = 44  # a long alarm message is cut (the dashboard shows it whole)
+# the alarm is wrapped to lines that fit the narrowest view at its size (0.7: 5.5 px a character), a longer
+# one is cut (the dashboard's banner shows it whole)
+ALARM_LINE_CHARS = 40
+ALARM_LINES = 2
+ALARM_SCALE = 0.7
 
 
 @dataclass(frozen=True)
@@ -339,14 +346,15 @@ class LabelSpec:
 
 
 def active_alarm_text(snap: Mapping[str, Any]) -> str:
-    """The newest alarm that is still active and unacknowledged, as one short line ('' when none)."""
+    """The newest alarm that is still active and unacknowledged, wrapped to at most ALARM_LINES lines of
+    ALARM_LINE_CHARS ('' when none; a longer text ends in '…')."""
     alarms = [a for a in (snap.get("alarms") or [])
               if not a.get("acknowledged") and a.get("active", True)]  # fmt: skip
     if not alarms:
         return ""
     a = alarms[-1]
     text = f"{a.get('kind', 'alarm')}: {a.get('message', '')}"
-    return text if len(text) <= ALARM_TEXT_MAX_CHARS else text[: ALARM_TEXT_MAX_CHARS - 1] + "…"
+    return "\n".join(textwrap.wrap(text, ALARM_LINE_CHARS, max_lines=ALARM_LINES, placeholder=" …"))
 
 
 def unproject(ndc_x: float, ndc_y: float, depth_m: float, aspect: float = 1.0) -> Vec3:
@@ -358,47 +366,81 @@ def unproject(ndc_x: float, ndc_y: float, depth_m: float, aspect: float = 1.0) -
     return (float(p[0]), float(p[1]), float(p[2]))
 
 
-# the readouts stand in a column at the lower left of the default view, in front of the floor: label tops
-# at these screen heights (from the top, in a REFERENCE_VIEW_PX square; a larger view spreads them more)
-REFERENCE_VIEW_PX = 360.0
-_READOUT_TOPS_PX = (275.0, 295.0, 311.5, 328.0, 344.5)
-_READOUT_LEFT_PX = 6.0
+# The smallest and narrowest view the scene is shown in: the dashboard's scene box is square
+# (static/style.css), 300 px at a 1024 × 768 window and no smaller than 270 px at any window the layout is
+# meant for, and viser's minimised control panel keeps a VISER_PANEL_STRIP_PX strip of it at the right
+# edge, so the canvas is (s − 40) × s. The stand-alone tab is wider than tall. Labels keep their pixel size
+# while the scene scales with the view's height, so a layout that holds in this view holds in every view
+# at least as tall and at least as wide for its height (each box shrinks towards its anchor point).
+VISER_PANEL_STRIP_PX = 40.0
+NARROW_VIEW_PX = (270.0 - VISER_PANEL_STRIP_PX, 270.0)
+
+# the readouts stand in a column at the bottom left of that view, over the floor in front of the
+# machine, stacked upwards from its bottom edge: status, mode, slide, force; the alarm, when there is one,
+# stands at its top left, above the machine
+READOUT_SCALES = (1.0, 0.8, 0.8, 0.8)
+_READOUT_LEFT_PX = 4.0
+_READOUT_BOTTOM_PX = 4.0
+_READOUT_GAP_PX = 2.0
 _READOUT_DEPTH_M = 1.2
+_ALARM_TOP_PX = 3.0
+
+
+def label_height_px(font_screen_scale: float, lines: int = 1) -> float:
+    """Height (CSS px) of a label's background as viser draws it: the lines and their padding."""
+    line = LABEL_LINE_EM * LABEL_EM_PX * font_screen_scale
+    return lines * line + LABEL_PAD_LINES * line
+
+
+def _at_narrow_view(left_px: float, top_px: float) -> Vec3:
+    """The world point at _READOUT_DEPTH_M that the default camera shows at (left_px, top_px) from the
+    top-left corner of NARROW_VIEW_PX."""
+    w, h = NARROW_VIEW_PX
+    return unproject(2 * left_px / w - 1, 1 - 2 * top_px / h, _READOUT_DEPTH_M, aspect=w / h)
 
 
 def _column() -> tuple[Vec3, ...]:
-    r = REFERENCE_VIEW_PX
-    x = 2 * _READOUT_LEFT_PX / r - 1
-    return tuple(unproject(x, 1 - 2 * y / r, _READOUT_DEPTH_M) for y in _READOUT_TOPS_PX)
+    """The top-left corners of the readouts: in NARROW_VIEW_PX at the left edge, the last one at the
+    bottom edge."""
+    heights = [label_height_px(s) for s in READOUT_SCALES]
+    top = NARROW_VIEW_PX[1] - _READOUT_BOTTOM_PX - sum(heights) - _READOUT_GAP_PX * (len(heights) - 1)
+    corners = []
+    for height in heights:
+        corners.append(_at_narrow_view(_READOUT_LEFT_PX, top))
+        top += height + _READOUT_GAP_PX
+    return tuple(corners)
 
 
 def label_specs(v: SceneView) -> tuple[LabelSpec, ...]:
     """Every label of the scene for one view, in world coordinates. The readouts stand in a column at
-    the lower left, the gap values beside the magnets, the scale note under the slide."""
+    the lower left, the alarm at the upper left, the gap values beside the magnets, the scale note under
+    the slide."""
+    cy = v.carrier_y_m  # the gaps and the envelope ride on the Y carriage
     gap_y = v.magnet_y_m + MAGNET_SIZE_M[1] / 2 + 0.01
     gap_z = SLIDE_Z_HI_M - 0.10
-    env_z = SLIDE_Z_LO_M + 0.09
-    col = READOUT_COLUMN
+    env_z = SLIDE_Z_LO_M + 0.10
+    readouts = (("label/status", v.status), ("label/mode", v.mode_text), ("label/slide", v.slide_text),
+                ("label/force", v.force_text))  # fmt: skip
     return (
-        LabelSpec("label/status", v.status, col[0], 1.0, "top-left"),
-        LabelSpec("label/alarm", v.alarm_text, col[1], 0.8, "top-left", visible=bool(v.alarm_text)),
-        LabelSpec("label/mode", v.mode_text, col[2], 0.8, "top-left"),
-        LabelSpec("label/slide", v.slide_text, col[3], 0.8, "top-left"),
-        LabelSpec("label/force", v.force_text, col[4], 0.8, "top-left"),
-        LabelSpec("label/gap/+y", v.gap_side_texts[0], (0.0, gap_y, gap_z), 0.8, "center-left"),
-        LabelSpec("label/gap/-y", v.gap_side_texts[1], (0.0, -gap_y, gap_z), 0.8, "center-right"),
+        *(LabelSpec(key, text, pos, scale, "top-left")
+          for (key, text), pos, scale in zip(readouts, READOUT_COLUMN, READOUT_SCALES, strict=True)),
+        LabelSpec("label/alarm", v.alarm_text, ALARM_CORNER, ALARM_SCALE, "top-left",
+                  visible=bool(v.alarm_text)),  # no alarm: not drawn
+        LabelSpec("label/gap/+y", v.gap_side_texts[0], (0.0, cy + gap_y, gap_z), 0.8, "center-left"),
+        LabelSpec("label/gap/-y", v.gap_side_texts[1], (0.0, cy - gap_y, gap_z), 0.8, "center-right"),
         LabelSpec("label/ghost", "commanded", (0.0, v.ghost_y_m, SLIDE_Z_HI_M + 0.02), 0.7),
-        LabelSpec("label/envelope", v.envelope_text, (0.0, v.envelope_y_m, env_z), 0.7, "top-left"),
-        LabelSpec("label/scale", v.scale_text, (0.0, 0.0, SLIDE_Z_LO_M - 0.03), 0.8, "top-center"),
-        LabelSpec("label/cut", v.cut_text, (0.0, 0.0, -0.08), 0.8, "top-center"),
+        LabelSpec("label/envelope", v.envelope_text, (0.0, cy - v.envelope_y_m, env_z), 0.7, "top-right"),
+        LabelSpec("label/scale", v.scale_text, (0.0, 0.0, SLIDE_Z_LO_M - 0.08), 0.7, "top-center"),
+        LabelSpec("label/cut", v.cut_text, (0.0, 0.0, -0.08), 0.7, "top-center"),
         *AXIS_LABELS,
     )
 
 
-# the machine's axes at the front right corner of the floor: X (path, the table moves), Y (width of cut,
-# + towards the material), Z (spindle); AXES_ORIGIN_M is where the axes frame stands
-AXES_ORIGIN_M: Vec3 = (0.6, 0.5, -0.05)
-AXES_LENGTH_M = 0.18
+# the machine's axes beside the guide on the material side, clear of the readouts below: X (path, the
+# table moves), Y (width of cut, + towards the material), Z (spindle); AXES_ORIGIN_M is where the axes
+# frame stands
+AXES_ORIGIN_M: Vec3 = (0.0, 0.62, 0.52)
+AXES_LENGTH_M = 0.25
 _AX, _AY, _AZ = AXES_ORIGIN_M
 AXIS_LABELS: tuple[LabelSpec, ...] = (
     LabelSpec("label/axis/x", "X path", (_AX + AXES_LENGTH_M, _AY, _AZ), 0.7, "top-right"),
@@ -446,6 +488,7 @@ def label_box_px(spec: LabelSpec, width_px: float, height_px: float) -> tuple[fl
 
 
 READOUT_COLUMN: tuple[Vec3, ...] = _column()
+ALARM_CORNER: Vec3 = _at_narrow_view(_READOUT_LEFT_PX, _ALARM_TOP_PX)
 
 
 def surface_segments(x_mm: Any, radial_um: Any, exaggeration: float, z_m: float = TOOL_TIP_Z_M) -> np.ndarray:

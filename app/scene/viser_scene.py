@@ -172,12 +172,13 @@ class SlideScene:
         sc = self.server.scene
         h = self.handles
         # the dashboard embeds the scene in a small iframe: the panel (one slider) starts minimised to a
-        # strip at the right edge, leaving the whole view to the scene; a click expands it. viser ≥ 1.1
+        # strip at the right edge (view.VISER_PANEL_STRIP_PX), leaving the rest to the scene; a click
+        # expands it. No logo: it would sit in the bottom-left corner, on the readouts. viser ≥ 1.1
         # docks and minimises through main_panel; before, control_layout="collapsible" came closest.
         gui = self.server.gui
         docks = hasattr(type(gui), "main_panel")
         gui.configure_theme(control_layout="floating" if docks else "collapsible", control_width="small",
-                            dark_mode=True, show_share_button=False)  # fmt: skip
+                            dark_mode=True, show_logo=False, show_share_button=False)  # fmt: skip
         if docks:
             gui.main_panel.dock_right()
             gui.main_panel.minimize()

@@ -1,6 +1,15 @@
 """The in-scene labels at the default camera: their screen boxes, computed from the camera's projection
 and viser's label size rules (app/scene/view.py), never overlap and stay inside the view — for any state
-the loop can deliver, at the smallest view the dashboard embeds (REFERENCE_VIEW_PX square) and wider."""
+the loop can deliver, in the narrowest view the scene is shown in (NARROW_VIEW_PX) and in the views
+measured in headless Chromium (the canvas viser draws on: the iframe or the tab less the 40 px strip of
+its minimised panel):
+
+    dashboard window   iframe      canvas       stand-alone tab canvas
+    1024 × 768         300 × 300   260 × 300    984 × 768
+    1280 × 800         372 × 372   332 × 372    1240 × 800
+    1440 × 900         372 × 372   332 × 372    1400 × 900
+    1920 × 1080        432 × 432   392 × 432    1880 × 1080
+"""
 
 from __future__ import annotations
 
@@ -73,16 +82,26 @@ def test_label_box_follows_the_anchor_and_the_text() -> None:
 
 
 WORST = [  # the longest texts each label can carry
-    dict(run="fault", saturated=True, slide_um=-200.0, command_um=-200.0, force_n=123.45, reference_n=100.0,
-         x_mm=999.9, ap_mm=12.34, ae_mm=1.234, mode="robust",
+    dict(run="fault", saturated=True, slide_um=-200.0, command_um=-200.0, axis_um=-300.0, force_n=999.99,
+         reference_n=999.99, x_mm=999.9, ap_mm=12.34, ae_mm=1.234, mode="robust",
          alarms=[{"kind": "lagging_loop", "message": "m" * 120, "active": True, "acknowledged": False}]),
-    dict(run="paused", saturated=True, slide_um=200.0, command_um=200.0, force_n=float("nan")),
+    dict(run="paused", saturated=True, slide_um=200.0, command_um=200.0, axis_um=300.0, force_n=float("nan")),
     dict(slide_um=0.0, command_um=0.0, alarms=[]),
 ]
 
 
+MEASURED_VIEWS = [(260.0, 300.0), (332.0, 372.0), (392.0, 432.0),  # embedded in the dashboard
+                  (984.0, 768.0), (1240.0, 800.0), (1400.0, 900.0), (1880.0, 1080.0)]  # its own tab
+
+
+def test_the_narrowest_view_is_narrower_and_smaller_than_every_measured_one() -> None:
+    w0, h0 = view.NARROW_VIEW_PX
+    for w, h in MEASURED_VIEWS:
+        assert h >= h0 and w / h >= w0 / h0, (w, h)
+
+
 @pytest.mark.parametrize("override", WORST)
-@pytest.mark.parametrize("size", [(view.REFERENCE_VIEW_PX,) * 2, (480.0, 480.0), (1280.0, 720.0)])
+@pytest.mark.parametrize("size", [view.NARROW_VIEW_PX, *MEASURED_VIEWS])
 def test_no_label_overlaps_another_at_the_default_camera(
     override: dict[str, Any], size: tuple[float, float]
 ) -> None:
@@ -96,13 +115,21 @@ def test_no_label_overlaps_another_at_the_default_camera(
 
 @settings(max_examples=150, deadline=None)
 @given(
-    slide=st.floats(-200, 200), command=st.floats(-200, 200), force=st.floats(0, 999),
-    ref=st.floats(0, 999), x=st.floats(0, 999), alarm=st.booleans(),
+    slide=st.floats(-200, 200), command=st.floats(-200, 200), axis=st.floats(-300, 300),
+    force=st.floats(0, 999), ref=st.floats(0, 999), x=st.floats(0, 999), alarm=st.booleans(),
+    height=st.floats(view.NARROW_VIEW_PX[1], 1440), widen=st.floats(1.0, 2.5),
 )  # fmt: skip
-def test_no_overlap_for_any_state(slide: float, command: float, force: float, ref: float, x: float,
-                                  alarm: bool) -> None:  # fmt: skip
+def test_no_overlap_for_any_state_in_any_view_at_least_as_large_as_the_narrowest(
+    slide: float, command: float, axis: float, force: float, ref: float, x: float, alarm: bool,
+    height: float, widen: float,
+) -> None:  # fmt: skip
     alarms = [{"kind": "fault", "message": "dynamometer dropout", "active": True}] if alarm else []
-    snap = {**BASE, "slide_um": slide, "command_um": command, "force_n": force, "reference_n": ref, "x_mm": x,
-            "alarms": alarms}  # fmt: skip
-    s = view.REFERENCE_VIEW_PX
-    assert overlapping(boxes_for(snap, s, s)) == []
+    snap = {**BASE, "slide_um": slide, "command_um": command, "axis_um": axis, "force_n": force,
+            "reference_n": ref, "x_mm": x, "alarms": alarms}  # fmt: skip
+    w0, h0 = view.NARROW_VIEW_PX
+    width = height * w0 / h0 * widen
+    for size in (view.NARROW_VIEW_PX, (width, height)):
+        boxes = boxes_for(snap, *size)
+        assert overlapping(boxes) == [], size
+        for key, (left, top, right, bottom) in boxes.items():
+            assert left >= 0 and top >= 0 and right <= size[0] and bottom <= size[1], (key, size)

@@ -210,16 +210,18 @@ def test_alarm_label_goes_when_acknowledged_or_inactive(server: viser.ViserServe
     sc.update_once()
     h = sc.handles
     assert h["label/alarm"].visible
-    assert h["label/alarm"].text == "lagging_loop: 104 ms of machine time dropped"
+    assert h["label/alarm"].text == "lagging_loop: 104 ms of machine time\ndropped"  # wrapped at a word
     sc.update_once(dict(snap, alarms=[dict(lag, acknowledged=True)]))
     assert not h["label/alarm"].visible and h["label/status"].text == "running"
     sc.update_once(snap)
     assert h["label/alarm"].visible
     sc.update_once(dict(snap, alarms=[dict(lag, active=False)]))
     assert not h["label/alarm"].visible
-    # a long message is cut to one short line (the dashboard's banner shows it whole)
+    # a long message is cut to a few short lines (the dashboard's banner shows it whole)
     sc.update_once(dict(snap, alarms=[dict(lag, message="x" * 200)]))
-    assert len(h["label/alarm"].text) == view.ALARM_TEXT_MAX_CHARS and h["label/alarm"].text.endswith("…")
+    lines = h["label/alarm"].text.split("\n")
+    assert len(lines) == view.ALARM_LINES and lines[-1].endswith("…")
+    assert all(len(line) <= view.ALARM_LINE_CHARS for line in lines)
 
 
 def test_exaggeration_slider_rescales_and_relabels(server: viser.ViserServer) -> None:
