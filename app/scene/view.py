@@ -366,12 +366,13 @@ def unproject(ndc_x: float, ndc_y: float, depth_m: float, aspect: float = 1.0) -
     return (float(p[0]), float(p[1]), float(p[2]))
 
 
-# The smallest and narrowest view the scene is shown in: the dashboard's scene box is square
-# (static/style.css), 300 px at a 1024 × 768 window and no smaller than 270 px at any window the layout is
-# meant for, and viser's minimised control panel keeps a VISER_PANEL_STRIP_PX strip of it at the right
-# edge, so the canvas is (s − 40) × s. The stand-alone tab is wider than tall. Labels keep their pixel size
-# while the scene scales with the view's height, so a layout that holds in this view holds in every view
-# at least as tall and at least as wide for its height (each box shrinks towards its anchor point).
+# The smallest and narrowest view the scene is shown in: the dashboard's scene box is a square of s px
+# (static/style.css; in headless Chromium 300 px at a 1024 × 768 window, 273 px at 944 px just before the
+# side panels go from three columns to two, 277 px at 640 px, larger elsewhere), and viser's minimised
+# control panel keeps a VISER_PANEL_STRIP_PX strip of it at the right edge, so the canvas is (s − 40) × s.
+# The stand-alone tab is wider than tall. Labels keep their pixel size while the scene scales with the
+# view's height, so a layout that holds in this view holds in every view at least as tall and at least as
+# wide for its height (each box shrinks towards its anchor point).
 VISER_PANEL_STRIP_PX = 40.0
 NARROW_VIEW_PX = (270.0 - VISER_PANEL_STRIP_PX, 270.0)
 
@@ -475,11 +476,10 @@ def label_box_px(spec: LabelSpec, width_px: float, height_px: float) -> tuple[fl
     """The screen box (left, top, right, bottom; CSS px) of a label's background as viser draws it at the
     default camera: a constant pixel size, placed by its anchor."""
     em = LABEL_EM_PX * spec.font_screen_scale
-    line = LABEL_LINE_EM * em
-    pad = LABEL_PAD_LINES * line
+    pad = LABEL_PAD_LINES * LABEL_LINE_EM * em
     lines = spec.text.split("\n")
     w = max(len(s) for s in lines) * LABEL_CHAR_EM * em + pad
-    h = len(lines) * line + pad
+    h = label_height_px(spec.font_screen_scale, len(lines))
     x, y, _ = project_px(spec.position, width_px, height_px)
     vert, horiz = spec.anchor.split("-")
     left = {"left": x, "center": x - w / 2, "right": x - w}[horiz]
