@@ -842,8 +842,8 @@ class Simulator:
         if isinstance(ctrl, GainAdaptiveController):
             des = ctrl.design
             g = ctrl.g
-            t, tf = des.reference_filter()
-            return des.a1, des.b1 * g, des.r, des.s1 / g, t / g, tf
+            t_num, t_den = des.reference_filter()
+            return des.a1, des.b1 * g, des.r, des.s1 / g, t_num / g, t_den
         if isinstance(ctrl, AdaptiveController):
             a, b = arx_polys(ctrl.design_theta, self.tuning.d)
             r, s, t = ctrl.design_polys()
