@@ -6,7 +6,10 @@ sees it), and the force is modelled as F(k) = g·x(k) + c: g the process gain dF
 (N). θ = [g, c] in that order everywhere. Per sample k, with F(k) just measured (+ force, u + towards
 the material):
 
-1. x(k) = α·x(k−1) + Σ b1_i u(k−i) (A1 = 1 − α q⁻¹) from the *applied* (clamped) commands;
+1. x(k) = α·x(k−1) + (B1·u)(k) (A1 = 1 − α q⁻¹) from the *applied* (clamped) commands, with
+   B1 = q^−(d+1)·[n0 + n1 q⁻¹]·M: (B1·u)(k) = (Σ_{i<n} w(k−d−1−i) + f·w(k−d−1−n))/N over the guide's
+   two-tap output w(j) = n0 u(j) + n1 u(j−1), the sum kept running (one sample in, one out) and
+   recomputed in full every ``RESUM_SAMPLES`` samples, which bounds its rounding drift;
 2. a two-state recursive estimator of θ with random-walk drift, P += Q, Q = diag((q_g·ĝ)², (q_c·F)²) (the
    gain drifts by a fraction q_g of itself per sample, the offset by a fraction q_c of the force), then
    the instrumental-variable update with regressor φ = [x, 1] and instrument ζ = [z, 1], z = Am(1)/Am·F_ref
@@ -22,7 +25,17 @@ the material):
 
 R, S1, T1 come from :func:`controller.known_plant.design_known` (off the hot path: when ωn, ξ, the
 integral flag or the revolution change). R does not depend on ĝ: per sample only the estimator and a
-division run. Input hygiene as in :mod:`controller.adaptive`: a non-finite force holds the last command
+division run. R has as many taps as B1 (one revolution and the dead time), but the design identity
+A1·R + B1·S1 = Am makes R = (Am − B1·S1)/A1 exactly, so for any command sequence
+
+    R·u = v − S1·x,   v = Am/A1·u:   Σ_{i≥1} r_i u(k−i) = α·v(k−1) + m1 u(k−1) + m2 u(k−2) − Σ_j s1_j x(k−j)
+
+with v(k) = α·v(k−1) + u(k) + m1 u(k−1) + m2 u(k−2) updated from the clamped u(k) (S1 has one or two
+taps, A1 being of first order): the R part costs a few operations, not one per tap. Whenever the
+design or the command history is set (reset, a redesign, a new revolution) v(k−1) is chosen so that
+the next R sum equals Σ r_i u(k−i) of the new R over the kept history; the difference of the two forms
+then obeys the homogeneous A1 recursion from zero and stays at rounding level.
+Input hygiene as in :mod:`controller.adaptive`: a non-finite force holds the last command
 and suspends the estimator and the S part until it has left the F history; a non-finite estimate is
 re-initialised (event ``estimator_fault``).
 """
@@ -32,13 +45,16 @@ from __future__ import annotations
 import math
 from typing import Final
 
-from .known_plant import design_known, known_plant
+from .known_plant import design_known, guide_polys, known_plant, revolution_window
 from .poles import am_at_one, desired_poles
 from .safety import held_within
 from .tuning import Tuning
 
 _P_GAIN0_REL: Final = 1.0  # initial standard deviation of ĝ relative to ĝ0
 _P_OFFSET0_N: Final = 10.0  # initial standard deviation of ĉ (N)
+# the running revolution sum is recomputed in full this often: between two, at most this many
+# roundings of a sum of magnitude ≤ N·max|w| accumulate (a relative drift below 1e-12)
+RESUM_SAMPLES: Final = 4096
 
 
 class GainAdaptiveController:
@@ -61,16 +77,26 @@ class GainAdaptiveController:
         self.r: list[float] = [1.0]
         self.s1: list[float] = [0.0]
         self.b1: list[float] = [0.0]
-        # the coefficients after the first: the per-sample sums run over them zipped with the history
-        self._r_tail: list[float] = []
-        self._s1_tail: list[float] = []
-        self._b1_tail: list[float] = []
         self.t1 = 0.0
         self._alpha = 0.0
         self._m1 = self._m2 = self._am1 = 0.0
+        self._s1_0 = self._s1_1 = 0.0  # s1_0, s1_1 (0 when S1 has one tap)
         self._z1 = self._z2 = 0.0
-        self.u_hist: list[float] = []
-        self.f_hist: list[float] = []
+        # B1 = q^−(d+1)·[n0 + n1 q⁻¹]·M, M the mean over n + f samples (known_plant)
+        self._n0 = self._n1 = 0.0
+        self._frac = 0.0
+        self._inv_rev = 1.0
+        self._off_in = 0  # ring offsets of w(k−d−1) = n0 u(k−d−1) + n1 u(k−d−2) and of w(k−d−1−n)
+        self._off_out = 0
+        # the applied commands, a ring: u(k−i) at _ring[(_p + i − 1) mod len], as long as B1 (and R)
+        self._ring: list[float] = []
+        self._p = 0
+        self._wsum = 0.0  # Σ_{i<n} w(k−d−1−i) for the next sample
+        self._resum_left = RESUM_SAMPLES
+        self._bu_next = 0.0  # (B1·u)(k) for the next sample k
+        self._v = 0.0  # v(k−1) = (Am/A1·u)(k−1)
+        self._f1 = math.nan  # F(k−1)
+        self.x_um = 0.0
         self._apply_tuning(tuning)
         self._redesign()
         self.reset()
@@ -88,7 +114,8 @@ class GainAdaptiveController:
 
     def _redesign(self) -> None:
         t = self.tuning
-        a1, b1 = known_plant(self.tau_mag_s, self.dead_steps, self.ts_s, self.samples_per_rev)
+        d = self.dead_steps
+        a1, b1 = known_plant(self.tau_mag_s, d, self.ts_s, self.samples_per_rev)
         m1, m2 = desired_poles(t.wn_rad_s, t.xi, self.ts_s)
         self._m1, self._m2 = m1, m2
         self._am1 = am_at_one(t.wn_rad_s, t.xi, self.ts_s)
@@ -97,18 +124,24 @@ class GainAdaptiveController:
         self.r = [float(v) for v in des.r]
         self.s1 = [float(v) for v in des.s1]
         self.b1 = [float(v) for v in b1]
-        self._r_tail = self.r[1:]
-        self._s1_tail = self.s1[1:]
-        self._b1_tail = self.b1[1:]
+        self._s1_0 = self.s1[0]
+        self._s1_1 = self.s1[1] if len(self.s1) > 1 else 0.0
         self._alpha = -float(a1[1])
         self.t1 = des.t1
-        # a running controller keeps its past; a longer history is extended with its oldest value
-        n = max(len(self.r), len(self.b1))
-        if self.u_hist and len(self.u_hist) != n:
-            self.u_hist = (self.u_hist + [self.u_hist[-1]] * n)[:n]
-        ns = len(self.s1)
-        if self.f_hist and len(self.f_hist) != ns:
-            self.f_hist = (self.f_hist + [self.f_hist[-1]] * ns)[:ns]
+        b_guide = guide_polys(self.tau_mag_s, d, self.ts_s)[1]
+        self._n0 = float(b_guide[d + 1])
+        self._n1 = float(b_guide[d + 2])
+        n, self._frac = revolution_window(self.samples_per_rev)
+        self._inv_rev = 1.0 / self.samples_per_rev
+        self._off_in = d
+        self._off_out = d + n
+        if self._ring:  # a running controller keeps its past; a longer one is extended with its oldest value
+            size = max(len(self.r), len(self.b1))
+            hist = self.u_hist
+            if len(hist) != size:
+                self._ring = (hist + [hist[-1]] * size)[:size]
+                self._p = 0
+            self._sync_filters()
 
     def set_tuning(self, tuning: Tuning) -> None:
         """Apply new tunables between samples (a new ωn, ξ or integral flag redesigns R, S1, T1)."""
@@ -144,11 +177,13 @@ class GainAdaptiveController:
     # -- state ---------------------------------------------------------------------------------
     def reset(self, start_um: float = 0.0) -> None:
         self.k = 0
-        self.u_hist = [start_um] * max(len(self.r), len(self.b1))  # u(k−1), u(k−2), …, newest first
-        self.f_hist = [math.nan] * len(self.s1)  # F(k−1), … (only the S part reads them)
+        self._ring = [start_um] * max(len(self.r), len(self.b1))
+        self._p = 0
+        self._f1 = math.nan  # only the S part reads it
         self._started = False
         self._hold = 0
         self.x_um = start_um
+        self._sync_filters()
         self.rejections = 0
         self.guard_ok = True
         self._reset_estimator()
@@ -161,33 +196,73 @@ class GainAdaptiveController:
         self.p01 = self.p10 = 0.0
         self.p11 = _P_OFFSET0_N**2
 
+    @property
+    def u_hist(self) -> list[float]:
+        """The kept applied commands u(k−1), u(k−2), …, newest first (µm), as many as B1 has taps."""
+        ring = self._ring
+        p = self._p
+        return ring[p:] + ring[:p]
+
+    def _u_at(self, offset: int) -> float:
+        """u(k−1−offset) (µm) from the ring."""
+        j = self._p + offset
+        size = len(self._ring)
+        return self._ring[j - size if j >= size else j]
+
+    def _window_sum(self) -> float:
+        """Σ_{i<n} w(k−d−1−i), w(j) = n0 u(j) + n1 u(j−1), computed in full for the next sample k."""
+        total = 0.0
+        n0 = self._n0
+        n1 = self._n1
+        for off in range(self._off_in, self._off_out):
+            total += n0 * self._u_at(off) + n1 * self._u_at(off + 1)
+        return total
+
+    def _sync_filters(self) -> None:
+        """Set the recursive states from the command history and the present design: the revolution sum
+        in full, (B1·u)(k) of the next sample, and v(k−1) such that the next R sum α·v(k−1) + m1 u(k−1)
+        + m2 u(k−2) − s1_0 x(k) − s1_1 x(k−1) equals Σ_{i≥1} r_i u(k−i) of R over the kept history."""
+        self._wsum = self._window_sum()
+        self._resum_left = RESUM_SAMPLES
+        off = self._off_out
+        w_out = self._n0 * self._u_at(off) + self._n1 * self._u_at(off + 1)
+        self._bu_next = (self._wsum + self._frac * w_out) * self._inv_rev
+        r_sum = 0.0
+        for i in range(1, len(self.r)):
+            r_sum += self.r[i] * self._u_at(i - 1)
+        x_next = self._alpha * self.x_um + self._bu_next
+        self._v = (r_sum - self._m1 * self._u_at(0) - self._m2 * self._u_at(1) + self._s1_0 * x_next
+                   + self._s1_1 * self.x_um) / self._alpha  # fmt: skip
+
     # -- the step ------------------------------------------------------------------------------
     def step(self, force_n: float, reference_n: float) -> float:
         """Measured F(k) and reference F_ref(k) in, clamped slide command u(k) out (µm)."""
-        u_hist = self.u_hist
-        x = self._alpha * self.x_um  # x(k) = α x(k−1) + Σ b1_i u(k−i): A1 = 1 − α q⁻¹
-        # zip without strict=: the history may be longer than a tail, and mypyc compiles only a zip of
-        # positional arguments into an index loop
-        for b, v in zip(self._b1_tail, u_hist):  # noqa: B905 (b1_i, u(k−i) for i = 1, 2, …)
-            x += b * v
+        alpha = self._alpha
+        x1 = self.x_um
+        x = alpha * x1 + self._bu_next  # x(k) = α x(k−1) + (B1·u)(k): A1 = 1 − α q⁻¹
         self.x_um = x
+        ring = self._ring
+        size = len(ring)
+        p = self._p
+        u1 = ring[p]
+        u2 = ring[p + 1 if p + 1 < size else 0]
+        # (Am/A1·u)(k) − u(k): does not depend on u(k)
+        v_base = alpha * self._v + self._m1 * u1 + self._m2 * u2
         if not self._started:
             self._started = True
             if force_n - force_n == 0.0:
                 if self.c - self.c != 0.0:  # offset from the first sample: F = ĝ·x + c
                     self.c = force_n - self.g * x
-                for j in range(len(self.f_hist)):
-                    self.f_hist[j] = force_n
+                self._f1 = force_n
                 self._z1 = self._z2 = force_n
         if self.c - self.c != 0.0:
             self.c = 0.0 if force_n - force_n != 0.0 else force_n - self.g * x
-        f_hist = self.f_hist
-        if force_n - force_n != 0.0:  # NaN or inf: hold, and keep it out of the F history
-            self._hold = len(f_hist)
-            u = u_hist[0]
+        if force_n - force_n != 0.0:  # NaN or inf: hold, and keep it out of the S part while in F(k−j)
+            self._hold = len(self.s1)
+            u = u1
         elif self._hold:
             self._hold -= 1
-            u = u_hist[0]
+            u = u1
         else:
             # instrument: the reference through Am(1)/Am, started at the first force: noise-free, so the
             # estimate is not biased by the noise the loop feeds back into x (closed-loop identification)
@@ -198,22 +273,34 @@ class GainAdaptiveController:
                 self._estimate(x, force_n, z if self._instrumental else x)
             g = self.g
             c = self.c
-            acc = self.t1 * (reference_n - c) - self.s1[0] * (force_n - c)
-            for s, f in zip(self._s1_tail, f_hist):  # noqa: B905 (s1_j, F(k−j) for j = 1, 2, …)
-                acc -= s * (f - c)
-            acc /= g
-            for a, v in zip(self._r_tail, u_hist):  # noqa: B905 (r_i, u(k−i) for i = 1, 2, …)
-                acc -= a * v
-            u = acc
-            prev = u_hist[0]
+            s1_0 = self._s1_0
+            s1_1 = self._s1_1
+            acc = self.t1 * (reference_n - c) - s1_0 * (force_n - c) - s1_1 * (self._f1 - c)
+            u = acc / g - (v_base - s1_0 * x - s1_1 * x1)  # the R sum in its recursive form
             slew = self._slew_um
-            u = prev + slew if u > prev + slew else prev - slew if u < prev - slew else u
-        u = held_within(u, u_hist[0], self.lo_um, self.hi_um)
-        u_hist.pop()
-        u_hist.insert(0, u)
-        if f_hist:
-            f_hist.pop()
-            f_hist.insert(0, force_n)
+            u = u1 + slew if u > u1 + slew else u1 - slew if u < u1 - slew else u
+        u = held_within(u, u1, self.lo_um, self.hi_um)
+        self._v = v_base + u
+        self._f1 = force_n
+        p = p - 1 if p else size - 1
+        ring[p] = u
+        self._p = p
+        # the revolution sum for the next sample: w(k+1−d−1) enters, w(k+1−d−1−n) leaves
+        n0 = self._n0
+        n1 = self._n1
+        j = p + self._off_in
+        j = j - size if j >= size else j
+        w_in = n0 * ring[j] + n1 * ring[j + 1 - size if j + 1 >= size else j + 1]
+        j = p + self._off_out
+        j = j - size if j >= size else j
+        w_out = n0 * ring[j] + n1 * ring[j + 1 - size if j + 1 >= size else j + 1]
+        self._resum_left -= 1
+        if self._resum_left:
+            self._wsum = self._wsum + w_in - w_out
+        else:
+            self._wsum = self._window_sum()
+            self._resum_left = RESUM_SAMPLES
+        self._bu_next = (self._wsum + self._frac * w_out) * self._inv_rev
         self.k += 1
         return u
 

@@ -52,13 +52,20 @@ def guide_polys(tau_mag_s: float, dead_steps: int, ts_s: float) -> tuple[np.ndar
     return np.array([1.0, -alpha]), np.concatenate([np.zeros(dead_steps + 1), num])
 
 
-def revolution_mean_poly(samples_per_rev: float) -> np.ndarray:
-    """M(q⁻¹): the mean over one revolution of N = n + f samples (the boundary sample weighted f)."""
+def revolution_window(samples_per_rev: float) -> tuple[int, float]:
+    """(n, f) with N = n + f samples per revolution: n whole samples weighted 1 and the boundary
+    sample weighted f (0 when N is whole to within 1e-9)."""
     if not (math.isfinite(samples_per_rev) and samples_per_rev >= 1.0):
         raise KnownPlantError(f"samples_per_rev must be ≥ 1, got {samples_per_rev}")
     n = math.floor(samples_per_rev + 1e-9)
     frac = samples_per_rev - n
-    coef = [1.0] * n + ([frac] if frac > 1e-9 else [])
+    return n, (frac if frac > 1e-9 else 0.0)
+
+
+def revolution_mean_poly(samples_per_rev: float) -> np.ndarray:
+    """M(q⁻¹): the mean over one revolution of N = n + f samples (the boundary sample weighted f)."""
+    n, frac = revolution_window(samples_per_rev)
+    coef = [1.0] * n + ([frac] if frac else [])
     return np.array(coef) / samples_per_rev
 
 

@@ -44,6 +44,13 @@ def test_identity_and_poles_over_random_known_plants(tau, dead, spr, wn, xi, int
     for p in want:
         assert np.min(np.abs(poles - p)) < 1e-6
     assert np.sum(np.abs(poles) > 1e-6) == 2
+    # so R = (Am − B1·S1)/A1: on any sequence R·u = Am/A1·u − S1·(B1/A1·u), the recursive form of the
+    # R part in controller.gain_adaptive (scipy's filters, from rest)
+    u = np.random.default_rng(dead).normal(size=400)
+    x = signal.lfilter(b1, a1, u)
+    lhs = signal.lfilter(des.r, [1.0], u)
+    rhs = signal.lfilter(des.am, a1, u) - signal.lfilter(des.s1, [1.0], x)
+    assert np.max(np.abs(lhs - rhs)) < 1e-8 * max(1.0, float(np.max(np.abs(des.r))))
 
 
 @settings(max_examples=60, deadline=None)
