@@ -98,10 +98,21 @@ class RevolutionMean:
         return (sf - fo * ao + in_f) / TWO_PI, (sn - no * ao + in_n) / TWO_PI
 
     def _resum(self, old: int, n: int) -> tuple[float, float, float]:
+        """The three window sums in full, oldest sample first (one pass, no temporaries)."""
         c = self.capacity
-        idx = [(old + i) % c for i in range(n)]
-        self._sf = sum(self._f[i] * self._a[i] for i in idx)
-        self._sn = sum(self._n[i] * self._a[i] for i in idx)
-        self._sa = sum(self._a[i] for i in idx)
-        return self._sf, self._sn, self._sa
+        f = self._f
+        fn = self._n
+        a = self._a
+        sf = sn = sa = 0.0
+        i = old
+        for _ in range(n):
+            ai = a[i]
+            sf += f[i] * ai
+            sn += fn[i] * ai
+            sa += ai
+            i = i + 1 if i + 1 < c else 0
+        self._sf = sf
+        self._sn = sn
+        self._sa = sa
+        return sf, sn, sa
 
