@@ -27,13 +27,15 @@ the axis motion as a disturbance and the allowance clamp subtracts the predicted
 from __future__ import annotations
 
 import math
+from typing import Final
 
 from .axis import ConventionalAxis
 from .params import AxisParams, Coordination, GuideParams
 
-MODE_SLIDE = 0
-MODE_HYBRID = 1
-MODE_HYBRID_FEED = 2
+# Final: compiled code then uses the numbers themselves, not a lookup in the module's globals per sample
+MODE_SLIDE: Final = 0
+MODE_HYBRID: Final = 1
+MODE_HYBRID_FEED: Final = 2
 
 
 def mode_code(mode: str) -> int:
