@@ -32,7 +32,7 @@ A1·R + B1·S1 = Am makes R = (Am − B1·S1)/A1 exactly, so for any command seq
 
 with v(k) = α·v(k−1) + u(k) + m1 u(k−1) + m2 u(k−2) updated from the clamped u(k) (S1 has one or two
 taps, A1 being of first order): the R part costs a few operations, not one per tap. Whenever the
-design or the command history is set (reset, a redesign, a new revolution) v(k−1) is chosen so that
+design or the command history is set (reset, a redesign, a new revolution) α·v(k−1) is chosen so that
 the next R sum equals Σ r_i u(k−i) of the new R over the kept history; the difference of the two forms
 then obeys the homogeneous A1 recursion from zero and stays at rounding level.
 Input hygiene as in :mod:`controller.adaptive`: a non-finite force holds the last command
@@ -94,7 +94,7 @@ class GainAdaptiveController:
         self._wsum = 0.0  # Σ_{i<n} w(k−d−1−i) for the next sample
         self._resum_left = RESUM_SAMPLES
         self._bu_next = 0.0  # (B1·u)(k) for the next sample k
-        self._v = 0.0  # v(k−1) = (Am/A1·u)(k−1)
+        self._v_lag = 0.0  # α·v(k−1), v = Am/A1·u (kept multiplied: no division by α to set it)
         self._f1 = math.nan  # F(k−1)
         self.x_um = 0.0
         self._apply_tuning(tuning)
@@ -220,7 +220,7 @@ class GainAdaptiveController:
 
     def _sync_filters(self) -> None:
         """Set the recursive states from the command history and the present design: the revolution sum
-        in full, (B1·u)(k) of the next sample, and v(k−1) such that the next R sum α·v(k−1) + m1 u(k−1)
+        in full, (B1·u)(k) of the next sample, and α·v(k−1) such that the next R sum α·v(k−1) + m1 u(k−1)
         + m2 u(k−2) − s1_0 x(k) − s1_1 x(k−1) equals Σ_{i≥1} r_i u(k−i) of R over the kept history."""
         self._wsum = self._window_sum()
         self._resum_left = RESUM_SAMPLES
@@ -231,8 +231,8 @@ class GainAdaptiveController:
         for i in range(1, len(self.r)):
             r_sum += self.r[i] * self._u_at(i - 1)
         x_next = self._alpha * self.x_um + self._bu_next
-        self._v = (r_sum - self._m1 * self._u_at(0) - self._m2 * self._u_at(1) + self._s1_0 * x_next
-                   + self._s1_1 * self.x_um) / self._alpha  # fmt: skip
+        self._v_lag = (r_sum - self._m1 * self._u_at(0) - self._m2 * self._u_at(1) + self._s1_0 * x_next
+                       + self._s1_1 * self.x_um)  # fmt: skip
 
     # -- the step ------------------------------------------------------------------------------
     def step(self, force_n: float, reference_n: float) -> float:
@@ -247,7 +247,7 @@ class GainAdaptiveController:
         u1 = ring[p]
         u2 = ring[p + 1 if p + 1 < size else 0]
         # (Am/A1·u)(k) − u(k): does not depend on u(k)
-        v_base = alpha * self._v + self._m1 * u1 + self._m2 * u2
+        v_base = self._v_lag + self._m1 * u1 + self._m2 * u2
         if not self._started:
             self._started = True
             if force_n - force_n == 0.0:
@@ -280,7 +280,7 @@ class GainAdaptiveController:
             slew = self._slew_um
             u = u1 + slew if u > u1 + slew else u1 - slew if u < u1 - slew else u
         u = held_within(u, u1, self.lo_um, self.hi_um)
-        self._v = v_base + u
+        self._v_lag = alpha * (v_base + u)  # α·v(k) for the next sample
         self._f1 = force_n
         p = p - 1 if p else size - 1
         ring[p] = u

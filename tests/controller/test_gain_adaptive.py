@@ -16,6 +16,7 @@ import dataclasses
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -79,7 +80,7 @@ def _close(a: float, b: float, rel: float = 1e-9) -> bool:
     return abs(a - b) <= rel * max(1.0, abs(b))
 
 
-def _run(seed: int, adapt: bool, n: int) -> tuple[float, float]:
+def _run(seed: int, adapt: bool, n: int, tau_s: float | None = None) -> tuple[float, float]:
     """Both forms over n samples of a random run of the controller in closed loop with the plant
     F = g·B1/A1·u + c + noise; per sample the law is evaluated on the commands the controller applied
     (R may have roots on or just outside the unit circle: two copies of the controller, each on its own
@@ -88,6 +89,7 @@ def _run(seed: int, adapt: bool, n: int) -> tuple[float, float]:
     tun = Tuning(integral=bool(rng.integers(2)), slew_um=float(rng.uniform(0.5, 5.0)))
     spr = float(rng.choice([50.0, 37.5, 12.0, 80.25]))
     tau, dead = float(rng.uniform(1e-3, 8e-3)), int(rng.integers(0, 8))
+    tau = tau if tau_s is None else tau_s
     ctrl = GainAdaptiveController(tun, TS, tau_mag_s=tau, dead_steps=dead, samples_per_rev=spr, adapt=adapt)
     g, c = float(rng.uniform(0.01, 0.03)), float(rng.uniform(0.0, 10.0))
     ctrl.set_initial_model(g * float(rng.uniform(0.9, 1.1)), c + float(rng.normal(0.0, 0.5)))
@@ -135,6 +137,14 @@ def test_running_sum_stays_exact_over_long_runs():
     """Past many full recomputations of the revolution sum, the two forms still agree."""
     worst_x, worst_u = _run(3, True, 3 * RESUM_SAMPLES + 100)
     assert worst_x < 1e-9 and worst_u < 1e-9, (worst_x, worst_u)
+
+
+@pytest.mark.parametrize("tau_s", [1e-8, 0.5])
+def test_guide_far_faster_or_slower_than_a_sample(tau_s):
+    """α = e^(−Ts/τ) at 0 (it underflows) and at 0.9996: the recursive form still equals the FIR law."""
+    for seed in range(3):
+        worst_x, worst_u = _run(seed, True, 1500, tau_s)
+        assert worst_x < 1e-9 and worst_u < 1e-9, (seed, worst_x, worst_u)
 
 
 def test_reset_starts_both_forms_at_rest():
