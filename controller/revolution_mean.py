@@ -115,4 +115,3 @@ class RevolutionMean:
         self._sn = sn
         self._sa = sa
         return sf, sn, sa
-
