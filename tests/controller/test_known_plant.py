@@ -47,6 +47,13 @@ def test_identity_and_poles_over_random_known_plants(tau, dead, spr, wn, xi, int
     # with the regulation as reference model, T·y* is the one-degree T1·F_ref: T/Tf = T1
     t, tf = des.reference_filter()
     assert np.max(np.abs(t - des.t1 * tf)) < 1e-12 * max(1.0, des.t1)
+    # so R = (Am − B1·S1)/A1: on any sequence R·u = Am/A1·u − S1·(B1/A1·u), the recursive form of the
+    # R part in controller.gain_adaptive (scipy's filters, from rest)
+    u = np.random.default_rng(dead).normal(size=400)
+    x = signal.lfilter(b1, a1, u)
+    lhs = signal.lfilter(des.r, [1.0], u)
+    rhs = signal.lfilter(des.am, a1, u) - signal.lfilter(des.s1, [1.0], x)
+    assert np.max(np.abs(lhs - rhs)) < 1e-8 * max(1.0, float(np.max(np.abs(des.r))))
 
 
 @settings(max_examples=60, deadline=None)
@@ -288,3 +295,30 @@ def test_set_point_step_keeps_the_designed_rise_time_at_other_process_gains(k):
     got = rise_time_s(resp, TS)
     assert 0.75 * want < got < 1.25 * want, (got, want)
     assert np.max(resp) < 1.0 + 0.05 + max(0.0, float(np.max(promised)) - 1.0)
+
+
+def test_the_instrumental_covariance_is_kept_positive():
+    """The IV recursion (ζ ≠ φ) need not keep P positive definite: with the slide near its centre (x ≈ 0)
+    and a constant instrument its variances turn negative. Each time P starts afresh around the
+    estimate, counted, and logged at most once per COV_LOG_EVERY samples; least squares (ζ = φ) never
+    needs it."""
+    from controller.gain_adaptive import COV_LOG_EVERY
+
+    def run(instrumental: bool) -> GainAdaptiveController:
+        ctrl = GainAdaptiveController(Tuning(), TS, tau_mag_s=0.005, dead_steps=5, samples_per_rev=50.0)
+        ctrl.set_initial_model(0.05, 0.3)
+        ctrl.reset()
+        rng = np.random.default_rng(1)
+        for k in range(12000):
+            ctrl.k = k
+            x = 2.0 * math.sin(k / 40.0) + rng.normal(0.0, 0.5)
+            f = 0.025 * x + 0.35 + rng.normal(0.0, 0.05)
+            ctrl._estimate(x, f, 7.76 if instrumental else x)
+            assert ctrl.p00 > 0.0 and ctrl.p11 > 0.0
+        return ctrl
+
+    iv = run(True)
+    assert iv.cov_resets > 0 and all(math.isfinite(v) for v in iv.theta)
+    logged = [k for k, kind, _ in iv.events if kind == "cov_reset"]
+    assert 1 <= len(logged) <= 12000 // COV_LOG_EVERY + 1 and np.all(np.diff(logged) >= COV_LOG_EVERY)
+    assert run(False).cov_resets == 0
