@@ -502,6 +502,9 @@ class HealthOut(Out):
     thread_priority: Literal["fifo", "nice", "normal", "unchanged"] = Field(
         description="how the OS schedules the loop thread"
     )
+    server_nice: int | None = Field(
+        default=None, description="nice value of the serving process's other threads (millforce serve, where "
+                                  "allowed); null: the default scheduling")
     dropped_s: float = Field(description="machine time never simulated because the loop was starved (s)")
     ticks: int = Field(description="ticks run since start")
     step_us: float | None = Field(description="wall cost of one sample with its telemetry (µs); null: none")

@@ -21,6 +21,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     from app.api.server import Server
     from app.integrations.cli import serve_extras
     from app.live.loop import LiveLoop
+    from app.live.priority import set_server_priority
     from app.main import create_app
     from controller import ScenarioError, TuningError
 
@@ -31,12 +32,14 @@ def cmd_serve(args: argparse.Namespace) -> int:
     except SecurityError as exc:
         flag = "--viewer-token" if viewer_token and "viewer" in str(exc) else "--host"
         return fail("serve", f"{flag}: {exc}")
+    server_nice = set_server_priority()  # before any thread starts: they all inherit it
     try:
         loop = LiveLoop(args.scenario, mode=args.controller, speed=args.speed, running=True)
     except ScenarioError as exc:
         return fail("serve", f"--scenario: {exc}")
     except TuningError as exc:
         return fail("serve", f"--controller: {exc}")
+    loop.stats.server_nice = server_nice
     extras = serve_extras(loop, args)  # --opcua, --metrics (app/integrations)
     app = extras.install(create_app(loop, scene=not args.no_scene, viser_port=args.viser_port, token=token,
                                     viewer_token=viewer_token, extra_routers=extras.routers,

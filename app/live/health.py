@@ -72,6 +72,7 @@ class HealthStats:
         self.overrun_log: deque[tuple[float, float, float, float]] = deque(maxlen=OVERRUN_LOG_LEN)
         self.gc = GcPauses()
         self.thread_priority = "unchanged"  # the loop thread's scheduling: fifo, nice, normal, unchanged
+        self.server_nice: int | None = None  # the serving process's threads' nice value, if it set one
         self.dropped_s = 0.0  # machine time never simulated because the loop was starved
         self.ticks = 0
         self.lateness: deque[float] = deque(maxlen=HEALTH_WINDOW_TICKS)  # s, per paced tick
@@ -126,6 +127,7 @@ class HealthStats:
             ],
             "gc": self.gc.figures(),
             "thread_priority": self.thread_priority,
+            "server_nice": self.server_nice,
             "dropped_s": self.dropped_s,
             "ticks": self.ticks,
             "step_us": step_us,

@@ -1,4 +1,5 @@
-"""Scheduling priority of the loop thread: real-time FIFO where the OS allows it, else a negative nice."""
+"""Scheduling priority of the loop thread (real-time FIFO where the OS allows it, else a negative nice)
+and of the serving process's other threads (a negative nice where allowed)."""
 
 from __future__ import annotations
 
@@ -8,6 +9,24 @@ import threading
 
 LOOP_RT_PRIORITY = 1  # SCHED_FIFO priority of the paced loop thread where allowed
 LOOP_NICE = -10  # its nice value where FIFO is refused but a negative nice is not
+SERVER_NICE = -10  # nice value of the serving process's threads where allowed
+
+
+def set_server_priority() -> int | None:
+    """Nice SERVER_NICE for the calling thread and so for every thread it starts afterwards (on Linux
+    nice is a per-thread value that new threads inherit), where the OS allows it (root or
+    CAP_SYS_NICE); returns the nice value set, None when refused (then the default scheduling stays).
+    Call it before the server's threads start. Why: the loop thread runs at FIFO priority, but each
+    sample needs the interpreter lock, and when the thread that holds it (the web server's, the scene's)
+    is preempted by another program on the machine — the operator's browser rendering the 3D scene in
+    software takes 1.6 of 2 cores — the loop waits until that thread runs again and lets go: a priority
+    inversion, 10–18 ms late ticks with every other cause ruled out (docs/live-loop.md). At nice −10 the
+    server's threads run before normal-priority programs; they need about a fifth of a core."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), SERVER_NICE)
+    except (AttributeError, OSError):
+        return None
+    return SERVER_NICE
 
 
 def set_thread_priority(paced: bool) -> str:

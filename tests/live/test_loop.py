@@ -400,3 +400,34 @@ def test_the_paced_loop_thread_gets_the_priority_it_reports(make_loop: MakeLoop)
         assert os.sched_getscheduler(tid) == os.SCHED_OTHER and os.getpriority(os.PRIO_PROCESS, tid) == 0
     loop.set_speed(1.0)
     assert _wait_for(lambda: loop.state()["health"]["thread_priority"] == prio)
+
+
+@pytest.mark.skipif(not hasattr(os, "getpriority"), reason="POSIX priorities")
+def test_the_server_priority_reaches_every_thread_started_after_it() -> None:
+    """set_server_priority acts on the calling thread, and threads it starts afterwards inherit the nice
+    value (Linux: nice is per thread): what `millforce serve` relies on, calling it before any thread."""
+    import threading
+
+    from app.live.priority import SERVER_NICE, set_server_priority
+
+    seen: dict[str, object] = {}
+
+    def child() -> None:
+        seen["child"] = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+
+    def parent() -> None:
+        seen["set"] = set_server_priority()
+        seen["parent"] = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+        t = threading.Thread(target=child)
+        t.start()
+        t.join()
+
+    before = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+    t = threading.Thread(target=parent)
+    t.start()
+    t.join()
+    if seen["set"] is None:  # not permitted here: nothing changed
+        assert seen["parent"] == seen["child"] == before
+    else:
+        assert seen["set"] == SERVER_NICE == seen["parent"] == seen["child"]
+    assert os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) == before  # the caller's thread only
