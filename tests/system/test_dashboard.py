@@ -284,14 +284,23 @@ def test_viser_scene_renders_inside_the_page(dash: Dash, tmp_path: Path) -> None
     assert "switched off" in (page.text_content("#scene-placeholder") or "")  # ?scene=off works
     status, scene = http_json(dash.url + "/api/scene")
     assert status == 200 and scene.get("url"), scene
-    # both shots need one layout: no banner may come or go (alarms acknowledged, the loop paused so the
-    # path position, hence reachability, stands still), and the shared page scrolled to the top
-    assert http_json(dash.url + "/api/alarms/ack", "POST", {})[0] == 200
-    assert http_json(dash.url + "/api/run", "POST", {"action": "pause"})[0] == 200
+    # a closing gap to be drawn orange/red: a reference near the top of the reach drives the slide far
+    # towards the material (more than three quarters of its travel: past the yellow half of the scale)
+    st = dash.state()
+    ref0 = st["reference_n"]
+    top = st["reachable"]["max_n"]
+    assert http_json(dash.url + "/api/setpoint", "PUT", {"force_n": round(top - 0.3, 2)})[0] == 200
     try:
+        wait_for(lambda: dash.state()["slide_um"] > 0.8 * dash.state()["travel_um"], 30,
+                 "the slide near its travel limit")  # fmt: skip
+        # both shots need one layout: no banner may come or go (alarms acknowledged, the loop paused so
+        # the path position, hence reachability, stands still), and the shared page scrolled to the top
+        assert http_json(dash.url + "/api/alarms/ack", "POST", {})[0] == 200
+        assert http_json(dash.url + "/api/run", "POST", {"action": "pause"})[0] == 200
         _scene_in_page(dash, tmp_path)
     finally:
         http_json(dash.url + "/api/run", "POST", {"action": "resume"})
+        http_json(dash.url + "/api/setpoint", "PUT", {"force_n": ref0})
 
 
 def _scene_in_page(dash: Dash, tmp_path: Path) -> None:
