@@ -284,15 +284,28 @@ def test_viser_scene_renders_inside_the_page(dash: Dash, tmp_path: Path) -> None
     assert "switched off" in (page.text_content("#scene-placeholder") or "")  # ?scene=off works
     status, scene = http_json(dash.url + "/api/scene")
     assert status == 200 and scene.get("url"), scene
-    # a closing gap to be drawn orange/red: a reference near the top of the reach drives the slide far
-    # towards the material (more than three quarters of its travel: past the yellow half of the scale)
+    # a closing gap to be drawn orange/red: with the slide alone (no axis to take its offset over), a
+    # reference above what its travel reaches drives it to its limit (past the yellow half of the colour
+    # scale), wherever the path is
     st = dash.state()
-    ref0 = st["reference_n"]
-    top = st["reachable"]["max_n"]
-    assert http_json(dash.url + "/api/setpoint", "PUT", {"force_n": round(top - 0.3, 2)})[0] == 200
+    ref0, coord0 = st["reference_n"], st["coordination"]["mode"]
+    if st["run"] != "running":
+        assert http_json(dash.url + "/api/run", "POST", {"action": "start"})[0] == 200
+    assert http_json(dash.url + "/api/coordination", "PATCH", {"mode": "slide"})[0] == 200
+    high = round(st["reachable_slide"]["max_n"] + 3.0, 2)
+    assert http_json(dash.url + "/api/setpoint", "PUT", {"force_n": high})[0] == 200
     try:
-        wait_for(lambda: dash.state()["slide_um"] > 0.8 * dash.state()["travel_um"], 30,
-                 "the slide near its travel limit")  # fmt: skip
+        seen: dict[str, Any] = {}
+
+        def near_limit() -> bool:
+            now = dash.state()
+            seen.update(slide_um=now["slide_um"], run=now["run"], mode=now["mode"], ref=now["reference_n"])
+            return abs(now["slide_um"]) > 0.8 * now["travel_um"]  # either gap closing will do
+
+        try:
+            wait_for(near_limit, 30, "the slide near its travel limit")
+        except AssertionError as exc:
+            raise AssertionError(f"{exc}: {seen}") from None
         # both shots need one layout: no banner may come or go (alarms acknowledged, the loop paused so
         # the path position, hence reachability, stands still), and the shared page scrolled to the top
         assert http_json(dash.url + "/api/alarms/ack", "POST", {})[0] == 200
@@ -301,6 +314,7 @@ def test_viser_scene_renders_inside_the_page(dash: Dash, tmp_path: Path) -> None
     finally:
         http_json(dash.url + "/api/run", "POST", {"action": "resume"})
         http_json(dash.url + "/api/setpoint", "PUT", {"force_n": ref0})
+        http_json(dash.url + "/api/coordination", "PATCH", {"mode": coord0})
 
 
 def _scene_in_page(dash: Dash, tmp_path: Path) -> None:
