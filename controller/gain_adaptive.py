@@ -205,10 +205,13 @@ class GainAdaptiveController:
         self._reset_estimator()
 
     def _reset_estimator(self) -> None:
-        g0 = self.gain0
-        self.g = g0
+        self.g = self.gain0
         self.c = self.offset0
-        self.p00 = (_P_GAIN0_REL * g0) ** 2
+        self._reset_covariance(self.gain0)
+
+    def _reset_covariance(self, gain_n_per_um: float) -> None:
+        """P(0): standard deviations _P_GAIN0_REL·gain and _P_OFFSET0_N, uncorrelated."""
+        self.p00 = (_P_GAIN0_REL * gain_n_per_um) ** 2
         self.p01 = self.p10 = 0.0
         self.p11 = _P_OFFSET0_N**2
 
@@ -236,8 +239,8 @@ class GainAdaptiveController:
 
     def _sync_filters(self) -> None:
         """Set the recursive states from the command history and the present design: the revolution sum
-        in full, (B1·u)(k) of the next sample, and α·v(k−1) such that the next R sum α·v(k−1) + m1 u(k−1)
-        + m2 u(k−2) − s1_0 x(k) − s1_1 x(k−1) equals Σ_{i≥1} r_i u(k−i) of R over the kept history."""
+        in full, (B1·u)(k) of the next sample, and α·v(k−1) such that the next R sum α·v(k−1) + p1 u(k−1)
+        + p2 u(k−2) − s1_0 x(k) − s1_1 x(k−1) equals Σ_{i≥1} r_i u(k−i) of R over the kept history."""
         self._wsum = self._window_sum()
         self._resum_left = RESUM_SAMPLES
         off = self._off_out
@@ -366,9 +369,7 @@ class GainAdaptiveController:
                 self._cov_logged_k = self.k
                 self.events.append((self.k, "cov_reset", f"estimator covariance not positive: reset "
                                     f"({self.cov_resets} since the controller started)"))  # fmt: skip
-            self.p00 = (_P_GAIN0_REL * (g if g > 0.0 else self.gain0)) ** 2
-            self.p01 = self.p10 = 0.0
-            self.p11 = _P_OFFSET0_N**2
+            self._reset_covariance(g if g > 0.0 else self.gain0)
         ok = True
         if g < self._gmin:
             g = self._gmin

@@ -146,7 +146,7 @@ def force_controlled(d: Mapping[str, np.ndarray], transient_s: float) -> np.ndar
     first = np.zeros(n, dtype=int)  # the first sample of the present stretch (0: the run's first)
     ends = np.flatnonzero(rep[:-1] & ~rep[1:]) + 1
     first[ends] = ends
-    first = np.maximum.accumulate(first) if n else first
+    first = np.maximum.accumulate(first)
     since = t - np.where(first == 0, 0.0, t[first])
     return ~rep & (since >= transient_s)
 
