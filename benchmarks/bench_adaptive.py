@@ -1,6 +1,6 @@
 """What the adaptive loop does that a fixed gain cannot: figures over seeds (medians unless stated).
 
-    python benchmarks/bench_adaptive.py [--seeds 5] [--section all|table|gains|estimate|teach]
+    python benchmarks/bench_adaptive.py [--seeds 5] [--section all|table|gains|estimate|teach|probe]
 
 table:    steady RMS error of every controller on every built-in scenario (the README's table), with
           ``robust-arx`` (robust on the paper's ARX model with the plausibility guard) beside it; the
@@ -12,6 +12,9 @@ gains:    a +10 % set-point step at process gains ×0.25 … ×4 (all cutting co
 estimate: the active model's gain at ωn against the plant's true small-signal gain at the operating point
           (finite differences of the cutting model) in the steady part of three scenarios.
 teach:    start-up error (RMS of the first 0.3 s) of a run from θ0 and of one from a taught-in model.
+probe:    ``robust`` with the identification probe (probe_n ±0.2 and ±0.4 N) against without, on the
+          scenarios whose cut starts at its reference or in a zone, and what it does to recontour's
+          first block.
 """
 
 from __future__ import annotations
@@ -209,16 +212,43 @@ def section_teach(seeds: int) -> None:
               f"{np.median(warm):.3f} |")
 
 
+PROBES = ({"probe_n": 0.0}, {"probe_n": 0.2}, {"probe_n": 0.2, "probe_until": 0.0}, {"probe_n": 0.4})
+
+
+def section_probe(seeds: int) -> None:
+    print(f"\n## Identification probe (medians over {seeds} seeds; fixed: {', '.join(PROBES[0])} = 0)\n")
+    print("| scenario | probe | RMS error (N) | fixed (N) | paper (N) | model/true gain at ωn | "
+          "recontour block 10: largest stock (µm), worst seed |")
+    print("|---|---|---|---|---|---|---|")
+    for name in ("recontour", "paper-fig7", "material-zone", "spindle-change"):
+        fixed = float(np.median([_run(name, "fixed", s, {})["rms_error_n"] for s in range(seeds)]))
+        paper = float(np.median([_run(name, "paper", s, {})["rms_error_n"] for s in range(seeds)]))
+        for over in PROBES:
+            rows = [_run(name, "robust", s, over) for s in range(seeds)]
+            stock = "–"
+            if name == "recontour":
+                worst = 0.0
+                for s in range(seeds):
+                    sim = Simulator(load_scenario(name).with_tuning(**over), seed=s)
+                    record(sim, round(1.2 / sim.ts_s))  # the first pass, before the repeat
+                    worst = max(worst, next(r["max_stock_um"] for r in sim.nc_report() if r["number"] == 10))
+                stock = f"{worst:.1f}"
+            label = ", ".join(f"{k} {v:g}" for k, v in over.items())
+            print(f"| {name} | {label} | {np.median([r['rms_error_n'] for r in rows]):.3f} | {fixed:.3f} | "
+                  f"{paper:.3f} | {np.median([r['gain_ratio'] for r in rows]):.2f} | {stock} |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=5)
-    ap.add_argument("--section", choices=("all", "table", "gains", "estimate", "teach"), default="all")
+    ap.add_argument("--section", choices=("all", "table", "gains", "estimate", "teach", "probe"),
+                    default="all")  # fmt: skip
     args = ap.parse_args()
     if args.seeds < 1:
         ap.error("--seeds must be ≥ 1")
     t0 = time.perf_counter()
     for name, fn in (("table", section_table), ("gains", section_gains), ("estimate", section_estimate),
-                     ("teach", section_teach)):  # fmt: skip
+                     ("teach", section_teach), ("probe", section_probe)):  # fmt: skip
         if args.section in ("all", name):
             fn(args.seeds)
         if name == "gains" and args.section in ("all", "gains"):  # the paper's set-point dynamics as well

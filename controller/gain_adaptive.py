@@ -12,15 +12,18 @@ the material):
    recomputed in full every ``RESUM_SAMPLES`` samples, which bounds its rounding drift;
 2. a two-state recursive estimator of θ with random-walk drift, P += Q, Q = diag((q_g·ĝ)², (q_c·F)²) (the
    gain drifts by a fraction q_g of itself per sample, the offset by a fraction q_c of the force), then
-   the instrumental-variable update with regressor φ = [x, 1] and instrument ζ = [z, 1],
+   the instrumental-variable update with regressor φ = [x, 1] and instrument ζ = [x0 + (z − F0)/ĝ0, 1],
    z = Am_r(1)/Am_r·F_ref (the reference model of ωn, ξ) started at the first force (the response the
-   design promises, noise-free):
+   design promises, noise-free), in µm with x0, F0, ĝ0 of the first force so that ζ ≈ φ (P stays
+   positive; a constant map leaves the IV estimate as it is):
    K = Pζ/(σ² + φᵀPζ), θ += K·(F − φᵀθ), P −= K·φᵀP. With ζ = φ (``instrumental`` false) this is the
    Kalman filter of a random-walk θ, i.e. least squares. In closed loop the noise of F reaches x through
    the controller, so least squares follows that correlation where the plant gives little excitation;
    the instrument is uncorrelated with the noise. Without excitation (a constant reference) it carries
    no information and the estimate stays where it is (measurements: docs/adaptive.md). ĝ is projected
-   onto [g_min, g_max] (a rejection);
+   onto [g_min, g_max] (a rejection); ĝ's variance is bounded by ĝ² (P's gain row and column scaled).
+   Optionally, while ĝ comes from θ0, a zero-mean square wave ±probe_n on F_ref excites the estimate
+   and the law keeps ĝ0 until it ends;
 3. u(k) = (T·z(k) − T1·ĉ − Σ s1_j (F(k−j) − ĉ)) / ĝ − Σ_{i≥1} r_i u(k−i), slew limited and clamped to
    [lo, hi]; the clamped value re-enters the R recursion (Åström–Wittenmark anti-windup with A0 = 1).
    T = Am/B1(1) with Am the regulation polynomial (ωn_reg, ξ_reg) and T1 = T(1); z, the reference
@@ -83,6 +86,12 @@ class GainAdaptiveController:
         self.hi_um = tuning.travel_um
         self.gain0 = tuning.gain0_n_per_um
         self.offset0: float = math.nan  # NaN: taken from the first sample
+        self._taught = False  # a set initial model (taught or carried over) is not probed for
+        self._probe_k = 0  # samples of the probe so far, and how many it may have
+        self._probe_len = 0
+        self._zx0 = 0.0  # the instrument's scaling x0 + (z − F0)/ĝ0, fixed at the first force
+        self._zf0 = 0.0
+        self._zg0 = 1.0
         self.r: list[float] = [1.0]
         self.s1: list[float] = [0.0]
         self.b1: list[float] = [0.0]
@@ -121,6 +130,9 @@ class GainAdaptiveController:
         self._gmax = t.gain_max_n_per_um
         self._dead_zone = t.dead_zone_n
         self._instrumental = t.instrumental
+        self._probe_n = t.probe_n
+        self._probe_periods = t.probe_periods
+        self._probe_until = t.probe_until
 
     def _redesign(self) -> None:
         t = self.tuning
@@ -134,6 +146,8 @@ class GainAdaptiveController:
         pa1 = am_at_one(t.wn_reg_rad_s, t.xi_reg, self.ts_s)
         des = design_known(a1, b1, p1, p2, integral=t.integral, am1=pa1, reference=(m1, m2, self._am1))
         self._ty = 1.0 / float(sum(b1))
+        # the probe's half period: the promised response settles (4/(ξ·ωn)) before the probe turns
+        self._probe_half = max(1, round(4.0 / (t.xi * t.wn_rad_s * self.ts_s)))
         self.design = des
         self.r = [float(v) for v in des.r]
         self.s1 = [float(v) for v in des.s1]
@@ -187,6 +201,7 @@ class GainAdaptiveController:
             raise ValueError(f"gain_n_per_um must be finite and > 0, got {gain_n_per_um}")
         self.gain0 = gain_n_per_um
         self.offset0 = offset_n
+        self._taught = True
 
     # -- state ---------------------------------------------------------------------------------
     def reset(self, start_um: float = 0.0) -> None:
@@ -207,6 +222,9 @@ class GainAdaptiveController:
     def _reset_estimator(self) -> None:
         self.g = self.gain0
         self.c = self.offset0
+        self._probe_k = 0
+        probing = self._probe_n > 0.0 and not self._taught
+        self._probe_len = 2 * self._probe_half * self._probe_periods if probing else 0
         self._reset_covariance(self.gain0)
 
     def _reset_covariance(self, gain_n_per_um: float) -> None:
@@ -274,6 +292,11 @@ class GainAdaptiveController:
                     self.c = force_n - self.g * x
                 self._f1 = force_n
                 self._z1 = self._z2 = force_n
+                self._zx0, self._zf0, self._zg0 = x, force_n, 1.0 / self.g
+                if self._probe_len:
+                    self.events.append((self.k, "probe", f"identification probe ±{self._probe_n:g} N, at "
+                                        f"most {self._probe_periods} periods of "
+                                        f"{2 * self._probe_half * self.ts_s * 1e3:.0f} ms"))  # fmt: skip
         if self.c - self.c != 0.0:
             self.c = 0.0 if force_n - force_n != 0.0 else force_n - self.g * x
         if force_n - force_n != 0.0:  # NaN or inf: hold, and keep it out of the S part while in F(k−j)
@@ -287,12 +310,21 @@ class GainAdaptiveController:
             # estimate is not biased by the noise the loop feeds back into x (closed-loop identification)
             z1 = self._z1
             z2 = self._z2
+            probing = self._probe_k < self._probe_len
+            if probing:  # a zero-mean probe while the estimate is uncertain
+                reference_n += self._probe()
             z = self._am1 * reference_n - self._m1 * z1 - self._m2 * z2
             self._z2 = z1
             self._z1 = z
             if self.adapt:
-                self._estimate(x, force_n, z if self._instrumental else x)
-            g = self.g
+                # the instrument in µm, x0 + (z − F0)/ĝ0 with the scaling fixed at the first force: close
+                # to φ = [x, 1], so that P stays positive definite where the slide works near x = 0 (a
+                # constant affine map of the instrument leaves the batch IV estimate as it is)
+                v = self._zx0 + (z - self._zf0) * self._zg0 if self._instrumental else x
+                self._estimate(x, force_n, v)
+            # while probing the loop keeps ĝ0: a time-invariant loop to identify, and no transient from a
+            # gain the first samples move far
+            g = self.gain0 if probing else self.g
             c = self.c
             s1_0 = self._s1_0
             s1_1 = self._s1_1
@@ -328,6 +360,26 @@ class GainAdaptiveController:
         self.k += 1
         return u
 
+    def _probe(self) -> float:
+        """The probe's next value (N), added to the reference: +probe_n, then −probe_n, a half period
+        each, for whole periods until ĝ's standard deviation is below probe_until·ĝ or probe_periods are
+        done."""
+        pk = self._probe_k
+        period = 2 * self._probe_half
+        if pk and pk % period == 0 and self.p00 < (self._probe_until * self.g) ** 2:
+            self._probe_len = pk
+            self._probe_done()
+            return 0.0
+        self._probe_k = pk + 1
+        if self._probe_k == self._probe_len:
+            self._probe_done()
+        return self._probe_n if pk % period < self._probe_half else -self._probe_n
+
+    def _probe_done(self) -> None:
+        rel = math.sqrt(max(self.p00, 0.0)) / self.g
+        self.events.append((self.k, "probe_done", f"after {self._probe_k // (2 * self._probe_half)} "
+                            f"periods: ĝ = {self.g:.4g} N/µm ± {rel:.0%}"))  # fmt: skip
+
     def _estimate(self, x: float, force_n: float, v: float) -> None:
         """One update with regressor φ = [x, 1] and instrument ζ = [v, 1] (v = x: least squares)."""
         g = self.g
@@ -360,16 +412,6 @@ class GainAdaptiveController:
             self._reset_estimator()
             self.c = force_n - self.g * x
             return
-        if not (self.p00 > 0.0 and self.p11 > 0.0):
-            # the instrumental-variable recursion does not keep P positive definite (ζ ≠ φ): once a
-            # variance turns negative its gains can change sign and diverge; P starts afresh around the
-            # estimate kept. Logged at most once a second (without excitation it recurs every few samples)
-            self.cov_resets += 1
-            if self.k - self._cov_logged_k >= COV_LOG_EVERY:
-                self._cov_logged_k = self.k
-                self.events.append((self.k, "cov_reset", f"estimator covariance not positive: reset "
-                                    f"({self.cov_resets} since the controller started)"))  # fmt: skip
-            self._reset_covariance(g if g > 0.0 else self.gain0)
         ok = True
         if g < self._gmin:
             g = self._gmin
@@ -379,6 +421,25 @@ class GainAdaptiveController:
             ok = False
         if not ok:
             self.rejections += 1
+        if not (self.p00 > 0.0 and self.p11 > 0.0):
+            # the instrumental-variable recursion does not keep P positive definite (ζ ≠ φ): once a
+            # variance turns negative its gains can change sign and diverge; P starts afresh around the
+            # estimate kept. Logged at most once a second (without excitation it can recur every few samples)
+            self.cov_resets += 1
+            if self.k - self._cov_logged_k >= COV_LOG_EVERY:
+                self._cov_logged_k = self.k
+                self.events.append((self.k, "cov_reset", f"estimator covariance not positive: reset "
+                                    f"({self.cov_resets} since the controller started)"))  # fmt: skip
+            self._reset_covariance(g)
+        bound = _P_GAIN0_REL * g
+        bound *= bound
+        if self.p00 > bound:
+            # ĝ no less uncertain than at the start (IV on data without excitation can grow P): scale
+            # P's gain row and column, a congruence that keeps the sign of P
+            f = math.sqrt(bound / self.p00)
+            self.p00 = bound
+            self.p01 *= f
+            self.p10 *= f
         self.guard_ok = ok
         self.g = g
         self.c = c

@@ -56,9 +56,12 @@ RANGES: dict[str, tuple[float, float]] = {
     "offset_drift": (0.0, 0.1),
     "force_noise_n": (1e-4, 10.0),
     "dead_zone_n": (0.0, 10.0),
+    "probe_n": (0.0, 10.0),
+    "probe_periods": (0, 100),
+    "probe_until": (0.0, 1.0),
 }
 _BOOLEAN = ("integral", "known_plant", "instrumental")
-_INTEGER = {"reset_steps", "d"}
+_INTEGER = {"reset_steps", "d", "probe_periods"}
 THETA_BOUND = 1e6
 
 
@@ -81,7 +84,10 @@ class Tuning:
     walk of ĝ per sample, relative to ĝ; offset_drift: random walk of ĉ per sample, relative to F;
     force_noise_n: standard deviation of the measured mean force the estimator assumes (N);
     instrumental: instrumental variables (the reference through Am(1)/Am) instead of least squares;
-    dead_zone_n: prediction errors up to this size do not update the estimate (N)."""
+    dead_zone_n: prediction errors up to this size do not update the estimate (N);
+    probe_n: amplitude of the identification probe, a zero-mean square wave on F_ref while ĝ comes from
+    θ0 (N, 0: off); probe_periods: its length at most (periods of 8/(ξ·ωn)); probe_until: it ends at a
+    whole period once ĝ's standard deviation is below probe_until·ĝ."""
 
     reference_n: float = 10.5
     wn_rad_s: float = 80.0
@@ -107,6 +113,9 @@ class Tuning:
     offset_drift: float = 1e-4
     force_noise_n: float = 0.1
     dead_zone_n: float = 0.0
+    probe_n: float = 0.0
+    probe_periods: int = 3
+    probe_until: float = 0.1
 
     def __post_init__(self) -> None:
         for name in _BOOLEAN:

@@ -322,3 +322,112 @@ def test_the_instrumental_covariance_is_kept_positive():
     logged = [k for k, kind, _ in iv.events if kind == "cov_reset"]
     assert 1 <= len(logged) <= 12000 // COV_LOG_EVERY + 1 and np.all(np.diff(logged) >= COV_LOG_EVERY)
     assert run(False).cov_resets == 0
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), instrumental=st.booleans())
+def test_gain_variance_never_exceeds_its_start_relative_to_the_estimate(seed, instrumental):
+    """IV on data without excitation can grow P; its gain variance is bounded by (ĝ)², as at the start,
+    with P's gain row and column scaled (a congruence): the variances stay positive, the estimate finite."""
+    rng = np.random.default_rng(seed)
+    ctrl = GainAdaptiveController(Tuning(), TS, tau_mag_s=0.005, dead_steps=5, samples_per_rev=50.0)
+    ctrl.set_initial_model(float(rng.uniform(0.005, 0.1)), float(rng.uniform(0.0, 10.0)))
+    ctrl.reset()
+    x0, g, c = float(rng.uniform(-100, 100)), float(rng.uniform(0.005, 0.05)), float(rng.uniform(0, 10))
+    for _ in range(3000):
+        x = x0 + float(rng.normal(0.0, rng.choice([0.1, 3.0])))
+        v = x0 + float(rng.normal(0.0, 1.0))  # an instrument uncorrelated with x: no information
+        ctrl._estimate(x, g * x + c + float(rng.normal(0.0, 0.1)), v if instrumental else x)
+        assert 0.0 < ctrl.p00 <= ctrl.g**2 * (1.0 + 1e-12) and ctrl.p11 > 0.0
+        assert all(math.isfinite(t) for t in ctrl.theta)
+
+
+def _closed_loop(tun: Tuning, g: float, c: float, n: int, seed: int, taught: float | None = None):
+    """The controller on the plant F = g·x + c + noise, x = B1/A1·u as the controller models it; the
+    reference constant at the force of the start position (no excitation from the set-point)."""
+    rng = np.random.default_rng(seed)
+    ctrl = GainAdaptiveController(tun, TS, tau_mag_s=0.005, dead_steps=5, samples_per_rev=50.0)
+    if taught is not None:
+        ctrl.set_initial_model(taught)
+    ctrl.reset(0.0)
+    refs = []
+    for _ in range(n):
+        x = ctrl._alpha * ctrl.x_um + ctrl._bu_next  # x(k) from the commands applied so far
+        ctrl.step(g * x + c + float(rng.normal(0.0, 0.07)), c)
+        refs.append(ctrl._z1)
+    return ctrl, np.array(refs)
+
+
+def test_probe_identifies_the_gain_a_constant_reference_cannot():
+    """The cut starts at its reference: without the probe the estimate stays at ĝ0 = 2.5× the plant's;
+    with it (±0.3 N, three periods) within ±25 % of the truth, in every seed. The probe is announced and
+    its end reported with the periods it took; a taught model is not probed for."""
+    g, c = 0.02, 7.76
+    half = round(4.0 / (Tuning().xi * Tuning().wn_rad_s * TS))
+    n = 6 * half + 2000
+    for seed in range(3):
+        quiet, _ = _closed_loop(Tuning(), g, c, n, seed)
+        assert quiet.g > 2.0 * g and not [e for e in quiet.events if e[1].startswith("probe")]
+        probed, z = _closed_loop(Tuning(probe_n=0.3, probe_periods=3, probe_until=0.0), g, c, n, seed)
+        assert abs(probed.g / g - 1.0) < 0.25, (seed, probed.g)
+        kinds = [(k, kind) for k, kind, _ in probed.events]
+        assert kinds == [(0, "probe"), (6 * half - 1, "probe_done")]
+        assert probed.cov_resets == 0
+        assert "after 3 periods" in probed.events[1][2]
+        assert np.max(np.abs(z[6 * half + 1500 :] - c)) < 1e-3  # the promised response is back at F_ref
+        taught, _ = _closed_loop(Tuning(probe_n=0.3), g, c, 500, seed, taught=0.05)
+        assert not [e for e in taught.events if e[1].startswith("probe")]
+
+
+def test_probe_is_zero_mean_in_whole_periods_and_stops_once_the_gain_is_known():
+    ctrl = GainAdaptiveController(Tuning(probe_n=0.25, probe_periods=4, probe_until=0.0), TS,
+                                  tau_mag_s=0.005, dead_steps=5, samples_per_rev=50.0)  # fmt: skip
+    values = []
+    while ctrl._probe_k < ctrl._probe_len:
+        values.append(ctrl._probe())
+    half = ctrl._probe_half
+    assert len(values) == 8 * half and sum(values) == pytest.approx(0.0, abs=1e-12)
+    assert values[:half] == [0.25] * half and values[half : 2 * half] == [-0.25] * half
+    # once ĝ's standard deviation is below probe_until·ĝ, the probe ends at the next whole period
+    ctrl = GainAdaptiveController(Tuning(probe_n=0.25, probe_periods=4, probe_until=0.5), TS,
+                                  tau_mag_s=0.005, dead_steps=5, samples_per_rev=50.0)  # fmt: skip
+    ctrl.p00 = (0.4 * ctrl.g) ** 2
+    values = []
+    while ctrl._probe_k < ctrl._probe_len:
+        values.append(ctrl._probe())
+    assert values[: 2 * half] == [0.25] * half + [-0.25] * half
+    assert values[2 * half :] == [0.0] and ctrl._probe_k == ctrl._probe_len == 2 * half  # then none
+    assert ctrl.events[-1][1] == "probe_done" and "after 1 periods" in ctrl.events[-1][2]
+
+
+def test_the_instrument_in_micrometres_keeps_p_positive_in_recontour():
+    """recontour: the slide works near x = 0 at a constant reference. With the instrument in µm
+    (x0 + (z − F0)/ĝ0) the IV covariance never needs the positivity reset in the first pass."""
+    from controller import Simulator, load_scenario
+
+    sc = load_scenario("recontour")
+    for seed in range(2):
+        sim = Simulator(sc, seed=seed)
+        ctrl = sim.controller
+        for _ in range(round(1.2 / sim.ts_s)):  # the repeat pass (1.25 s) starts a new controller
+            sim.step()
+        assert isinstance(ctrl, GainAdaptiveController) and ctrl.k > 5000 and ctrl.cov_resets == 0
+
+
+def test_while_probing_the_law_keeps_the_initial_gain():
+    """The same force record into a probing controller that estimates and one that does not: their
+    commands are equal while the probe runs (the law uses ĝ0; ĉ, estimated in one, cancels in the law
+    with the integrator, to rounding) and differ after it (the estimate)."""
+    tun = Tuning(probe_n=0.3, probe_periods=2, probe_until=0.0)
+    a = GainAdaptiveController(tun, TS, tau_mag_s=0.005, dead_steps=5, samples_per_rev=50.0)
+    b = GainAdaptiveController(tun, TS, tau_mag_s=0.005, dead_steps=5, samples_per_rev=50.0, adapt=False)
+    rng = np.random.default_rng(3)
+    n_probe = a._probe_len
+    ua, ub = [], []
+    for k in range(n_probe + 300):
+        f = 7.76 + 0.3 * math.sin(k / 90.0) + float(rng.normal(0.0, 0.07))
+        ua.append(a.step(f, 7.76))
+        ub.append(b.step(f, 7.76))
+    assert a.g != a.gain0  # it did estimate
+    assert np.max(np.abs(np.subtract(ua[:n_probe], ub[:n_probe]))) < 1e-9
+    assert max(abs(x - y) for x, y in zip(ua[n_probe:], ub[n_probe:], strict=True)) > 1e-3
