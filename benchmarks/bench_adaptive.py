@@ -12,9 +12,9 @@ gains:    a +10 % set-point step at process gains ×0.25 … ×4 (all cutting co
 estimate: the active model's gain at ωn against the plant's true small-signal gain at the operating point
           (finite differences of the cutting model) in the steady part of three scenarios.
 teach:    start-up error (RMS of the first 0.3 s) of a run from θ0 and of one from a taught-in model.
-probe:    ``robust`` with the identification probe (probe_n ±0.2 and ±0.4 N) against without, on the
-          scenarios whose cut starts at its reference or in a zone, and what it does to recontour's
-          first block.
+probe:    ``robust`` with the identification probe (off by default; ±5 µm, without its early end, ±10 µm,
+          three periods at most) on four scenarios, what it does to recontour's first block, and the
+          gains section's step at ×0.25 and ×0.5 with and without it.
 """
 
 from __future__ import annotations
@@ -212,11 +212,14 @@ def section_teach(seeds: int) -> None:
               f"{np.median(warm):.3f} |")
 
 
-PROBES = ({"probe_n": 0.0}, {"probe_n": 0.2}, {"probe_n": 0.2, "probe_until": 0.0}, {"probe_n": 0.4})
+PROBES = ({}, {"probe_um": 5.0}, {"probe_um": 5.0, "probe_until": 0.0}, {"probe_um": 10.0},
+          {"probe_um": 5.0, "probe_periods": 3})
 
 
 def section_probe(seeds: int) -> None:
-    print(f"\n## Identification probe (medians over {seeds} seeds; fixed: {', '.join(PROBES[0])} = 0)\n")
+    t = Tuning()
+    print(f"\n## Identification probe (medians over {seeds} seeds; default: probe_um {t.probe_um:g}, "
+          f"probe_periods {t.probe_periods}, probe_until {t.probe_until:g})\n")
     print("| scenario | probe | RMS error (N) | fixed (N) | paper (N) | model/true gain at ωn | "
           "recontour block 10: largest stock (µm), worst seed |")
     print("|---|---|---|---|---|---|---|")
@@ -233,9 +236,29 @@ def section_probe(seeds: int) -> None:
                     record(sim, round(1.2 / sim.ts_s))  # the first pass, before the repeat
                     worst = max(worst, next(r["max_stock_um"] for r in sim.nc_report() if r["number"] == 10))
                 stock = f"{worst:.1f}"
-            label = ", ".join(f"{k} {v:g}" for k, v in over.items())
+            label = ", ".join(f"{k} {v:g}" for k, v in over.items()) or "default"
             print(f"| {name} | {label} | {np.median([r['rms_error_n'] for r in rows]):.3f} | {fixed:.3f} | "
                   f"{paper:.3f} | {np.median([r['gain_ratio'] for r in rows]):.2f} | {stock} |")
+    print("\n+10 % set-point step (the gains section's, mean of the seeds): rise / design and overshoot\n")
+    print("| gain | set-point ωn | probe | rise / design | overshoot (%) |")
+    print("|---|---|---|---|---|")
+    for k in (0.25, 0.5):
+        for model in ({}, {"wn_rad_s": 40.0, "xi": 0.95}):
+            sc0, ref = _gain_scenario(k)
+            flat0, _ = _gain_scenario(k, step=False)
+            tun = sc0.tuning.replace(**model)
+            ts = sc0.machine.ts_s
+            m = Simulator(sc0).machine
+            a1, b1 = known_plant(sc0.machine.guide.tau_mag_s, m.guide.delay_steps, ts, m.samples_per_rev)
+            des = design_known(a1, b1, *desired_poles(tun.wn_rad_s, tun.xi, ts), integral=tun.integral)
+            i0 = round(STEP_AT_S / ts)
+            promised = np.concatenate([np.zeros(i0), des.promised_step(round(STEP_DUR_S / ts) - i0)])
+            t_rise, _ = _step_figures(promised, ts)
+            for over in PROBES[:2]:
+                sc, flat = sc0.with_tuning(**model, **over), flat0.with_tuning(**model, **over)
+                rise, o = _step_figures(_step_response(sc, flat, "robust", ref, seeds), ts)
+                label = ", ".join(f"{k2} {v:g}" for k2, v in over.items()) or "default"
+                print(f"| ×{k:g} | {tun.wn_rad_s:g} | {label} | {rise / t_rise:.2f} | {o:.1f} |")
 
 
 def main() -> None:

@@ -22,8 +22,10 @@ the material):
    the instrument is uncorrelated with the noise. Without excitation (a constant reference) it carries
    no information and the estimate stays where it is (measurements: docs/adaptive.md). ĝ is projected
    onto [g_min, g_max] (a rejection); ĝ's variance is bounded by ĝ² (P's gain row and column scaled).
-   Optionally, while ĝ comes from θ0, a zero-mean square wave ±probe_n on F_ref excites the estimate
-   and the law keeps ĝ0 until it ends;
+   While ĝ comes from θ0 (not a taught or carried-over model) a probe w = probe_um·sin(ω·i) of four
+   revolutions' period rides on the command, R·(u − w) = the law, so R's integrator does not sum it;
+   its steady response in x (B1/A1 at ω) joins the instrument; the law keeps ĝ0 until it ends (a
+   time-invariant loop to identify);
 3. u(k) = (T·z(k) − T1·ĉ − Σ s1_j (F(k−j) − ĉ)) / ĝ − Σ_{i≥1} r_i u(k−i), slew limited and clamped to
    [lo, hi]; the clamped value re-enters the R recursion (Åström–Wittenmark anti-windup with A0 = 1).
    T = Am/B1(1) with Am the regulation polynomial (ωn_reg, ξ_reg) and T1 = T(1); z, the reference
@@ -61,6 +63,8 @@ _P_OFFSET0_N: Final = 10.0  # initial standard deviation of ĉ (N)
 # the running revolution sum is recomputed in full this often: between two, at most this many
 # roundings of a sum of magnitude ≤ N·max|w| accumulate (a relative drift below 1e-12)
 RESUM_SAMPLES: Final = 4096
+PROBE_HALF_REVS: Final = 2.0  # the probe's half period in spindle revolutions
+PROBE_SETTLED: Final = 0.01  # the promised response within this fraction of F_ref: settled
 COV_LOG_EVERY: Final = 5000  # samples between two events of covariance resets (1 s at 5 kHz)
 
 
@@ -87,8 +91,15 @@ class GainAdaptiveController:
         self.gain0 = tuning.gain0_n_per_um
         self.offset0: float = math.nan  # NaN: taken from the first sample
         self._taught = False  # a set initial model (taught or carried over) is not probed for
-        self._probe_k = 0  # samples of the probe so far, and how many it may have
+        self._probe_armed = False  # from θ0 the probe waits for the promised response to settle
+        self._probe_i = 0  # samples since the probe began, and how many it may have
         self._probe_len = 0
+        self._g_probe = 0.0  # the gain the law keeps while probing
+        self._probe_half = 1
+        self._probe_tail = 0  # samples after the probe while R still holds it: the law adds it back
+        self._probe_w = 0.0  # the probe's frequency (rad per sample), B1/A1 there: gain and phase
+        self._probe_gain = 1.0
+        self._probe_phase = 0.0
         self._zx0 = 0.0  # the instrument's scaling x0 + (z − F0)/ĝ0, fixed at the first force
         self._zf0 = 0.0
         self._zg0 = 1.0
@@ -130,7 +141,7 @@ class GainAdaptiveController:
         self._gmax = t.gain_max_n_per_um
         self._dead_zone = t.dead_zone_n
         self._instrumental = t.instrumental
-        self._probe_n = t.probe_n
+        self._probe_um = t.probe_um
         self._probe_periods = t.probe_periods
         self._probe_until = t.probe_until
 
@@ -146,8 +157,14 @@ class GainAdaptiveController:
         pa1 = am_at_one(t.wn_reg_rad_s, t.xi_reg, self.ts_s)
         des = design_known(a1, b1, p1, p2, integral=t.integral, am1=pa1, reference=(m1, m2, self._am1))
         self._ty = 1.0 / float(sum(b1))
-        # the probe's half period: the promised response settles (4/(ξ·ωn)) before the probe turns
-        self._probe_half = max(1, round(4.0 / (t.xi * t.wn_rad_s * self.ts_s)))
+        # the probe's half period: two revolutions (the mean passes it; above the regulation bandwidth
+        # the loop does not cancel it)
+        self._probe_half = max(1, round(PROBE_HALF_REVS * self.samples_per_rev))
+        self._probe_w = math.pi / self._probe_half  # rad per sample
+        zinv = complex(math.cos(self._probe_w), -math.sin(self._probe_w))
+        h = sum(float(c) * zinv**j for j, c in enumerate(b1)) / (1.0 + float(a1[1]) * zinv)
+        self._probe_gain = abs(h)
+        self._probe_phase = math.atan2(h.imag, h.real)
         self.design = des
         self.r = [float(v) for v in des.r]
         self.s1 = [float(v) for v in des.s1]
@@ -163,6 +180,7 @@ class GainAdaptiveController:
         self._inv_rev = 1.0 / self.samples_per_rev
         self._off_in = d
         self._off_out = d + n
+        self._probe_tail = len(self.r)
         if self._ring:  # a running controller keeps its past; a longer one is extended with its oldest value
             size = max(len(self.r), len(self.b1))
             hist = self.u_hist
@@ -222,9 +240,9 @@ class GainAdaptiveController:
     def _reset_estimator(self) -> None:
         self.g = self.gain0
         self.c = self.offset0
-        self._probe_k = 0
-        probing = self._probe_n > 0.0 and not self._taught
-        self._probe_len = 2 * self._probe_half * self._probe_periods if probing else 0
+        self._probe_i = 0
+        self._probe_len = 0
+        self._probe_armed = self._probe_um > 0.0 and self._probe_periods > 0 and not self._taught
         self._reset_covariance(self.gain0)
 
     def _reset_covariance(self, gain_n_per_um: float) -> None:
@@ -293,10 +311,6 @@ class GainAdaptiveController:
                 self._f1 = force_n
                 self._z1 = self._z2 = force_n
                 self._zx0, self._zf0, self._zg0 = x, force_n, 1.0 / self.g
-                if self._probe_len:
-                    self.events.append((self.k, "probe", f"identification probe ±{self._probe_n:g} N, at "
-                                        f"most {self._probe_periods} periods of "
-                                        f"{2 * self._probe_half * self.ts_s * 1e3:.0f} ms"))  # fmt: skip
         if self.c - self.c != 0.0:
             self.c = 0.0 if force_n - force_n != 0.0 else force_n - self.g * x
         if force_n - force_n != 0.0:  # NaN or inf: hold, and keep it out of the S part while in F(k−j)
@@ -310,21 +324,29 @@ class GainAdaptiveController:
             # estimate is not biased by the noise the loop feeds back into x (closed-loop identification)
             z1 = self._z1
             z2 = self._z2
-            probing = self._probe_k < self._probe_len
-            if probing:  # a zero-mean probe while the estimate is uncertain
-                reference_n += self._probe()
             z = self._am1 * reference_n - self._m1 * z1 - self._m2 * z2
             self._z2 = z1
             self._z1 = z
+            if self._probe_armed and abs(z - reference_n) <= PROBE_SETTLED * abs(reference_n):
+                self._start_probe()
+            i = self._probe_i
+            probing = i < self._probe_len
             if self.adapt:
-                # the instrument in µm, x0 + (z − F0)/ĝ0 with the scaling fixed at the first force: close
-                # to φ = [x, 1], so that P stays positive definite where the slide works near x = 0 (a
-                # constant affine map of the instrument leaves the batch IV estimate as it is)
-                v = self._zx0 + (z - self._zf0) * self._zg0 if self._instrumental else x
+                if not self._instrumental:
+                    v = x
+                else:
+                    # the instrument in µm, x0 + (z − F0)/ĝ0 with the scaling fixed at the first force:
+                    # close to φ = [x, 1], so that P stays positive definite where the slide works near
+                    # x = 0 (a constant affine map of the instrument leaves the batch IV estimate as it
+                    # is); with the probe's steady response in x added while it runs: known, free of
+                    # noise and disturbance, correlated with x
+                    v = self._zx0 + (z - self._zf0) * self._zg0
+                    if i < self._probe_len:
+                        v += self._probe_in_x(i)
                 self._estimate(x, force_n, v)
             # while probing the loop keeps ĝ0: a time-invariant loop to identify, and no transient from a
             # gain the first samples move far
-            g = self.gain0 if probing else self.g
+            g = self._g_probe if probing else self.g
             c = self.c
             s1_0 = self._s1_0
             s1_1 = self._s1_1
@@ -333,6 +355,8 @@ class GainAdaptiveController:
             acc = self.t1 * (z - c) - self._ty * (self._p1 * (z - z1) + self._p2 * (z - z2)) \
                 - s1_0 * (force_n - c) - s1_1 * (self._f1 - c)
             u = acc / g - (v_base - s1_0 * x - s1_1 * x1)  # the R sum in its recursive form
+            if i < self._probe_len + self._probe_tail:
+                u += self._probe_step(i)
             slew = self._slew_um
             u = u1 + slew if u > u1 + slew else u1 - slew if u < u1 - slew else u
         u = held_within(u, u1, self.lo_um, self.hi_um)
@@ -360,24 +384,51 @@ class GainAdaptiveController:
         self.k += 1
         return u
 
-    def _probe(self) -> float:
-        """The probe's next value (N), added to the reference: +probe_n, then −probe_n, a half period
-        each, for whole periods until ĝ's standard deviation is below probe_until·ĝ or probe_periods are
-        done."""
-        pk = self._probe_k
-        period = 2 * self._probe_half
-        if pk and pk % period == 0 and self.p00 < (self._probe_until * self.g) ** 2:
-            self._probe_len = pk
-            self._probe_done()
+    def _start_probe(self) -> None:
+        """Once the promised response has settled: the probe, if the reference has not told ĝ to
+        probe_until·ĝ (the approach to F_ref usually has)."""
+        self._probe_armed = False
+        if self.p00 < (self._probe_until * self.g) ** 2:
+            return
+        self._probe_i = 0
+        self._probe_len = 2 * self._probe_half * self._probe_periods
+        self._g_probe = self.g
+        self.events.append((self.k, "probe", f"identification probe ±{self._probe_um:g} µm on the command, "
+                            f"at most {self._probe_periods} periods of "
+                            f"{2 * self._probe_half * self.ts_s * 1e3:.0f} ms: ĝ = {self.g:.4g} N/µm ± "
+                            f"{math.sqrt(max(self.p00, 0.0)) / self.g:.0%}"))  # fmt: skip
+
+    def _probe_at(self, i: int) -> float:
+        """The probe at its sample i (µm): probe_um·sin(ω·i), 0 outside [0, probe length)."""
+        if i < 0 or i >= self._probe_len:
             return 0.0
-        self._probe_k = pk + 1
-        if self._probe_k == self._probe_len:
+        return self._probe_um * math.sin(self._probe_w * i)
+
+    def _probe_in_x(self, i: int) -> float:
+        """The probe's steady response in x (µm), B1/A1 at the probe's frequency, for i < length."""
+        if i >= self._probe_len:
+            return 0.0
+        return self._probe_um * self._probe_gain * math.sin(self._probe_w * i + self._probe_phase)
+
+    def _probe_step(self, i: int) -> float:
+        """Σ_j r_j·w(i − j), what the probe w adds to the command now, and the counter on; at a whole
+        period the probe ends once ĝ's standard deviation is below probe_until·ĝ (then, as at its last
+        sample, the event ``probe_done``)."""
+        if i < self._probe_len and i and i % (2 * self._probe_half) == 0 \
+                and self.p00 < (self._probe_until * self.g) ** 2:  # fmt: skip
+            self._probe_len = i
             self._probe_done()
-        return self._probe_n if pk % period < self._probe_half else -self._probe_n
+        self._probe_i = i + 1
+        if self._probe_i == self._probe_len:
+            self._probe_done()
+        # R·(u − w) = the law: the commands keep the probe w on top of what the law asks, and R's
+        # integrator does not sum it up
+        r = self.r
+        return sum(r[j] * self._probe_at(i - j) for j in range(len(r)))
 
     def _probe_done(self) -> None:
         rel = math.sqrt(max(self.p00, 0.0)) / self.g
-        self.events.append((self.k, "probe_done", f"after {self._probe_k // (2 * self._probe_half)} "
+        self.events.append((self.k, "probe_done", f"after {self._probe_len // (2 * self._probe_half)} "
                             f"periods: ĝ = {self.g:.4g} N/µm ± {rel:.0%}"))  # fmt: skip
 
     def _estimate(self, x: float, force_n: float, v: float) -> None:

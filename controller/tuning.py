@@ -56,7 +56,7 @@ RANGES: dict[str, tuple[float, float]] = {
     "offset_drift": (0.0, 0.1),
     "force_noise_n": (1e-4, 10.0),
     "dead_zone_n": (0.0, 10.0),
-    "probe_n": (0.0, 10.0),
+    "probe_um": (0.0, 50.0),
     "probe_periods": (0, 100),
     "probe_until": (0.0, 1.0),
 }
@@ -85,9 +85,9 @@ class Tuning:
     force_noise_n: standard deviation of the measured mean force the estimator assumes (N);
     instrumental: instrumental variables (the reference through Am(1)/Am) instead of least squares;
     dead_zone_n: prediction errors up to this size do not update the estimate (N);
-    probe_n: amplitude of the identification probe, a zero-mean square wave on F_ref while ĝ comes from
-    θ0 (N, 0: off); probe_periods: its length at most (periods of 8/(ξ·ωn)); probe_until: it ends at a
-    whole period once ĝ's standard deviation is below probe_until·ĝ."""
+    probe_um: amplitude of the identification probe, a sinusoid of four revolutions' period on the
+    command while ĝ comes from θ0 (µm, 0: off); probe_periods: its length at most (periods);
+    probe_until: it ends at a whole period once ĝ's standard deviation is below probe_until·ĝ."""
 
     reference_n: float = 10.5
     wn_rad_s: float = 80.0
@@ -113,8 +113,8 @@ class Tuning:
     offset_drift: float = 1e-4
     force_noise_n: float = 0.1
     dead_zone_n: float = 0.0
-    probe_n: float = 0.0
-    probe_periods: int = 3
+    probe_um: float = 0.0
+    probe_periods: int = 10
     probe_until: float = 0.1
 
     def __post_init__(self) -> None:

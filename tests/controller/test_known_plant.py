@@ -359,45 +359,81 @@ def _closed_loop(tun: Tuning, g: float, c: float, n: int, seed: int, taught: flo
 
 
 def test_probe_identifies_the_gain_a_constant_reference_cannot():
-    """The cut starts at its reference: without the probe the estimate stays at ĝ0 = 2.5× the plant's;
-    with it (±0.3 N, three periods) within ±25 % of the truth, in every seed. The probe is announced and
-    its end reported with the periods it took; a taught model is not probed for."""
+    """The cut starts at its reference: without the probe the estimate stays near ĝ0 = 2.5× the plant's
+    (median over seeds above 2×; the first force's noise is the only excitation); with it (±5 µm, ten
+    periods) the median over seeds within ±10 % of the truth and every seed within ±40 % (the first
+    samples' IV steps, on little data with P at its start, can move ĝ far, and the probe's remaining
+    information does not always bring it back: docs/adaptive.md). The probe is announced and its end
+    reported with the periods it took; a taught model is not probed for."""
     g, c = 0.02, 7.76
-    half = round(4.0 / (Tuning().xi * Tuning().wn_rad_s * TS))
-    n = 6 * half + 2000
-    for seed in range(3):
-        quiet, _ = _closed_loop(Tuning(), g, c, n, seed)
-        assert quiet.g > 2.0 * g and not [e for e in quiet.events if e[1].startswith("probe")]
-        probed, z = _closed_loop(Tuning(probe_n=0.3, probe_periods=3, probe_until=0.0), g, c, n, seed)
-        assert abs(probed.g / g - 1.0) < 0.25, (seed, probed.g)
-        kinds = [(k, kind) for k, kind, _ in probed.events]
-        assert kinds == [(0, "probe"), (6 * half - 1, "probe_done")]
-        assert probed.cov_resets == 0
-        assert "after 3 periods" in probed.events[1][2]
-        assert np.max(np.abs(z[6 * half + 1500 :] - c)) < 1e-3  # the promised response is back at F_ref
-        taught, _ = _closed_loop(Tuning(probe_n=0.3), g, c, 500, seed, taught=0.05)
+    ratios, quiet_ratios = [], []
+    for seed in range(5):
+        quiet, _ = _closed_loop(Tuning(probe_um=0.0), g, c, 6000, seed)
+        quiet_ratios.append(quiet.g / g)
+        assert not [e for e in quiet.events if e[1].startswith("probe")]
+        probed, _ = _closed_loop(Tuning(probe_um=5.0, probe_periods=10, probe_until=0.0), g, c, 6000, seed)
+        ratios.append(probed.g / g)
+        n = probed._probe_len
+        assert n == 20 * probed._probe_half
+        probe = [(k, kind) for k, kind, _ in probed.events if kind.startswith("probe")]
+        assert [kind for _, kind in probe] == ["probe", "probe_done"] and probe[1][0] - probe[0][0] == n - 1
+        assert "after 10 periods" in next(e[2] for e in probed.events if e[1] == "probe_done")
+        taught, _ = _closed_loop(Tuning(probe_um=5.0), g, c, 500, seed, taught=0.05)
         assert not [e for e in taught.events if e[1].startswith("probe")]
+    assert float(np.median(quiet_ratios)) > 2.0, quiet_ratios
+    assert abs(float(np.median(ratios)) - 1.0) < 0.1 and all(0.6 < r < 1.4 for r in ratios), ratios
 
 
-def test_probe_is_zero_mean_in_whole_periods_and_stops_once_the_gain_is_known():
-    ctrl = GainAdaptiveController(Tuning(probe_n=0.25, probe_periods=4, probe_until=0.0), TS,
+def test_probe_rides_on_the_command_and_rs_integrator_does_not_sum_it():
+    """The same force record into two non-adapting controllers, one probing: their commands differ by
+    the probe w = probe_um·sin(ω·i) exactly while it runs, and not at all once it has left R's memory
+    (R·(u − w) = the law; were w fed into R, its integrator would sum it into an offset)."""
+    tun = Tuning(probe_um=4.0, probe_periods=3, probe_until=0.0, slew_um=400.0)
+    kw = {"tau_mag_s": 0.005, "dead_steps": 5, "samples_per_rev": 50.0, "adapt": False}
+    a = GainAdaptiveController(tun, TS, **kw)
+    b = GainAdaptiveController(tun.replace(probe_um=0.0), TS, **kw)
+    rng = np.random.default_rng(5)
+    diff = [a.step(7.76, 7.76) - b.step(7.76, 7.76)]  # at the reference: settled, the probe begins
+    n, tail = a._probe_len, len(a.r)
+    assert n == 6 * a._probe_half
+    for _ in range(n + tail + 200):
+        f = 7.76 + 0.2 * math.sin(rng.uniform(0, 6.3)) + float(rng.normal(0.0, 0.07))
+        diff.append(a.step(f, 7.76) - b.step(f, 7.76))
+    w = [4.0 * math.sin(math.pi / a._probe_half * i) for i in range(n)]
+    assert np.max(np.abs(np.subtract(diff[:n], w))) < 1e-9
+    assert np.max(np.abs(diff[n + tail :])) < 1e-9
+    assert sum(w) == pytest.approx(0.0, abs=1e-9)  # whole periods: zero mean
+
+
+def test_probe_ends_at_a_whole_period_once_the_gain_is_known():
+    ctrl = GainAdaptiveController(Tuning(probe_um=5.0, probe_periods=4, probe_until=0.5), TS,
                                   tau_mag_s=0.005, dead_steps=5, samples_per_rev=50.0)  # fmt: skip
-    values = []
-    while ctrl._probe_k < ctrl._probe_len:
-        values.append(ctrl._probe())
-    half = ctrl._probe_half
-    assert len(values) == 8 * half and sum(values) == pytest.approx(0.0, abs=1e-12)
-    assert values[:half] == [0.25] * half and values[half : 2 * half] == [-0.25] * half
-    # once ĝ's standard deviation is below probe_until·ĝ, the probe ends at the next whole period
-    ctrl = GainAdaptiveController(Tuning(probe_n=0.25, probe_periods=4, probe_until=0.5), TS,
-                                  tau_mag_s=0.005, dead_steps=5, samples_per_rev=50.0)  # fmt: skip
-    ctrl.p00 = (0.4 * ctrl.g) ** 2
-    values = []
-    while ctrl._probe_k < ctrl._probe_len:
-        values.append(ctrl._probe())
-    assert values[: 2 * half] == [0.25] * half + [-0.25] * half
-    assert values[2 * half :] == [0.0] and ctrl._probe_k == ctrl._probe_len == 2 * half  # then none
+    ctrl._start_probe()  # P as at the start: ĝ known to 100 %, the probe begins
+    assert ctrl._probe_len == 8 * ctrl._probe_half
+    ctrl.p00 = (0.4 * ctrl.g) ** 2  # ĝ known to 40 %, below 50 %: the probe ends after its first period
+    period = 2 * ctrl._probe_half
+    for i in range(period + 1):
+        ctrl._probe_step(i)
+    assert ctrl._probe_len == period
     assert ctrl.events[-1][1] == "probe_done" and "after 1 periods" in ctrl.events[-1][2]
+
+
+def test_a_probe_waits_for_the_promised_response_and_is_skipped_when_the_approach_told_the_gain():
+    """From θ0 the probe is armed, starts once z is within 1 % of F_ref, and only if ĝ is still
+    uncertain: an approach from 4 N to F_ref = 7.76 N on the plant F = 0.02·x + 4 tells ĝ first."""
+    tun = Tuning(probe_um=5.0, probe_until=0.1)
+    ctrl, _ = _closed_loop(tun, 0.02, 7.76, 3000, 0)
+    assert [kind for _, kind, _ in ctrl.events if kind == "probe"] == ["probe"]
+    rng = np.random.default_rng(0)
+    ctrl = GainAdaptiveController(tun, TS, tau_mag_s=0.005, dead_steps=5, samples_per_rev=50.0)
+    ctrl.reset(0.0)
+    for _ in range(3000):
+        x = ctrl._alpha * ctrl.x_um + ctrl._bu_next
+        ctrl.step(0.02 * x + 4.0 + float(rng.normal(0.0, 0.07)), 7.76)
+        if ctrl._z1 < 0.99 * 7.76:
+            assert ctrl._probe_armed and ctrl._probe_len == 0  # not before the response has settled
+    assert not ctrl._probe_armed and not [e for e in ctrl.events if e[1] == "probe"]
+    assert abs(ctrl.g / 0.02 - 1.0) < 0.3
 
 
 def test_the_instrument_in_micrometres_keeps_p_positive_in_recontour():
@@ -418,12 +454,13 @@ def test_while_probing_the_law_keeps_the_initial_gain():
     """The same force record into a probing controller that estimates and one that does not: their
     commands are equal while the probe runs (the law uses ĝ0; ĉ, estimated in one, cancels in the law
     with the integrator, to rounding) and differ after it (the estimate)."""
-    tun = Tuning(probe_n=0.3, probe_periods=2, probe_until=0.0)
+    tun = Tuning(probe_um=5.0, probe_periods=2, probe_until=0.0)
     a = GainAdaptiveController(tun, TS, tau_mag_s=0.005, dead_steps=5, samples_per_rev=50.0)
     b = GainAdaptiveController(tun, TS, tau_mag_s=0.005, dead_steps=5, samples_per_rev=50.0, adapt=False)
     rng = np.random.default_rng(3)
+    ua, ub = [a.step(7.76, 7.76)], [b.step(7.76, 7.76)]  # at the reference: settled, the probe begins
     n_probe = a._probe_len
-    ua, ub = [], []
+    assert n_probe > 0
     for k in range(n_probe + 300):
         f = 7.76 + 0.3 * math.sin(k / 90.0) + float(rng.normal(0.0, 0.07))
         ua.append(a.step(f, 7.76))
