@@ -13,8 +13,9 @@ estimate: the active model's gain at ωn against the plant's true small-signal g
           (finite differences of the cutting model) in the steady part of three scenarios.
 teach:    start-up error (RMS of the first 0.3 s) of a run from θ0 and of one from a taught-in model.
 probe:    ``robust`` with the identification probe (off by default; ±5 µm, without its early end, ±10 µm,
-          three periods at most) on four scenarios, what it does to recontour's first block, and the
-          gains section's step at ×0.25 and ×0.5 with and without it.
+          three periods at most), from the default ĝ0 and from one 2.5× the nominal plant's, on four
+          scenarios, what it does to recontour's first block, and the gains section's step at ×0.25
+          and ×0.5 with and without it.
 """
 
 from __future__ import annotations
@@ -192,11 +193,13 @@ def _startup_rms(sc: object, seed: int, model: object | None) -> float:
 def section_teach(seeds: int) -> None:
     print(f"\n## Teach-in: start-up error, RMS of the first 0.3 s (medians over {seeds} seeds)\n")
     print("teach-in cut: the same scenario, factor 1.3 over 3 revolutions, model read after 1 s; "
-          "the runs compared use other seeds; gain ×0.25: the gains section's plant without its step\n")
+          "the runs compared use other seeds; gain ×0.25, ×4: the gains section's plants without their step; "
+          f"θ0: ĝ0 = {Tuning().gain0_n_per_um:g} N/µm\n")
     print("| scenario | taught reference (N) | taught gain (N/µm) | from θ0 (N) | "
           "from the taught model (N) |")
     print("|---|---|---|---|---|")
-    cases = (("paper-fig7", load_scenario("paper-fig7")), ("gain ×0.25", _gain_scenario(0.25, step=False)[0]))
+    cases = (("paper-fig7", load_scenario("paper-fig7")), ("gain ×0.25", _gain_scenario(0.25, step=False)[0]),
+             ("gain ×4", _gain_scenario(4.0, step=False)[0]))  # fmt: skip
     for name, sc in cases:
         refs, gains, cold, warm = [], [], [], []
         for s in range(seeds):
@@ -214,6 +217,11 @@ def section_teach(seeds: int) -> None:
 
 PROBES = ({}, {"probe_um": 5.0}, {"probe_um": 5.0, "probe_until": 0.0}, {"probe_um": 10.0},
           {"probe_um": 5.0, "probe_periods": 3})
+PRIORS = ({}, {"gain0_n_per_um": 0.05})  # the default ĝ0, and one 2.5× the nominal plant's
+
+
+def _label(over: dict) -> str:
+    return ", ".join(f"{k} {v:g}" for k, v in over.items()) or "default"
 
 
 def section_probe(seeds: int) -> None:
@@ -226,7 +234,7 @@ def section_probe(seeds: int) -> None:
     for name in ("recontour", "paper-fig7", "material-zone", "spindle-change"):
         fixed = float(np.median([_run(name, "fixed", s, {})["rms_error_n"] for s in range(seeds)]))
         paper = float(np.median([_run(name, "paper", s, {})["rms_error_n"] for s in range(seeds)]))
-        for over in PROBES:
+        for over in ({**prior, **probe} for prior in PRIORS for probe in PROBES):
             rows = [_run(name, "robust", s, over) for s in range(seeds)]
             stock = "–"
             if name == "recontour":
@@ -236,9 +244,9 @@ def section_probe(seeds: int) -> None:
                     record(sim, round(1.2 / sim.ts_s))  # the first pass, before the repeat
                     worst = max(worst, next(r["max_stock_um"] for r in sim.nc_report() if r["number"] == 10))
                 stock = f"{worst:.1f}"
-            label = ", ".join(f"{k} {v:g}" for k, v in over.items()) or "default"
-            print(f"| {name} | {label} | {np.median([r['rms_error_n'] for r in rows]):.3f} | {fixed:.3f} | "
-                  f"{paper:.3f} | {np.median([r['gain_ratio'] for r in rows]):.2f} | {stock} |")
+            rms = np.median([r["rms_error_n"] for r in rows])
+            print(f"| {name} | {_label(over)} | {rms:.3f} | {fixed:.3f} | {paper:.3f} |"
+                  f" {np.median([r['gain_ratio'] for r in rows]):.2f} | {stock} |")
     print("\n+10 % set-point step (the gains section's, mean of the seeds): rise / design and overshoot\n")
     print("| gain | set-point ωn | probe | rise / design | overshoot (%) |")
     print("|---|---|---|---|---|")
@@ -254,11 +262,10 @@ def section_probe(seeds: int) -> None:
             i0 = round(STEP_AT_S / ts)
             promised = np.concatenate([np.zeros(i0), des.promised_step(round(STEP_DUR_S / ts) - i0)])
             t_rise, _ = _step_figures(promised, ts)
-            for over in PROBES[:2]:
+            for over in ({**prior, **probe} for prior in PRIORS for probe in PROBES[:2]):
                 sc, flat = sc0.with_tuning(**model, **over), flat0.with_tuning(**model, **over)
                 rise, o = _step_figures(_step_response(sc, flat, "robust", ref, seeds), ts)
-                label = ", ".join(f"{k2} {v:g}" for k2, v in over.items()) or "default"
-                print(f"| ×{k:g} | {tun.wn_rad_s:g} | {label} | {rise / t_rise:.2f} | {o:.1f} |")
+                print(f"| ×{k:g} | {tun.wn_rad_s:g} | {_label(over)} | {rise / t_rise:.2f} | {o:.1f} |")
 
 
 def main() -> None:

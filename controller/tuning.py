@@ -106,7 +106,7 @@ class Tuning:
     wn_reg_rad_s: float = 80.0
     xi_reg: float = 0.9
     instrumental: bool = True
-    gain0_n_per_um: float = 0.05
+    gain0_n_per_um: float = 0.02
     gain_min_n_per_um: float = 1e-3
     gain_max_n_per_um: float = 1.0
     gain_drift: float = 1e-4

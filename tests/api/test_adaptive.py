@@ -40,7 +40,7 @@ def test_the_adaptive_tunables_are_patched_and_validated(client: TestClient) -> 
     st = client.patch("/api/tuning", json={"integral": False}).json()
     assert st["tuning"]["integral"] is False and st["design"]["integral"] is False
     assert abs(sum(st["design"]["r"])) > 1e-6  # without the integrator R(1) ≠ 0
-    st = client.patch("/api/tuning", json={"integral": True, "gain0_n_per_um": 0.02}).json()
+    st = client.patch("/api/tuning", json={"integral": True, "gain0_n_per_um": 0.03}).json()
     assert st["design"]["integral"] is True and sum(st["design"]["r"]) == pytest.approx(0.0, abs=1e-9)
     st = client.patch("/api/tuning", json={"known_plant": False}).json()
     assert len(st["estimators"]) == 2 and "structure" not in st["design"]  # the ARX model with the guard

@@ -368,10 +368,11 @@ def test_probe_identifies_the_gain_a_constant_reference_cannot():
     g, c = 0.02, 7.76
     ratios, quiet_ratios = [], []
     for seed in range(5):
-        quiet, _ = _closed_loop(Tuning(probe_um=0.0), g, c, 6000, seed)
+        quiet, _ = _closed_loop(Tuning(probe_um=0.0, gain0_n_per_um=0.05), g, c, 6000, seed)
         quiet_ratios.append(quiet.g / g)
         assert not [e for e in quiet.events if e[1].startswith("probe")]
-        probed, _ = _closed_loop(Tuning(probe_um=5.0, probe_periods=10, probe_until=0.0), g, c, 6000, seed)
+        probed, _ = _closed_loop(Tuning(probe_um=5.0, probe_periods=10, probe_until=0.0, gain0_n_per_um=0.05),
+                                 g, c, 6000, seed)  # fmt: skip
         ratios.append(probed.g / g)
         n = probed._probe_len
         assert n == 20 * probed._probe_half
