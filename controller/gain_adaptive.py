@@ -22,10 +22,10 @@ the material):
    the instrument is uncorrelated with the noise. Without excitation (a constant reference) it carries
    no information and the estimate stays where it is (measurements: docs/adaptive.md). ĝ is projected
    onto [g_min, g_max] (a rejection); ĝ's variance is bounded by ĝ² (P's gain row and column scaled).
-   While ĝ comes from θ0 (not a taught or carried-over model) a probe w = probe_um·sin(ω·i) of four
-   revolutions' period rides on the command, R·(u − w) = the law, so R's integrator does not sum it;
-   its steady response in x (B1/A1 at ω) joins the instrument; the law keeps ĝ0 until it ends (a
-   time-invariant loop to identify);
+   From θ0 (not a taught or carried-over model), once z has settled at F_ref with ĝ still uncertain, a
+   probe w = probe_um·sin(ω·i) of four revolutions' period rides on the command, R·(u − w) = the law,
+   so R's integrator does not sum it; its steady response in x (B1/A1 at ω) joins the instrument; the
+   law keeps the ĝ of the probe's start until it ends (a time-invariant loop to identify);
 3. u(k) = (T·z(k) − T1·ĉ − Σ s1_j (F(k−j) − ĉ)) / ĝ − Σ_{i≥1} r_i u(k−i), slew limited and clamped to
    [lo, hi]; the clamped value re-enters the R recursion (Åström–Wittenmark anti-windup with A0 = 1).
    T = Am/B1(1) with Am the regulation polynomial (ωn_reg, ξ_reg) and T1 = T(1); z, the reference
@@ -344,8 +344,8 @@ class GainAdaptiveController:
                     if i < self._probe_len:
                         v += self._probe_in_x(i)
                 self._estimate(x, force_n, v)
-            # while probing the loop keeps ĝ0: a time-invariant loop to identify, and no transient from a
-            # gain the first samples move far
+            # while probing the law keeps the ĝ of the probe's start: a time-invariant loop to identify,
+            # and no transient from a gain the first samples move far
             g = self._g_probe if probing else self.g
             c = self.c
             s1_0 = self._s1_0

@@ -86,8 +86,9 @@ class Tuning:
     instrumental: instrumental variables (the reference through Am(1)/Am) instead of least squares;
     dead_zone_n: prediction errors up to this size do not update the estimate (N);
     probe_um: amplitude of the identification probe, a sinusoid of four revolutions' period on the
-    command while ĝ comes from θ0 (µm, 0: off); probe_periods: its length at most (periods);
-    probe_until: it ends at a whole period once ĝ's standard deviation is below probe_until·ĝ."""
+    command, from θ0 once the approach has settled with ĝ still uncertain (µm, 0: off);
+    probe_periods: its length at most (periods); probe_until: it ends at a whole period once ĝ's
+    standard deviation is below probe_until·ĝ."""
 
     reference_n: float = 10.5
     wn_rad_s: float = 80.0
