@@ -129,6 +129,19 @@ def _step_response(sc: object, sc_flat: object, mode: str, ref: float, seeds: in
     return np.mean(diffs, axis=0) / (0.1 * ref)
 
 
+def _promised(sc: object, tun: Tuning) -> tuple[np.ndarray, float]:
+    """The step response the design of ``tun`` promises on ``sc``'s machine, as a run of the gains section
+    records it (zero until STEP_AT_S), and its raw 90 % rise time (s)."""
+    ts = sc.machine.ts_s  # type: ignore[attr-defined]
+    m = Simulator(sc).machine  # type: ignore[arg-type]
+    a1, b1 = known_plant(m.params.guide.tau_mag_s, m.guide.delay_steps, ts, m.samples_per_rev)
+    m1, m2 = desired_poles(tun.wn_rad_s, tun.xi, ts)
+    des = design_known(a1, b1, m1, m2, integral=tun.integral)  # its reference model: tun.wn_rad_s, tun.xi
+    i0 = round(STEP_AT_S / ts)
+    step = des.promised_step(round(STEP_DUR_S / ts) - i0)
+    return np.concatenate([np.zeros(i0), step]), rise_time_s(step, ts)
+
+
 def section_gains(seeds: int, setpoint: dict[str, float] | None = None) -> None:
     """``setpoint``: wn_rad_s and xi of the set-point response (the reference model), else the default."""
     model = setpoint or {}
@@ -140,14 +153,7 @@ def section_gains(seeds: int, setpoint: dict[str, float] | None = None) -> None:
     sc0, _ = scenario(1.0)
     tun = sc0.tuning
     ts = sc0.machine.ts_s
-    m = Simulator(sc0).machine
-    a1, b1 = known_plant(sc0.machine.guide.tau_mag_s, m.guide.delay_steps, ts, m.samples_per_rev)
-    m1, m2 = desired_poles(tun.wn_rad_s, tun.xi, ts)
-    des = design_known(a1, b1, m1, m2, integral=tun.integral)  # its reference model: tun.wn_rad_s, tun.xi
-    n_all = round(STEP_DUR_S / ts)
-    i0 = round(STEP_AT_S / ts)
-    promised = np.concatenate([np.zeros(i0), des.promised_step(n_all - i0)])
-    t_rise_raw = rise_time_s(des.promised_step(n_all - i0), ts)
+    promised, t_rise_raw = _promised(sc0, tun)
     t_rise, over = _step_figures(promised, ts)  # smoothed as the measurements are
     print(f"\n## +10 % set-point step at process gains ×0.25 … ×4 (mean of {seeds} seeds, each minus its run "
           "without the step)\n")
@@ -256,12 +262,7 @@ def section_probe(seeds: int) -> None:
             flat0, _ = _gain_scenario(k, step=False)
             tun = sc0.tuning.replace(**model)
             ts = sc0.machine.ts_s
-            m = Simulator(sc0).machine
-            a1, b1 = known_plant(sc0.machine.guide.tau_mag_s, m.guide.delay_steps, ts, m.samples_per_rev)
-            des = design_known(a1, b1, *desired_poles(tun.wn_rad_s, tun.xi, ts), integral=tun.integral)
-            i0 = round(STEP_AT_S / ts)
-            promised = np.concatenate([np.zeros(i0), des.promised_step(round(STEP_DUR_S / ts) - i0)])
-            t_rise, _ = _step_figures(promised, ts)
+            t_rise, _ = _step_figures(_promised(sc0, tun)[0], ts)
             for over in ({**prior, **probe} for prior in PRIORS for probe in PROBES[:2]):
                 sc, flat = sc0.with_tuning(**model, **over), flat0.with_tuning(**model, **over)
                 rise, o = _step_figures(_step_response(sc, flat, "robust", ref, seeds), ts)

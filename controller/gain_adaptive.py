@@ -97,9 +97,11 @@ class GainAdaptiveController:
         self._g_probe = 0.0  # the gain the law keeps while probing
         self._probe_half = 1
         self._probe_tail = 0  # samples after the probe while R still holds it: the law adds it back
-        self._probe_w = 0.0  # the probe's frequency (rad per sample), B1/A1 there: gain and phase
+        self._probe_w = 0.0  # the probe's frequency (rad per sample), B1/A1 and R there: gain and phase
         self._probe_gain = 1.0
         self._probe_phase = 0.0
+        self._probe_r_gain = 1.0
+        self._probe_r_phase = 0.0
         self._zx0 = 0.0  # the instrument's scaling x0 + (z − F0)/ĝ0, fixed at the first force
         self._zf0 = 0.0
         self._zg0 = 1.0
@@ -165,6 +167,9 @@ class GainAdaptiveController:
         h = sum(float(c) * zinv**j for j, c in enumerate(b1)) / (1.0 + float(a1[1]) * zinv)
         self._probe_gain = abs(h)
         self._probe_phase = math.atan2(h.imag, h.real)
+        hr = sum(float(c) * zinv**j for j, c in enumerate(des.r))
+        self._probe_r_gain = abs(hr)
+        self._probe_r_phase = math.atan2(hr.imag, hr.real)
         self.design = des
         self.r = [float(v) for v in des.r]
         self.s1 = [float(v) for v in des.s1]
@@ -341,7 +346,7 @@ class GainAdaptiveController:
                     # is); with the probe's steady response in x added while it runs: known, free of
                     # noise and disturbance, correlated with x
                     v = self._zx0 + (z - self._zf0) * self._zg0
-                    if i < self._probe_len:
+                    if probing:
                         v += self._probe_in_x(i)
                 self._estimate(x, force_n, v)
             # while probing the law keeps the ĝ of the probe's start: a time-invariant loop to identify,
@@ -388,7 +393,7 @@ class GainAdaptiveController:
         """Once the promised response has settled: the probe, if the reference has not told ĝ to
         probe_until·ĝ (the approach to F_ref usually has)."""
         self._probe_armed = False
-        if self.p00 < (self._probe_until * self.g) ** 2:
+        if self._gain_known():
             return
         self._probe_i = 0
         self._probe_len = 2 * self._probe_half * self._probe_periods
@@ -396,7 +401,15 @@ class GainAdaptiveController:
         self.events.append((self.k, "probe", f"identification probe ±{self._probe_um:g} µm on the command, "
                             f"at most {self._probe_periods} periods of "
                             f"{2 * self._probe_half * self.ts_s * 1e3:.0f} ms: ĝ = {self.g:.4g} N/µm ± "
-                            f"{math.sqrt(max(self.p00, 0.0)) / self.g:.0%}"))  # fmt: skip
+                            f"{self._gain_rel_std():.0%}"))  # fmt: skip
+
+    def _gain_rel_std(self) -> float:
+        """ĝ's standard deviation over ĝ, as P has it."""
+        return math.sqrt(max(self.p00, 0.0)) / self.g
+
+    def _gain_known(self) -> bool:
+        """ĝ's standard deviation below probe_until·ĝ: no probe needed."""
+        return self.p00 < (self._probe_until * self.g) ** 2
 
     def _probe_at(self, i: int) -> float:
         """The probe at its sample i (µm): probe_um·sin(ω·i), 0 outside [0, probe length)."""
@@ -405,31 +418,30 @@ class GainAdaptiveController:
         return self._probe_um * math.sin(self._probe_w * i)
 
     def _probe_in_x(self, i: int) -> float:
-        """The probe's steady response in x (µm), B1/A1 at the probe's frequency, for i < length."""
-        if i >= self._probe_len:
-            return 0.0
+        """The probe's steady response in x at its sample i < length (µm), B1/A1 at its frequency."""
         return self._probe_um * self._probe_gain * math.sin(self._probe_w * i + self._probe_phase)
 
     def _probe_step(self, i: int) -> float:
         """Σ_j r_j·w(i − j), what the probe w adds to the command now, and the counter on; at a whole
         period the probe ends once ĝ's standard deviation is below probe_until·ĝ (then, as at its last
         sample, the event ``probe_done``)."""
-        if i < self._probe_len and i and i % (2 * self._probe_half) == 0 \
-                and self.p00 < (self._probe_until * self.g) ** 2:  # fmt: skip
+        if i < self._probe_len and i and i % (2 * self._probe_half) == 0 and self._gain_known():
             self._probe_len = i
             self._probe_done()
         self._probe_i = i + 1
         if self._probe_i == self._probe_len:
             self._probe_done()
         # R·(u − w) = the law: the commands keep the probe w on top of what the law asks, and R's
-        # integrator does not sum it up
+        # integrator does not sum it up. With all of R's taps inside the probe, Σ r_j w(i − j) is the
+        # sinusoid through R; at its start and after its end the sum in full
         r = self.r
+        if len(r) - 1 <= i < self._probe_len:
+            return self._probe_um * self._probe_r_gain * math.sin(self._probe_w * i + self._probe_r_phase)
         return sum(r[j] * self._probe_at(i - j) for j in range(len(r)))
 
     def _probe_done(self) -> None:
-        rel = math.sqrt(max(self.p00, 0.0)) / self.g
         self.events.append((self.k, "probe_done", f"after {self._probe_len // (2 * self._probe_half)} "
-                            f"periods: ĝ = {self.g:.4g} N/µm ± {rel:.0%}"))  # fmt: skip
+                            f"periods: ĝ = {self.g:.4g} N/µm ± {self._gain_rel_std():.0%}"))  # fmt: skip
 
     def _estimate(self, x: float, force_n: float, v: float) -> None:
         """One update with regressor φ = [x, 1] and instrument ζ = [v, 1] (v = x: least squares)."""
