@@ -79,6 +79,9 @@ CHANNELS: Final = (
     Channel("deviation_um", "µm", "float", "produced surface − planned at the tool"),
     Channel("feed_override", "", "float", "feed override (fraction)"),
     Channel("repeating", "", "bool", "a repeat pass owns the tool (position control along the plan)"),
+    # the tool point's vibration ([machine.structure]; 0 with a rigid tool), the force frame's X and Y
+    Channel("vibration_x_um", "µm", "float", "tool point displacement along the feed (X)"),
+    Channel("vibration_y_um", "µm", "float", "tool point displacement feed-normal (Y)"),
 )
 
 FIELDS: Final = tuple(c.name for c in CHANNELS)

@@ -3,8 +3,9 @@
 The tool point (modes of :class:`controller.plant.structure.ModalStructure`) is advanced in sub-steps
 dt = τ/substeps of the tooth period τ = 60/(nN), so the delay is a whole number of sub-steps and the
 surface the previous tooth left is a stored sample, not an interpolation. Each mode is discretised
-exactly for a force held over the sub-step (zero-order hold: the matrix exponential of the mode with the
-force as an input); the force is that of the chip at the sub-step's middle. The chip of tooth j is the
+exactly for a force held over the sub-step (zero-order hold: :meth:`~controller.plant.structure.Mode.zoh`,
+the one discretisation the machine model uses too); the force is that of the chip at the sub-step's
+middle. The chip of tooth j is the
 nominal chip plus the regeneration,
 
     h_j = f_z sin φ_j + (x(t) − x(t − τ)) sin φ_j + (y(t) − y(t − τ)) cos φ_j,
@@ -36,7 +37,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..plant.structure import ModalStructure
-from .lobes import Cut, batched_expm
+from .lobes import Cut
 
 
 @dataclass(frozen=True)
@@ -74,15 +75,7 @@ def simulate(structure: ModalStructure, cut: Cut, rpm: float, ap_m: float, *, fz
     acc_x = acc_y = 0.0  # ∫F dt over the open interval (N·s)
     edge = sample_s if sample_s is not None else math.inf  # end of the open interval (s)
     modes = structure.modes()
-    aug = np.zeros((len(modes), 3, 3))
-    for i, (_, mode) in enumerate(modes):
-        w = mode.omega_rad_s
-        aug[i, 0, 1] = 1.0
-        aug[i, 1, 0] = -w * w
-        aug[i, 1, 1] = -2.0 * mode.damping * w
-        aug[i, 1, 2] = 1.0 / mode.mass_kg
-    e = batched_expm(aug * dt)
-    coef = [tuple(float(v) for v in (m[0, 0], m[0, 1], m[1, 0], m[1, 1], m[0, 2], m[1, 2])) for m in e]
+    coef = [mode.zoh(dt) for _, mode in modes]
     in_x = [d == "x" for d, _ in modes]
     pos = [0.0] * len(modes)
     vel = [0.0] * len(modes)

@@ -10,6 +10,10 @@ A 5 kHz sample spans 7.2° of cutter rotation at 6000 rpm while a tooth is engag
 samples alias badly. The force is therefore averaged over each sample interval with the antiderivatives
 G_f, G_fn of F_f, F_fn in φ (exact, not a quadrature).
 
+With a vibrating tool point (:mod:`controller.plant.vibration`) the chip gains the regeneration, h = (f_z +
+Δx) sin φ + Δy cos φ with Δq the tool point's displacement now minus one tooth period back, and the same
+closed form integrates its cos φ part (:meth:`ForceModel.chip_integral`).
+
 Radial runout r (``runout_um``, phase θ = ``runout_phase_deg``): tooth j, which trails tooth 0 by j
 pitches, has the radius R + r_j with r_j = r·cos(θ − j·2π/N). On circular tooth paths a tooth cuts
 the surface left by all the teeth before it (Kline & DeVor 1983, Int. J. Mach. Tool Des. Res. 23:
@@ -43,6 +47,7 @@ from typing import Final
 from ..params import CuttingParams
 
 TWO_PI: Final = 2.0 * math.pi  # Final: inlined by the compiler (setup.py)
+_ATAN2: Final = math.atan2  # bound once (machine.py says why)
 
 
 def engagement(params: CuttingParams, ae_mm: float) -> tuple[float, float]:
@@ -73,6 +78,8 @@ class ForceModel:
         self._pieces: list[float] = []
         self._first: list[int] = [0] * (teeth + 1)
         self._pieces_fz_mm = math.nan
+        self._ktc = params.ktc_n_mm2  # copies: the compiled per-sample path reads no dataclass
+        self._krc = params.krc_n_mm2
         self._kte_n_mm = params.kte_n_mm  # edge coefficients, raised by flank wear (set_edge)
         self._kre_n_mm = params.kre_n_mm
         self.set_conditions(ap_mm=0.0, fz_mm=0.0, k_scale=1.0)
@@ -88,6 +95,7 @@ class ForceModel:
         p = self.params
         s = ap_mm * k_scale
         self._s = s
+        self._fz_mm = fz_mm
         self._a = s * p.ktc_n_mm2 * fz_mm  # a_p·K_tc·f_z
         self._b = s * p.krc_n_mm2 * fz_mm
         self._te = s * self._kte_n_mm
@@ -156,6 +164,74 @@ class ForceModel:
                 a -= TWO_PI
         return sf, sfn
 
+    def chip_integral(self, phi0: float, dphi: float, lo: float, hi: float, dx_mm: float,
+                      dy_mm: float) -> tuple[float, float]:  # fmt: skip
+        """:meth:`integral` with the regenerative chip h = (f_z + dx_mm) sin φ + dy_mm cos φ (mm): the
+        tool point's displacement now minus one tooth period back, dx_mm along the feed (X), dy_mm
+        feed-normal (Y, the force frame's), the same for every tooth. The chip force acts where h > 0 (a
+        tooth the vibration has taken out of the cut cuts no chip; h has one root in [0, π), so that is
+        one arc); the edge forces act over the engagement [lo, hi] as without vibration: the edge
+        (ploughing) force law is a step at zero chip, and switching it with the contact would turn the
+        entry of up milling (and the exit of down milling), where the chip starts from zero, into a
+        one-sided relay on the vibration that the stability lobes do not have. dx_mm = dy_mm = 0 is the
+        plain chip. No runout (:meth:`integral` holds it alone)."""
+        if hi <= lo:
+            return 0.0, 0.0
+        a_mm = self._fz_mm + dx_mm
+        # the contact arc [c_lo, c_hi] of h = A sin φ + B cos φ in [0, π]: h(0) = B, one root between
+        c_lo, c_hi = 0.0, math.pi
+        if dy_mm == 0.0:
+            if a_mm < 0.0:
+                c_hi = 0.0
+        else:
+            root = _ATAN2(-dy_mm, a_mm)
+            if root < 0.0:
+                root += math.pi
+            if dy_mm > 0.0:
+                c_hi = root
+            else:
+                c_lo = root
+        s = self._s
+        ktc, krc = self._ktc, self._krc
+        a = s * ktc * a_mm
+        b = s * krc * a_mm
+        c = s * ktc * dy_mm
+        d = s * krc * dy_mm
+        te, re = self._te, self._re
+        sf = sfn = 0.0
+        pitch = self.pitch
+        x0 = phi0
+        for _ in range(self.teeth):
+            e = x0 + dphi
+            for part in range(2):
+                if part == 0:  # the arc up to 2π
+                    u = x0 if x0 > lo else lo
+                    v = e if e < hi else hi
+                else:  # the part of the arc past 2π, seen from 0
+                    if e <= TWO_PI:
+                        break
+                    u = lo
+                    v = e - TWO_PI
+                    v = v if v < hi else hi
+                if v <= u:
+                    continue
+                cu = u if u > c_lo else c_lo
+                cv = v if v < c_hi else c_hi
+                if cu == u and cv == v:  # in contact over the whole arc
+                    f, n = _span_chip(a, b, c, d, te, re, u, v)
+                else:
+                    f, n = _span_of(0.0, 0.0, te, re, u, v)
+                    if cv > cu:
+                        fc, nc = _span_chip(a, b, c, d, 0.0, 0.0, cu, cv)
+                        f += fc
+                        n += nc
+                sf += f
+                sfn += n
+            x0 += pitch
+            if x0 >= TWO_PI:
+                x0 -= TWO_PI
+        return sf, sfn
+
     def _integral_runout(self, phi0: float, dphi: float, lo: float, hi: float) -> tuple[float, float]:
         """:meth:`integral` with runout: each tooth over its own contact pieces."""
         sf = sfn = 0.0
@@ -208,6 +284,20 @@ def _span_of(a: float, b: float, te: float, re: float, x0: float, x1: float) -> 
     ds = s1 - s0
     dc = c1 - c0
     return -a * dq - te * ds - b * dw + re * dc, a * dw - te * dc - b * dq - re * ds
+
+
+def _span_chip(a: float, b: float, c: float, d: float, te: float, re: float, x0: float,
+               x1: float) -> tuple[float, float]:  # fmt: skip
+    """∫ (F_f, F_fn) dφ over [x0, x1] with F_t = a sin φ + c cos φ + te, F_r = b sin φ + d cos φ + re (N):
+    :func:`_span_of` with the chip's cos φ part of the regeneration."""
+    s1, c1, s0, c0 = math.sin(x1), math.cos(x1), math.sin(x0), math.cos(x0)
+    dw = 0.5 * ((x1 - s1 * c1) - (x0 - s0 * c0))  # ∫ sin²
+    dw2 = (x1 - x0) - dw  # ∫ cos²
+    dq = 0.5 * (s1 * s1 - s0 * s0)  # ∫ sin cos
+    ds = s1 - s0
+    dc = c1 - c0
+    return (-a * dq - c * dw2 - te * ds - b * dw - d * dq + re * dc,
+            a * dw + c * dq - te * dc - b * dq - d * dw2 - re * ds)  # fmt: skip
 
 
 def chip_envelope(fz_mm: float, d_mm: list[float]) -> list[tuple[float, float, float, float]]:

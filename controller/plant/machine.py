@@ -8,6 +8,12 @@ stock a_e = a_e0 + offset(x) + r; where an earlier pass left its surface S (:cla
 a_e = r − S. Positions in µm (+ towards the material, 0 the nominal path), path position x in mm,
 forces in N.
 
+The tool point (``structure``, ``[machine.structure]``; None by default, a rigid tool): its modes vibrate
+under the cutting force in sub-steps of each interval, the chip carries the surface the previous tooth
+left (regeneration) and the width of cut the deflection, and the wall takes the deflection at the
+instant a tooth generates it (:mod:`controller.plant.vibration`). Without it every interval is computed
+as before, bit for bit.
+
 Flank wear (``params.wear``, off by default): each interval with the tool in the material adds its feed
 path to the cut length, the wear land VB follows its law, and the force model's edge coefficients follow
 VB from the next interval on (:class:`~controller.params.WearParams`). A reset is a fresh start of the
@@ -29,7 +35,9 @@ from .cutting import TWO_PI, ForceModel, mean_force_per_rev
 from .dynamometer import Dynamometer
 from .guide import MagneticGuide
 from .revolution_mean import RevolutionMean
+from .structure import ModalStructure
 from .surface import Surface
+from .vibration import ToolVibration, check_structure
 from .workpiece import Workpiece
 
 # bound once: compiled code calls a math function without a native counterpart through the module's
@@ -82,6 +90,7 @@ class Machine:
         operating: OperatingPoint,
         rng: np.random.Generator,
         surface: Surface | None = None,
+        structure: ModalStructure | None = None,
     ) -> None:
         self.params = params
         self.workpiece = workpiece
@@ -112,10 +121,20 @@ class Machine:
         self._kte0, self._kre0 = params.cutting.kte_n_mm, params.cutting.kre_n_mm  # the sharp tool's
         self.cut_length_mm = 0.0  # feed path cut with the tool in the material since the reset
         self.vb_mm = 0.0  # flank wear land width
+        # the vibrating tool point (controller.plant.vibration; None: a rigid tool)
+        self.vibration: ToolVibration | None = None
+        if structure is not None:
+            cut = params.cutting
+            check_structure(structure, cut, params.ts_s, [operating.spindle_rpm])
+            self.vibration = ToolVibration(structure, params.ts_s, cut.teeth, cut.diameter_mm, cut.up_milling)
+        self._vibrating = False
+        self.vibration_x_um = self.vibration_y_um = 0.0  # the tool point's displacement (force frame)
         self.reset()
 
     # -- operating point -------------------------------------------------------------------------
     def set_spindle(self, rpm: float) -> None:
+        if self.vibration is not None:
+            self.vibration.set_spindle(check_rpm(rpm))
         self.spindle_rpm = check_rpm(rpm)
         self._dphi = TWO_PI * rpm / 60.0 * self.ts_s
         self._update_fz()
@@ -171,7 +190,8 @@ class Machine:
             self._set_wear_edge()
         self.mean.reset()
         self._frac = self._boundary_fraction()
-        # pre-roll: the revolution before t = 0, cut with the slide centred
+        # pre-roll: the revolution before t = 0, cut with the slide centred (by a rigid tool)
+        self._vibrating = False
         n_pre = math.ceil(self.samples_per_rev) + 1
         self.phi = (-n_pre * self._dphi) % TWO_PI
         for _ in range(n_pre):
@@ -179,6 +199,12 @@ class Machine:
             self.phi = (self.phi + self._dphi) % TWO_PI
         self.phi = 0.0
         self._bin = -1
+        vib = self.vibration
+        if vib is not None:  # the tool point at rest on a perfect surface
+            vib.reset()
+            vib.set_spindle(self.spindle_rpm)
+            self._vibrating = True
+            self.vibration_x_um = self.vibration_y_um = 0.0
         return self.force_n
 
     def _enter_segment(self, x_mm: float) -> None:
@@ -322,27 +348,35 @@ class Machine:
         if ap != self._cond_ap or fz != self._cond_fz or k != self._cond_k:  # constant along most of the path
             self._cond_ap, self._cond_fz, self._cond_k = ap, fz, k
             model.set_conditions(ap_mm=ap, fz_mm=fz, k_scale=k)
-        # engagement(), inlined: this runs 5000 times a second
-        if ae <= 0.0:
-            lo = hi = 0.0
-        else:
-            c = 1.0 - ae * self._two_over_d
-            phi_ex = math.pi if c <= -1.0 else _ACOS(c)
-            lo, hi = (0.0, phi_ex) if self._up else (math.pi - phi_ex, math.pi)
         dphi = self._dphi
         phi = self.phi
-        sf, sn = model.integral(phi, dphi, lo, hi)
         frac = self._frac
+        vib = self.vibration
+        if vib is not None and self._vibrating:  # the vibrating tool: sub-steps, regenerative chip
+            sf, sn, tf, tn = vib.interval(model, phi, dphi, frac, ae, self.engaged)
+            self.vibration_x_um = vib.x_um
+            self.vibration_y_um = vib.y_um
+            wall = radial_um + vib.surface_um
+            self.produced_um = wall if wall > before else before
+        else:
+            # engagement(), inlined: this runs 5000 times a second
+            if ae <= 0.0:
+                lo = hi = 0.0
+            else:
+                c = 1.0 - ae * self._two_over_d
+                phi_ex = math.pi if c <= -1.0 else _ACOS(c)
+                lo, hi = (0.0, phi_ex) if self._up else (math.pi - phi_ex, math.pi)
+            sf, sn = model.integral(phi, dphi, lo, hi)
+            if frac > 0.0:
+                tail_phi = phi + (1.0 - frac) * dphi
+                tf, tn = model.integral(tail_phi - TWO_PI if tail_phi >= TWO_PI else tail_phi,
+                                        frac * dphi, lo, hi)  # fmt: skip
+            else:
+                tf = tn = 0.0
         ff = sf / dphi
         ffn = sn / dphi
-        if frac > 0.0:
-            tail_phi = phi + (1.0 - frac) * dphi
-            tf, tn = model.integral(tail_phi - TWO_PI if tail_phi >= TWO_PI else tail_phi,
-                                    frac * dphi, lo, hi)  # fmt: skip
-            tf /= dphi
-            tn /= dphi
-        else:
-            tf = tn = 0.0
+        tf /= dphi
+        tn /= dphi
         if noise:
             dyn = self.dynamometer
             if dyn.ideal:

@@ -23,6 +23,8 @@ import numpy.typing as npt
 
 DIRECTIONS = ("x", "y")
 MODE_KEYS = ("frequency_hz", "damping", "stiffness_n_m", "mass_kg")
+DEFAULT_SUBSTEPS = 8  # 25 µs at the 200 µs sample: 43 sub-steps per period of a 922 Hz mode
+MAX_SUBSTEPS = 64
 
 
 @dataclass(frozen=True)
@@ -57,6 +59,27 @@ class Mode:
     def mass_kg(self) -> float:
         return self.stiffness_n_m / self.omega_rad_s**2
 
+    def zoh(self, dt_s: float) -> tuple[float, float, float, float, float, float]:
+        """The exact step of the mode over dt_s (s) with the force held over it (zero-order hold):
+        (a11, a12, a21, a22, b1, b2) with x' = a11 x + a12 v + b1 F, v' = a21 x + a22 v + b2 F (x in m,
+        v in m/s, F in N). The closed form of the matrix exponential of the underdamped oscillator
+        (σ = ζω_n, ω_d = ω_n√(1 − ζ²)); the held force shifts the rest position to F/k, so
+        b1 = (1 − a11)/k and b2 = −a21/k."""
+        w = self.omega_rad_s
+        sigma = self.damping * w
+        wd = w * math.sqrt(1.0 - self.damping * self.damping)
+        decay = math.exp(-sigma * dt_s)
+        c, s = math.cos(wd * dt_s), math.sin(wd * dt_s)
+        a11 = decay * (c + sigma / wd * s)
+        a12 = decay * s / wd
+        a21 = -decay * w * w / wd * s
+        a22 = decay * (c - sigma / wd * s)
+        k = self.stiffness_n_m
+        # 1 − a11 without the cancellation of 1 − decay·cos (a11 → 1 for a short step)
+        half = math.sin(0.5 * wd * dt_s)
+        one_minus_a11 = -math.expm1(-sigma * dt_s) + decay * (2.0 * half * half - sigma / wd * s)
+        return a11, a12, a21, a22, one_minus_a11 / k, -a21 / k
+
     def frf(self, omega_rad_s: npt.ArrayLike) -> npt.NDArray[np.complex128]:
         """Receptance G(iω) (m/N) at angular frequencies omega_rad_s (rad/s)."""
         r = np.asarray(omega_rad_s, dtype=float) / self.omega_rad_s
@@ -66,10 +89,13 @@ class Mode:
 
 @dataclass(frozen=True)
 class ModalStructure:
-    """Modes of the X (feed) and Y (feed-normal) directions; at least one mode in all."""
+    """Modes of the X (feed) and Y (feed-normal) directions; at least one mode in all. substeps: the
+    machine model integrates the modes in this many sub-steps of each sample (whole, in [1, 64];
+    :mod:`controller.plant.vibration`)."""
 
     x: tuple[Mode, ...] = ()
     y: tuple[Mode, ...] = ()
+    substeps: int = DEFAULT_SUBSTEPS
 
     def __post_init__(self) -> None:
         for name in DIRECTIONS:
@@ -78,6 +104,9 @@ class ModalStructure:
                 raise ValueError(f"{name} must be a tuple of Mode")
         if not (self.x or self.y):
             raise ValueError("the structure needs at least one mode (in x or y)")
+        n = self.substeps
+        if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_SUBSTEPS:
+            raise ValueError(f"substeps must be a whole number in [1, {MAX_SUBSTEPS}], got {n!r}")
 
     def modes(self) -> list[tuple[str, Mode]]:
         """Every mode with its direction, X modes first."""
@@ -132,13 +161,17 @@ def _mode(d: Any, where: str) -> Mode:
 
 def structure_from_dict(d: Any, where: str = "machine.structure") -> ModalStructure:
     """The structure of a scenario table: ``x`` and ``y`` are arrays of tables, each with
-    ``frequency_hz`` (Hz), ``damping`` (1) and ``stiffness_n_m`` (N/m) or ``mass_kg`` (kg).
+    ``frequency_hz`` (Hz), ``damping`` (1) and ``stiffness_n_m`` (N/m) or ``mass_kg`` (kg); ``substeps``
+    (optional) the machine model's sub-steps per sample.
     Errors name the key, e.g. ``machine.structure.y[0].damping must be a ratio in [0, 1), got -0.1``."""
     if not isinstance(d, Mapping):
         raise ValueError(f"{where} must be a table with arrays of modes x and y")
-    unknown = sorted(set(d) - set(DIRECTIONS))
+    unknown = sorted(set(d) - {*DIRECTIONS, "substeps"})
     if unknown:
-        raise ValueError(f"{where}: unknown key '{unknown[0]}' (allowed: x, y)")
+        raise ValueError(f"{where}: unknown key '{unknown[0]}' (allowed: x, y, substeps)")
+    substeps = d.get("substeps", DEFAULT_SUBSTEPS)
+    if isinstance(substeps, bool) or not isinstance(substeps, int) or not 1 <= substeps <= MAX_SUBSTEPS:
+        raise ValueError(f"{where}.substeps must be a whole number in [1, {MAX_SUBSTEPS}], got {substeps!r}")
     modes: dict[str, tuple[Mode, ...]] = {}
     for direction in DIRECTIONS:
         entries = d.get(direction, [])
@@ -147,4 +180,4 @@ def structure_from_dict(d: Any, where: str = "machine.structure") -> ModalStruct
         modes[direction] = tuple(_mode(e, f"{where}.{direction}[{i}]") for i, e in enumerate(entries))
     if not (modes["x"] or modes["y"]):
         raise ValueError(f"{where} needs at least one mode in {where}.x or {where}.y")
-    return ModalStructure(x=modes["x"], y=modes["y"])
+    return ModalStructure(x=modes["x"], y=modes["y"], substeps=substeps)

@@ -33,6 +33,7 @@ from ..params import (
 )
 from ..plant.scan import Scan, ScanError, read_scan
 from ..plant.structure import ModalStructure, structure_from_dict
+from ..plant.vibration import check_structure
 from ..plant.workpiece import MaterialZone, Profile, Workpiece
 from ..process.gcode import GcodeProgram
 from ..process.nc import NcError, NcProgram, default_program
@@ -90,7 +91,8 @@ class Scenario:
     material: str = "Al7075-T6"
     coordination: Coordination = field(default_factory=Coordination)
     nc: NcProgram | None = None  # None: 5 mm blocks over the path the run covers (:meth:`program`)
-    # modes of the tool point for the stability lobes ([machine.structure]); the per-sample model ignores it
+    # modes of the tool point ([machine.structure]): the machine model's vibrating tool and the lobes;
+    # None: a rigid tool
     structure: ModalStructure | None = None
     gcode: GcodeProgram | None = None  # the G-code program the blocks were read from ([nc] program)
     scan: Scan | None = None  # the measured stock the workpiece was read from ([workpiece] scan)
@@ -286,6 +288,15 @@ def scenario_from_dict(
             raise ScenarioError(str(exc)) from None
         if isinstance(operating, Mapping):
             operating = {**operating, **by_program}
+    schedule = _schedule(d.get("schedule", []))
+    operating_point = _table(operating, OperatingPoint, "operating")
+    if structure is not None:
+        rpms = [operating_point.spindle_rpm] + [float(v) for ev in schedule for k, v in ev.changes
+                                                if k == "spindle_rpm"]  # fmt: skip
+        try:
+            check_structure(structure, machine.cutting, machine.ts_s, rpms)
+        except ValueError as exc:
+            raise ScenarioError(str(exc)) from None
     return Scenario(
         name=nm,
         description=str(d.get("description", "")),
@@ -293,10 +304,10 @@ def scenario_from_dict(
         default_duration_s=default_duration,
         mode=mode,
         machine=machine,
-        operating=_table(operating, OperatingPoint, "operating"),
+        operating=operating_point,
         workpiece=workpiece,
         tuning=tuning,
-        schedule=_schedule(d.get("schedule", [])),
+        schedule=schedule,
         metrics=_table(d.get("metrics", {}), MetricsSpec, "metrics"),
         safety=_table(d.get("safety", {}), SafetyParams, "safety"),  # errors name [safety] and the key
         **names,

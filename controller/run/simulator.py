@@ -76,6 +76,8 @@ _AT_PLANNED_UM: Final = POS["planned_um"]
 _AT_DEVIATION_UM: Final = POS["deviation_um"]
 _AT_FEED_OVERRIDE: Final = POS["feed_override"]
 _AT_REPEATING: Final = POS["repeating"]
+_AT_VIBRATION_X_UM: Final = POS["vibration_x_um"]
+_AT_VIBRATION_Y_UM: Final = POS["vibration_y_um"]
 
 
 class Simulator:
@@ -98,7 +100,8 @@ class Simulator:
         prog = self.program
         n_bins = round((prog.x_to_mm - prog.x_from_mm) / 0.01)
         surface = Surface(prog.x_from_mm, n_bins)
-        self.machine = Machine(scenario.machine, scenario.workpiece, scenario.operating, self.rng, surface)
+        self.machine = Machine(scenario.machine, scenario.workpiece, scenario.operating, self.rng, surface,
+                               scenario.structure)  # fmt: skip
         self.coordinator = Coordinator(self.coordination, scenario.machine.axis, scenario.machine.guide,
                                        self.ts_s)  # fmt: skip
         self.monitor = DeviationMonitor(prog, self.coordination.tolerance_um, self.ts_s)
@@ -322,6 +325,8 @@ class Simulator:
         out[at + _AT_DEVIATION_UM] = mon.deviation_um
         out[at + _AT_FEED_OVERRIDE] = self._override
         out[at + _AT_REPEATING] = 1.0 if self.repeat_pass.phase else 0.0
+        out[at + _AT_VIBRATION_X_UM] = m.vibration_x_um
+        out[at + _AT_VIBRATION_Y_UM] = m.vibration_y_um
 
     def step_retracted(self) -> None:
         """One sample of the machine alone with the slide commanded to −travel: no controller, schedule
