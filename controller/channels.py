@@ -82,6 +82,7 @@ CHANNELS: Final = (
     # the tool point's vibration ([machine.structure]; 0 with a rigid tool), the force frame's X and Y
     Channel("vibration_x_um", "µm", "float", "tool point displacement along the feed (X)"),
     Channel("vibration_y_um", "µm", "float", "tool point displacement feed-normal (Y)"),
+    Channel("chatter", "", "bool", "chatter detected in the measured force ([chatter])"),
 )
 
 FIELDS: Final = tuple(c.name for c in CHANNELS)

@@ -159,6 +159,14 @@ def _x_no_alarms(s: Samples, e: Expectation, w: np.ndarray) -> tuple[bool, float
     return not hits, len(hits), f"{len(hits)} alarms{first}, expected none"
 
 
+def _x_no_chatter(s: Samples, e: Expectation, w: np.ndarray) -> tuple[bool, float, str]:
+    """No sample in the window with chatter detected (the ``chatter`` channel, controller.run.chatter)."""
+    flags = np.asarray(s.data.get("chatter", np.zeros(len(s.t_s))), dtype=bool)[w]
+    n = int(np.sum(flags))
+    first = f", first at t = {float(s.t_s[w][np.argmax(flags)]):.4f} s" if n else ""
+    return n == 0, n, f"chatter detected in {n} samples of {len(flags)}{first}, expected none"
+
+
 _BLOCK = re.compile(r"block (\d+):")  # how nc_repeat_result and nc_deviation name a block
 
 
@@ -193,6 +201,7 @@ EXPECTATIONS: dict[str, tuple[Check, dict[str, type]]] = {
     "reachable_is": (_x_reachable_is, {"value": bool}),
     "no_alarms": (_x_no_alarms, {}),
     "no_block_out_of_tolerance": (_x_no_block_out_of_tolerance, {}),
+    "no_chatter": (_x_no_chatter, {}),
 }
 
 

@@ -258,12 +258,20 @@ def _modal(structure: ModalStructure) -> _Modal:
 
 def monodromy(structure: ModalStructure, cut: Cut, rpm: float, ap_m: float, *, steps: int = 40) -> FloatArray:
     """The semi-discretised map over one tooth period (square, 2M + M·steps) at rpm (1/min), a_p (m)."""
+    maps: FloatArray = monodromies(structure, cut, np.array([rpm], dtype=float), ap_m, steps=steps)[0]
+    return maps
+
+
+def monodromies(structure: ModalStructure, cut: Cut, rpm: npt.ArrayLike, ap_m: float, *,
+                steps: int = 40) -> FloatArray:  # fmt: skip
+    """:func:`monodromy` at each of the spindle speeds rpm (1/min) at once (shape (len(rpm), d, d)): the
+    steps' cutting matrices depend on the angles only, the speeds change the step's duration."""
     if steps < 2:
         raise ValueError(f"steps must be ≥ 2, got {steps}")
+    n = np.asarray(rpm, dtype=float).ravel()
     md = _modal(structure)
     nm = md.p.shape[1]
-    tau = 60.0 / (rpm * cut.teeth)
-    dt = tau / steps
+    dt = 60.0 / (n * cut.teeth) / steps  # (S,)
     pitch = 2.0 * math.pi / cut.teeth
     edges = np.linspace(0.0, pitch, steps + 1)
     h = mean_cutting_matrix(cut, edges[:-1], edges[1:])  # (steps, 2, 2)
@@ -273,17 +281,17 @@ def monodromy(structure: ModalStructure, cut: Cut, rpm: float, ap_m: float, *, s
     big[:, nm : 2 * nm, :nm] -= kc
     big[:, nm : 2 * nm, 2 * nm : 3 * nm] = kc
     big[:, 2 * nm : 3 * nm, 3 * nm :] = np.eye(nm)
-    e = batched_expm(big * dt)
-    phi = e[:, : 2 * nm, : 2 * nm]
-    g0 = e[:, : 2 * nm, 2 * nm : 3 * nm]
-    g1 = e[:, : 2 * nm, 3 * nm :] / dt
+    e = batched_expm(big[None] * dt[:, None, None, None])  # (S, steps, 4M, 4M)
+    phi = e[:, :, : 2 * nm, : 2 * nm]
+    g0 = e[:, :, : 2 * nm, 2 * nm : 3 * nm]
+    g1 = e[:, :, : 2 * nm, 3 * nm :] / dt[:, None, None, None]
     dim = 2 * nm + nm * steps
-    x = np.eye(dim)
+    x = np.broadcast_to(np.eye(dim), (n.size, dim, dim)).copy()
     for i in range(steps):
-        last = x[dim - nm :]
-        second = x[dim - 2 * nm : dim - nm] if steps > 1 else x[:nm]
-        z_new = phi[i] @ x[: 2 * nm] + (g0[i] - g1[i]) @ last + g1[i] @ second
-        x = np.concatenate([z_new, x[:nm], x[2 * nm : dim - nm]])
+        last = x[:, dim - nm :]
+        second = x[:, dim - 2 * nm : dim - nm]
+        z_new = phi[:, i] @ x[:, : 2 * nm] + (g0[:, i] - g1[:, i]) @ last + g1[:, i] @ second
+        x = np.concatenate([z_new, x[:, :nm], x[:, 2 * nm : dim - nm]], axis=1)
     return x
 
 
@@ -291,6 +299,14 @@ def spectral_radius(structure: ModalStructure, cut: Cut, rpm: float, ap_m: float
                     steps: int = 40) -> float:  # fmt: skip
     """Largest |multiplier| of the monodromy matrix; < 1 is a stable cut."""
     return float(np.max(np.abs(np.linalg.eigvals(monodromy(structure, cut, rpm, ap_m, steps=steps)))))
+
+
+def spectral_radii(structure: ModalStructure, cut: Cut, rpm: npt.ArrayLike, ap_m: float, *,
+                   steps: int = 40) -> FloatArray:  # fmt: skip
+    """:func:`spectral_radius` at each of the spindle speeds rpm (1/min), in one batch."""
+    maps = monodromies(structure, cut, rpm, ap_m, steps=steps)
+    radii: FloatArray = np.max(np.abs(np.linalg.eigvals(maps)), axis=-1)
+    return radii
 
 
 def critical_multiplier(structure: ModalStructure, cut: Cut, rpm: float, ap_m: float, *,

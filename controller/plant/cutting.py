@@ -178,11 +178,15 @@ class ForceModel:
         if hi <= lo:
             return 0.0, 0.0
         a_mm = self._fz_mm + dx_mm
-        # the contact arc [c_lo, c_hi] of h = A sin φ + B cos φ in [0, π]: h(0) = B, one root between
+        # the contact arc [c_lo, c_hi] of h = A sin φ + B cos φ in [0, π]: h(0) = B, one root between;
+        # with A > 0 the root lies within |B|/A of 0 (B < 0) or of π (B > 0), so an engagement clear of
+        # that needs no arctangent
         c_lo, c_hi = 0.0, math.pi
         if dy_mm == 0.0:
             if a_mm < 0.0:
                 c_hi = 0.0
+        elif a_mm > 0.0 and (lo >= -dy_mm / a_mm if dy_mm < 0.0 else hi <= math.pi - dy_mm / a_mm):
+            pass  # in contact over the whole engagement
         else:
             root = _ATAN2(-dy_mm, a_mm)
             if root < 0.0:

@@ -33,6 +33,7 @@ from ..params import MIN_RPM, MachineParams, OperatingPoint, check_feed, check_r
 from .axis import ConventionalAxis
 from .cutting import TWO_PI, ForceModel, mean_force_per_rev
 from .dynamometer import Dynamometer
+from .forced_response import periodic_start
 from .guide import MagneticGuide
 from .revolution_mean import RevolutionMean
 from .structure import ModalStructure
@@ -127,6 +128,7 @@ class Machine:
             cut = params.cutting
             check_structure(structure, cut, params.ts_s, [operating.spindle_rpm])
             self.vibration = ToolVibration(structure, params.ts_s, cut.teeth, cut.diameter_mm, cut.up_milling)
+        self._structure = structure
         self._vibrating = False
         self.vibration_x_um = self.vibration_y_um = 0.0  # the tool point's displacement (force frame)
         self.reset()
@@ -200,11 +202,19 @@ class Machine:
         self.phi = 0.0
         self._bin = -1
         vib = self.vibration
-        if vib is not None:  # the tool point at rest on a perfect surface
+        structure = self._structure
+        if vib is not None and structure is not None:  # the tool point in the steady cut of the pre-roll
             vib.reset()
             vib.set_spindle(self.spindle_rpm)
+            ae = self.nominal_ae_mm
+            if self.engaged and ae > 0.0 and self.ap_mm > 0.0:
+                start = periodic_start(structure, self.force_model, rpm=self.spindle_rpm, ae_mm=ae,
+                                       up=self._up, diameter_mm=self.params.cutting.diameter_mm,
+                                       times_s=vib.history_times())  # fmt: skip
+                vib.start(start.pos_m, start.vel_m_s, start.history_x_m, start.history_y_m, start.wall_um)
             self._vibrating = True
-            self.vibration_x_um = self.vibration_y_um = 0.0
+            self.vibration_x_um = vib.x_um
+            self.vibration_y_um = vib.y_um
         return self.force_n
 
     def _enter_segment(self, x_mm: float) -> None:

@@ -18,6 +18,7 @@ from ..process.teach_in import TeachIn
 from ..supervision.alarms import AlarmBook
 from ..supervision.faults import FaultDetectors
 from ..supervision.overload import OverloadMonitor
+from .chatter_watch import ChatterWatch
 from .gains import WnGains
 from .scenario import Scenario
 
@@ -53,6 +54,7 @@ class SimulatorHost(Protocol):
     detectors: FaultDetectors
     alarm_book: AlarmBook
     wn_gains: WnGains
+    chatter: ChatterWatch
     # the reactions' state: the feed a hold keeps (mm/s), the coordination a retract left, the input hold
     _feed_held: float | None
     _feed_base: float

@@ -66,18 +66,20 @@ def on_detected(sim: SimulatorHost, evs: list[tuple[str, str]]) -> None:
     sim._hold_input = "stale" in active or "stuck" in active
 
 
-def raise_alarm(sim: SimulatorHost, alarm: Alarm, condition: str = "") -> None:
-    """Latch ``alarm`` in the book, log it and perform its reaction; a repeat of an alarm still
+def raise_alarm(sim: SimulatorHost, alarm: Alarm, condition: str = "") -> bool:
+    """Latch ``alarm`` in the book, log it and perform its reaction (a feed hold or a retract; the
+    chatter watch performs its own, :mod:`controller.run.chatter`); a repeat of an alarm still
     unacknowledged only counts in it. ``condition``: the detector condition behind it ('' for
-    overload and external alarms)."""
+    overload and external alarms). True when the alarm is new."""
     entry = sim.alarm_book.raise_alarm(alarm.kind, alarm.message, alarm.t_s, alarm.reaction, condition)
     if entry is None:
-        return
+        return False
     sim.events.append((sim.t_s, "alarm", alarm.message))
     if alarm.reaction == "feed_hold":
         hold_feed(sim)
     elif alarm.reaction == "retract":
         retract(sim)
+    return True
 
 
 def hold_feed(sim: SimulatorHost) -> None:

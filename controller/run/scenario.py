@@ -39,6 +39,7 @@ from ..process.gcode import GcodeProgram
 from ..process.nc import NcError, NcProgram, default_program
 from ..process.teach import check_teach
 from ..supervision.alarms import check_fault
+from ..supervision.chatter_params import ChatterSettings, chatter_settings
 from .gcode_scenario import check_one_feed, nc_table, operating_of
 
 
@@ -96,6 +97,8 @@ class Scenario:
     structure: ModalStructure | None = None
     gcode: GcodeProgram | None = None  # the G-code program the blocks were read from ([nc] program)
     scan: Scan | None = None  # the measured stock the workpiece was read from ([workpiece] scan)
+    # chatter detection and the reaction to it ([chatter]; detection on by default with the structure)
+    chatter: ChatterSettings = field(default_factory=ChatterSettings)
 
     def program(self) -> NcProgram:
         """The NC program: the scenario's blocks, or 5 mm blocks from x_start_mm over the path length
@@ -195,7 +198,7 @@ def check_repeat(v: Any) -> list[int] | str:
 
 TOP_KEYS = {"name", "description", "endless", "duration_s", "default_duration_s", "mode", "machine",
             "operating", "workpiece", "tuning", "schedule", "metrics", "safety", "tool",
-            "material", "coordination", "nc"}  # fmt: skip
+            "material", "coordination", "nc", "chatter"}  # fmt: skip
 
 
 def scenario_from_dict(
@@ -290,9 +293,17 @@ def scenario_from_dict(
             operating = {**operating, **by_program}
     schedule = _schedule(d.get("schedule", []))
     operating_point = _table(operating, OperatingPoint, "operating")
+    try:
+        chatter = chatter_settings(d.get("chatter"), structure=structure is not None,
+                                   noise_n=machine.dynamometer.noise_n)  # fmt: skip
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
     if structure is not None:
+        # every speed the run can have: the scenario's, the schedule's, the chatter reaction's fastest
         rpms = [operating_point.spindle_rpm] + [float(v) for ev in schedule for k, v in ev.changes
                                                 if k == "spindle_rpm"]  # fmt: skip
+        if chatter.reaction == "spindle_speed":
+            rpms.append(chatter.rpm_max)
         try:
             check_structure(structure, machine.cutting, machine.ts_s, rpms)
         except ValueError as exc:
@@ -316,6 +327,7 @@ def scenario_from_dict(
         structure=structure,
         gcode=gcode,
         scan=scan,
+        chatter=chatter,
     )
 
 

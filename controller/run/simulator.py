@@ -43,6 +43,8 @@ from ..supervision.faults import FaultDetectors
 from ..supervision.overload import Alarm, OverloadMonitor
 from ..supervision.safety import safe_command
 from . import reach, reactions, repeats, snapshot, teaching
+from .chatter import on_chatter_change
+from .chatter_watch import ChatterWatch
 from .controllers import make_controller
 from .gains import WnGains, known_plant_polys, true_gain_n_per_um
 from .reactions import on_detected, raise_alarm
@@ -78,6 +80,7 @@ _AT_FEED_OVERRIDE: Final = POS["feed_override"]
 _AT_REPEATING: Final = POS["repeating"]
 _AT_VIBRATION_X_UM: Final = POS["vibration_x_um"]
 _AT_VIBRATION_Y_UM: Final = POS["vibration_y_um"]
+_AT_CHATTER: Final = POS["chatter"]
 
 
 class Simulator:
@@ -117,6 +120,7 @@ class Simulator:
         self.alarm_book = AlarmBook()
         self._resume_coordination: str | None = None  # what a retract switched from (recover restores it)
         self.wn_gains = WnGains(self.ts_s)
+        self.chatter = ChatterWatch(scenario.chatter, self.ts_s)  # [chatter] (controller.run.chatter)
         self.reset()
 
     # -- state ---------------------------------------------------------------------------------
@@ -161,6 +165,7 @@ class Simulator:
         self.teach.reset()
         self.taught_reference_n: float | None = None
         self.wn_gains.reset()
+        self.chatter.reset()
 
     @property
     def reference_n(self) -> float:
@@ -293,6 +298,11 @@ class Simulator:
         alarm = self.overload.update(self.t_s, f)
         if alarm is not None:
             raise_alarm(self, alarm)
+        ch = self.chatter
+        if ch.on:
+            change = ch.update(m.ff_n, m.ffn_n, m.spindle_rpm)
+            if change:
+                on_chatter_change(self, change)
 
     def fill_sample(self, out: list[float], at: int) -> None:
         """Write the channel values of the present sample into ``out[at : at + len(CHANNELS)]``, in the
@@ -327,6 +337,7 @@ class Simulator:
         out[at + _AT_REPEATING] = 1.0 if self.repeat_pass.phase else 0.0
         out[at + _AT_VIBRATION_X_UM] = m.vibration_x_um
         out[at + _AT_VIBRATION_Y_UM] = m.vibration_y_um
+        out[at + _AT_CHATTER] = 1.0 if self.chatter.detected else 0.0
 
     def step_retracted(self) -> None:
         """One sample of the machine alone with the slide commanded to −travel: no controller, schedule

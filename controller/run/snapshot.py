@@ -10,6 +10,7 @@ from typing import Any
 from ..analysis.loop_analysis import loop_analysis
 from ..control.interface import ForceController
 from ..control.tuning import MODE_LABELS, ranges, unused_tunables
+from ..supervision.alarms import CHATTER
 from .host import SimulatorHost
 from .reach import reach_limit, reachable_range
 from .reactions import recovery
@@ -25,6 +26,14 @@ def mode_label(sim: SimulatorHost) -> str:
         label = MODE_LABELS["robust known-plant"]
         return label + (" (integral action)" if sim.tuning.integral else "")
     return MODE_LABELS[sim.mode]
+
+
+def active_conditions(sim: SimulatorHost) -> set[str]:
+    """The detector conditions present now: the fault detectors' and chatter while it is detected."""
+    active = set(sim.detectors.active)
+    if sim.chatter.detected:
+        active.add(CHATTER)
+    return active
 
 
 def analyse_loop(controller: ForceController, ts_s: float, **kw: Any) -> dict[str, Any] | None:
@@ -62,7 +71,7 @@ def state_snapshot(sim: SimulatorHost) -> dict[str, Any]:
         "faults": m.faults.names() + (["stuck"] if m.guide.stuck else []),
         # what the detectors see (not the injected truth in "faults") and the alarms
         "faults_detected": sorted(sim.detectors.active),
-        "alarms": sim.alarm_book.views(sim.detectors.active),
+        "alarms": sim.alarm_book.views(active_conditions(sim)),
         "feed_hold": sim._feed_held is not None, "retracted": sim.retracted,
         "recovery": recovery(sim),
         # the hybrid axis: axis offset and its command, total radial position and its command,
@@ -77,6 +86,8 @@ def state_snapshot(sim: SimulatorHost) -> dict[str, Any]:
         "repeating": sim.repeat_pass.active,
         "repeat_blocks": repeat_blocks(sim),
     }  # fmt: skip
+    snap["chatter"] = {"detect": sim.chatter.on, "detected": sim.chatter.detected,
+                       "reaction": sim.chatter.reaction}  # fmt: skip
     snap["teach"] = {"teaching": sim.teach.left > 0, "taught_reference_n": sim.taught_reference_n,
                      "tool": sim.scenario.tool, "material": sim.scenario.material,
                      "start_model": None if sim.start_model is None else sim.start_model.as_dict(),

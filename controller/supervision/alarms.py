@@ -5,8 +5,7 @@ The vocabulary, in one place:
 - :data:`FAULTS` — the machine faults that can be injected (a scenario's ``fault`` key, ``POST
   /api/faults``, :meth:`controller.Simulator.inject_fault`); :data:`CLEAR` ends them all.
 - :data:`CONDITIONS` — what the detectors (:mod:`controller.supervision.faults`) judge from the signals: the
-faults
-  and the live loop's ``lagging_loop``.
+  faults, the live loop's ``lagging_loop`` and ``chatter`` (:mod:`controller.supervision.chatter`).
 - :data:`FAULT_ALARMS` — the alarm a detected condition raises and the reaction to it; a ``spike`` is an
   event only (the revolution mean attenuates it 1/m).
 - :data:`SEVERITY` — how urgent each alarm kind is; :func:`event_level` — what an event of the log is to
@@ -25,11 +24,15 @@ from collections.abc import Collection, Iterable, Sequence
 from typing import Any
 
 from ..params import REACTIONS
+from .chatter_params import CHATTER_REACTIONS
 
 FAULTS = ("dropout", "stale", "spike", "stuck", "tool_breakage", "inclusion")
 CLEAR = "clear"
 LAGGING_LOOP = "lagging_loop"
-CONDITIONS = (*FAULTS, LAGGING_LOOP)
+CHATTER = "chatter"  # the chatter detector's condition and its alarm's kind (controller.run.chatter)
+CONDITIONS = (*FAULTS, LAGGING_LOOP, CHATTER)
+# what an alarm's reaction may be: the overload's and the faults', and the chatter's own
+ALARM_REACTIONS = tuple(dict.fromkeys((*REACTIONS, *CHATTER_REACTIONS)))
 
 # condition -> (alarm kind, reaction); stale and stuck also hold the controller's input (the simulator),
 # a dropout is held by the controller itself
@@ -52,6 +55,7 @@ SEVERITY = {
     "overload": "warning",
     "sensor_fault": "warning",
     "inclusion": "warning",
+    CHATTER: "warning",
     LAGGING_LOOP: "notice",
 }
 
@@ -59,7 +63,8 @@ SEVERITY = {
 # should look at, that latches nothing), "info" (what the machine and the controller did).
 EVENT_LEVELS = ("alarm", "warning", "info")
 WARNING_EVENTS = frozenset({"fault_detected", "nc_deviation", "estimator_fault", "allowance_limit",
-                            "saturation_on", "guard_trip", "nc_repeat_refused"})  # fmt: skip
+                            "saturation_on", "guard_trip", "nc_repeat_refused",
+                            "chatter_detected"})  # fmt: skip
 
 ALARM_KEEP = 100  # alarms kept in a book (the oldest acknowledged ones go first)
 
@@ -118,8 +123,8 @@ class AlarmBook:
         """Latch an alarm; returns its new entry, or None when an alarm of ``kind`` is still
         unacknowledged: the repeat then counts in that one (``count``, ``last_t_s``) and its reaction
         stands as taken."""
-        if reaction not in REACTIONS:
-            raise ValueError(f"reaction must be one of {', '.join(REACTIONS)}, got {reaction!r}")
+        if reaction not in ALARM_REACTIONS:
+            raise ValueError(f"reaction must be one of {', '.join(ALARM_REACTIONS)}, got {reaction!r}")
         for a in self.entries:
             if a["kind"] == kind and not a["acknowledged"]:
                 a["count"] += 1

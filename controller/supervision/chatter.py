@@ -75,93 +75,28 @@ it is not on the simulator's per-sample path until it is wired in (floats and li
 clean, so the marker line can be added then and checked by a build).
 """
 
+# mypyc: compiled (the per-sample path; setup.py)
+
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
+from typing import Final
 
 import numpy as np
 import numpy.typing as npt
 
-from ..params import range_problem
+from .chatter_params import ChatterParams as ChatterParams
 
-TWO_PI = 2.0 * math.pi
-_ON_GRID = 1e-6  # a lag whose target angle lies within this fraction of a sample of one takes that sample
+TWO_PI: Final = 2.0 * math.pi
+# a lag whose target angle lies within this fraction of a sample of one takes that sample
+_ON_GRID: Final = 1e-6
 # fewer samples per revolution leave no 4-point stencil one revolution back (75 000 rpm at 5 kHz)
-MIN_SAMPLES_PER_REV = 4.0
+MIN_SAMPLES_PER_REV: Final = 4.0
 # the fitted level g of the synchronous part is kept in [0, MAX_GAIN]: a cut may double its force within
 # a window (entering the stock), and a residual that is most of the signal must not be fitted away
-MAX_GAIN = 2.0
-_REBASE_RAD = TWO_PI * 1e5  # angles are shifted back by whole turns beyond this (keeps them exact)
-
-
-def _check(name: str, value: float, lo: float, hi: float, unit: str, *, lo_open: bool = False) -> None:
-    span = range_problem(value, lo, hi, lo_open=lo_open)
-    if span is not None:
-        unit = f" {unit}" if unit else ""
-        raise ValueError(f"{name} must lie in {span}{unit}, got {value!r}")
-
-
-@dataclass(frozen=True)
-class ChatterParams:
-    """Parameters of :class:`ChatterDetector` (the module docstring gives the method).
-
-    - window_revs: length of the energy window (rev, [1, 100]);
-    - window_min_samples: the window's least number of samples (whole, [1, 10 000]): at high speed
-      (12 samples per revolution at 25 000 rpm) a revolution holds too few for a steady energy;
-    - comb_revs: lags averaged into the synchronous estimate (whole, [1, 16]);
-    - max_lag_revs: longest whole-revolution lag searched for the best-aligned ones (whole,
-      [comb_revs, 32]);
-    - ratio: excess non-synchronous rms over the force rms S that counts (1, [0, 100]);
-    - min_rms_n: excess non-synchronous rms that counts at least (N, [0, 1e6]);
-    - noise_n: the sensor's noise σ per sample (N, [0, 1e6]), whose share is subtracted (the
-      dynamometer's ``noise_n``);
-    - hold_revs: how long the condition must hold beyond the comb's memory, lag + the window, to trip
-      (rev, [0, 1000]);
-    - clear_revs: how long E must stay below clear_fraction × the threshold to clear (rev, [0, 1000]);
-    - clear_fraction: the clearing level (1, (0, 1]);
-    - level_ratio: samples whose lagged energy is below this fraction of the present one count neither
-      way (1, [0, 1]);
-    - speed_jump: a relative speed change from one sample to the next that restarts the comb (1, (0, 1]);
-    - min_rpm: lowest speed judged (1/min, [10, 1e6]; sizes the history)."""
-
-    window_revs: float = 1.0
-    window_min_samples: int = 30
-    comb_revs: int = 1
-    max_lag_revs: int = 4
-    ratio: float = 0.2
-    min_rms_n: float = 1.0
-    noise_n: float = 0.5
-    hold_revs: float = 1.0
-    clear_revs: float = 5.0
-    clear_fraction: float = 0.7
-    level_ratio: float = 0.25
-    speed_jump: float = 0.005
-    min_rpm: float = 500.0
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if isinstance(v, bool) or not isinstance(v, int | float):
-                raise ValueError(f"{f.name} must be a number, got {v!r}")
-        for name in ("comb_revs", "max_lag_revs", "window_min_samples"):
-            if not isinstance(getattr(self, name), int):
-                raise ValueError(f"{name} must be a whole number, got {getattr(self, name)!r}")
-        _check("window_revs", self.window_revs, 1.0, 100.0, "rev")
-        _check("window_min_samples", self.window_min_samples, 1, 10000, "samples")
-        _check("comb_revs", self.comb_revs, 1, 16, "rev")
-        if not self.comb_revs <= self.max_lag_revs <= 32:
-            raise ValueError(f"max_lag_revs must lie in [comb_revs = {self.comb_revs}, 32] rev, "
-                             f"got {self.max_lag_revs!r}")  # fmt: skip
-        _check("ratio", self.ratio, 0.0, 100.0, "")
-        _check("min_rms_n", self.min_rms_n, 0.0, 1e6, "N")
-        _check("noise_n", self.noise_n, 0.0, 1e6, "N")
-        _check("hold_revs", self.hold_revs, 0.0, 1000.0, "rev")
-        _check("clear_revs", self.clear_revs, 0.0, 1000.0, "rev")
-        _check("clear_fraction", self.clear_fraction, 0.0, 1.0, "", lo_open=True)
-        _check("level_ratio", self.level_ratio, 0.0, 1.0, "")
-        _check("speed_jump", self.speed_jump, 0.0, 1.0, "", lo_open=True)
-        _check("min_rpm", self.min_rpm, 10.0, 1e6, "1/min")
+MAX_GAIN: Final = 2.0
+_REBASE_RAD: Final = TWO_PI * 1e5  # angles are shifted back by whole turns beyond this (keeps them exact)
 
 
 class ChatterDetector:
@@ -178,12 +113,35 @@ class ChatterDetector:
             raise ValueError(f"ts_s must lie in (0, 0.1] s, got {ts_s!r}")
         self.params = params
         self.ts_s = ts_s
+        # the parameters the per-sample path reads, copied (a plain-Python dataclass is slow to read there)
+        self._min_rpm = params.min_rpm
+        self._speed_jump = params.speed_jump
+        self._max_lag = params.max_lag_revs
+        self._comb = params.comb_revs
+        self._window_revs = params.window_revs
+        self._window_min = params.window_min_samples
+        self._ratio = params.ratio
+        self._min_rms = params.min_rms_n
+        self._hold = params.hold_revs
+        self._clear_revs = params.clear_revs
+        self._clear_fraction = params.clear_fraction
+        self._level_ratio = params.level_ratio
+        # the best-aligned lags of a sample: distance from the grid, lag, sample before, fraction beyond
+        self._best_d = [0.0] * params.comb_revs
+        self._best_m = [0] * params.comb_revs
+        self._best_j = [0] * params.comb_revs
+        self._best_u = [0.0] * params.comb_revs
+        # the same at a constant speed: samples back and fraction, kept from sample to sample
+        self._c_off = [0] * params.comb_revs
+        self._c_u = [0.0] * params.comb_revs
+        self._cached = False
         max_per_rev = 60.0 / (params.min_rpm * ts_s)
         longest = max(params.max_lag_revs, params.window_revs)
         slack = params.window_min_samples + 8  # the least window, the interpolation stencil
         self.capacity = math.ceil(longest * max_per_rev * (1.0 + params.speed_jump)) + slack
         self._noise2 = params.noise_n**2
         self._v = [0.0] * self.capacity  # force samples (N), ring buffer by absolute sample number
+        self._w = [0.0] * self.capacity  # the second channel's (step_pair; 0 with one channel)
         self._a = [0.0] * self.capacity  # their angles (rad), increasing
         # per judged sample s², s·ŝ, ŝ² (N²), by the number of the judged sample
         self._ss = [0.0] * self.capacity
@@ -215,11 +173,12 @@ class ChatterDetector:
         self.over_revs = self._under_revs = 0.0
         self.ready = False
         self.lag_revs = 0  # the longest lag of the comb at the last sample judged (rev; 0: none yet)
+        self._cached = False
         self.nonsync_rms_n = self.force_rms_n = self.threshold_n = math.nan
 
-    def _lag_value(self, m: int, target: float, per_rev: float) -> tuple[float, float]:
-        """(distance of the target angle from the sample grid in samples, interpolated force) for the
-        lag of m revolutions."""
+    def _locate(self, m: int, target: float, per_rev: float) -> tuple[float, int, float]:
+        """Where the target angle of the lag of m revolutions lies on the sample grid: (its distance from
+        the grid in samples, the sample j before it, the fraction u beyond j; u = 0: on the sample j)."""
         cap = self.capacity
         a = self._a
         k = self._k  # the current sample is k (not yet stored); history is k − n … k − 1
@@ -230,65 +189,126 @@ class ChatterDetector:
             j += 1
         a0 = a[j % cap]
         u = (target - a0) / (a[(j + 1) % cap] - a0)
-        v = self._v
         if u < _ON_GRID:
-            return u, v[j % cap]
+            return u, j, 0.0
         if u > 1.0 - _ON_GRID:
-            return 1.0 - u, v[(j + 1) % cap]
-        # 4-point Lagrange through j − 1, j, j + 1, j + 2 at fractional position u from j
+            return 1.0 - u, j + 1, 0.0
+        return min(u, 1.0 - u), j, u
+
+    def _at(self, j: int, u: float) -> tuple[float, float]:
+        """Both channels at fractional position u from sample j: the sample, or the 4-point Lagrange
+        polynomial through j − 1, j, j + 1, j + 2."""
+        cap = self.capacity
+        v, w = self._v, self._w
+        if u == 0.0:
+            return v[j % cap], w[j % cap]
         um, u1, u2 = u + 1.0, u - 1.0, u - 2.0
-        val = (-u * u1 * u2 * v[(j - 1) % cap] + 3.0 * um * u1 * u2 * v[j % cap]
-               - 3.0 * um * u * u2 * v[(j + 1) % cap] + um * u * u1 * v[(j + 2) % cap]) / 6.0  # fmt: skip
-        return min(u, 1.0 - u), val
+        c0 = -u * u1 * u2
+        c1 = 3.0 * um * u1 * u2
+        c2 = -3.0 * um * u * u2
+        c3 = um * u * u1
+        i0, i1, i2, i3 = (j - 1) % cap, j % cap, (j + 1) % cap, (j + 2) % cap
+        return ((c0 * v[i0] + c1 * v[i1] + c2 * v[i2] + c3 * v[i3]) / 6.0,
+                (c0 * w[i0] + c1 * w[i1] + c2 * w[i2] + c3 * w[i3]) / 6.0)  # fmt: skip
 
     def step(self, force_n: float, spindle_rpm: float) -> bool:
         """Judge one sample: force_n (N) measured over the sample, spindle_rpm (1/min) over it."""
-        p = self.params
-        if not (math.isfinite(force_n) and math.isfinite(spindle_rpm) and spindle_rpm >= p.min_rpm):
+        return self._step(force_n, 0.0, spindle_rpm, 1)
+
+    def step_pair(self, force_n: float, second_n: float, spindle_rpm: float) -> bool:
+        """Judge one sample of a force vector, two channels (N, e.g. the feed and the feed-normal force):
+        their non-synchronous energies are summed, and so are their energies and noise shares, with one
+        level fitted to both (a deeper cut scales both)."""
+        if not math.isfinite(second_n):
+            return self._step(second_n, 0.0, spindle_rpm, 2)  # a dropout restarts the comb
+        return self._step(force_n, second_n, spindle_rpm, 2)
+
+    def _step(self, force_n: float, second_n: float, spindle_rpm: float, channels: int) -> bool:
+        if not (math.isfinite(force_n) and math.isfinite(spindle_rpm) and spindle_rpm >= self._min_rpm):
             self._restart()
             return self.detected
         per_rev = 60.0 / (spindle_rpm * self.ts_s)  # samples per revolution
         if per_rev < MIN_SAMPLES_PER_REV:
             self._restart()
             return self.detected
-        if self._k and abs(spindle_rpm - self._rpm) > p.speed_jump * self._rpm:
+        if self._k and abs(spindle_rpm - self._rpm) > self._speed_jump * self._rpm:
             self._restart()
+        same_speed = self._k > 0 and spindle_rpm == self._rpm
         self._rpm = spindle_rpm
         theta = self._theta + TWO_PI * self.ts_s * spindle_rpm / 60.0 if self._k else 0.0
         if theta > _REBASE_RAD:
-            shift = TWO_PI * math.floor((theta - TWO_PI * (2 * p.max_lag_revs + 2)) / TWO_PI)
+            shift = TWO_PI * math.floor((theta - TWO_PI * (2 * self._max_lag + 2)) / TWO_PI)
             self._a = [x - shift for x in self._a]
             theta -= shift
         self._theta = theta
         self._hist = min(self._k, self.capacity)
         cap = self.capacity
         if self._hist >= 4:
-            self._judge(force_n, theta, per_rev)
+            self._judge(force_n, second_n, theta, per_rev, same_speed, channels)
         i = self._k % cap
         self._v[i] = force_n
+        self._w[i] = second_n
         self._a[i] = theta
         self._k += 1
         return self.detected
 
-    def _judge(self, force_n: float, theta: float, per_rev: float) -> None:
-        p = self.params
-        comb = p.comb_revs
-        # lags whose 4-point stencil lies in the history: the oldest sample two samples before the target
-        oldest = self._a[(self._k - self._hist) % self.capacity] + 2.0 * TWO_PI / per_rev
-        avail = min(p.max_lag_revs, math.floor((theta - oldest) / TWO_PI))
-        if avail < comb:
-            return
-        cands = sorted((max(d, _ON_GRID), m, val) for m in range(1, avail + 1)
-                       for d, val in (self._lag_value(m, theta - TWO_PI * m, per_rev),))  # fmt: skip
-        # the best-aligned lags (all on the grid count as equal, the shorter first); until every lag is
-        # in the history only lags on the grid are taken
-        if avail < p.max_lag_revs and cands[comb - 1][0] > _ON_GRID:
-            return
-        sync = sum(c[2] for c in cands[:comb]) / comb
-        lag = max(c[1] for c in cands[:comb])
-        self.lag_revs = lag
-        length = max(round(p.window_revs * per_rev), p.window_min_samples)
-        self._push_window(force_n, sync, length)
+    def _judge(self, force_n: float, second_n: float, theta: float, per_rev: float, same_speed: bool,
+               channels: int) -> None:  # fmt: skip
+        comb = self._comb
+        sync = sync2 = 0.0
+        k = self._k
+        if same_speed and self._cached:
+            # at a constant speed the comb's lags and their places on the grid stay: one sample on
+            for i in range(comb):
+                v1, v2 = self._at(k - self._c_off[i], self._c_u[i])
+                sync += v1
+                sync2 += v2
+            lag = self.lag_revs
+        else:
+            self._cached = False
+            # lags whose 4-point stencil lies in the history: the oldest sample two samples before the target
+            oldest = self._a[(k - self._hist) % self.capacity] + 2.0 * TWO_PI / per_rev
+            avail = min(self._max_lag, math.floor((theta - oldest) / TWO_PI))
+            if avail < comb:
+                return
+            # the comb best-aligned lags, in order of their distance from the grid (all on the grid count
+            # as equal, the shorter first)
+            best_d, best_m, best_j, best_u = self._best_d, self._best_m, self._best_j, self._best_u
+            count = 0
+            for m in range(1, avail + 1):
+                d, j, u = self._locate(m, theta - TWO_PI * m, per_rev)
+                if d < _ON_GRID:
+                    d = _ON_GRID
+                if count < comb:
+                    pos = count
+                    count += 1
+                elif d < best_d[comb - 1]:
+                    pos = comb - 1
+                else:
+                    continue
+                while pos > 0 and best_d[pos - 1] > d:
+                    best_d[pos], best_m[pos] = best_d[pos - 1], best_m[pos - 1]
+                    best_j[pos], best_u[pos] = best_j[pos - 1], best_u[pos - 1]
+                    pos -= 1
+                best_d[pos], best_m[pos], best_j[pos], best_u[pos] = d, m, j, u
+            # until every lag is in the history only lags on the grid are taken
+            if avail < self._max_lag and best_d[comb - 1] > _ON_GRID:
+                return
+            lag = 0
+            for i in range(comb):
+                v1, v2 = self._at(best_j[i], best_u[i])
+                sync += v1
+                sync2 += v2
+                lag = best_m[i] if best_m[i] > lag else lag
+                self._c_off[i] = k - best_j[i]
+                self._c_u[i] = best_u[i]
+            self._cached = avail == self._max_lag
+            self.lag_revs = lag
+        sync /= comb
+        sync2 /= comb
+        length = max(round(self._window_revs * per_rev), self._window_min)
+        self._push_window(force_n * force_n + second_n * second_n, force_n * sync + second_n * sync2,
+                          sync * sync + sync2 * sync2, length)  # fmt: skip
         if self._n_res < length:
             return
         self.ready = True
@@ -297,37 +317,37 @@ class ChatterDetector:
         # deepening, the tool entering the stock) scales the waveform and is not chatter
         g = min(MAX_GAIN, max(0.0, sy / yy)) if yy > 0.0 else 0.0
         r2 = max(0.0, ss - 2.0 * g * sy + g * g * yy) / n  # Σ(s − g ŝ)² / n
-        e = math.sqrt(max(0.0, r2 - (1.0 + g * g / p.comb_revs) * self._noise2))
+        e = math.sqrt(max(0.0, r2 - (1.0 + g * g / comb) * self._noise2 * channels))
         s = math.sqrt(max(yy, ss) / n)
-        thr = max(p.min_rms_n, p.ratio * s)
+        thr = max(self._min_rms, self._ratio * s)
         self.nonsync_rms_n, self.force_rms_n, self.threshold_n = e, s, thr
         rev = 1.0 / per_rev
-        if yy < p.level_ratio * ss:
+        if yy < self._level_ratio * ss:
             pass  # the force is building up from a lower level: the sample does not count either way
         elif e > thr:
             self.over_revs += rev
             self._under_revs = 0.0
-        elif e < p.clear_fraction * thr:
+        elif e < self._clear_fraction * thr:
             self._under_revs += rev
             self.over_revs = 0.0
         else:
             self.over_revs = self._under_revs = 0.0
         # a change of the forced force shows in the residual for the lag plus the window, chatter persists
-        if not self.detected and self.over_revs > lag + length * rev + p.hold_revs:
+        if not self.detected and self.over_revs > lag + length * rev + self._hold:
             self.detected = True
-        elif self.detected and self._under_revs >= p.clear_revs:
+        elif self.detected and self._under_revs >= self._clear_revs:
             self.detected = False
 
-    def _push_window(self, force_n: float, sync_n: float, length: int) -> None:
-        """Add one sample s and its synchronous estimate ŝ (N) to the running sums of s², s·ŝ and ŝ²
-        over the last ``length`` samples judged (fewer while they are not there yet); O(1) amortised,
-        also when the length changes with the speed."""
+    def _push_window(self, ss: float, sy: float, yy: float, length: int) -> None:
+        """Add one sample's s², s·ŝ and ŝ² (N², summed over the channels) to the running sums over the
+        last ``length`` samples judged (fewer while they are not there yet); O(1) amortised, also when the
+        length changes with the speed."""
         cap = self.capacity
         q = self._n_res
         i = q % cap
-        self._ss[i] = force_n * force_n
-        self._sy[i] = force_n * sync_n
-        self._yy[i] = sync_n * sync_n
+        self._ss[i] = ss
+        self._sy[i] = sy
+        self._yy[i] = yy
         self._n_res = q + 1
         target = min(length, cap, self._n_res)
         if i == cap - 1:  # now and then summed afresh against rounding drift

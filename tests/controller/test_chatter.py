@@ -192,7 +192,10 @@ def with_runout(name: str, runout_um: float) -> Scenario:
     return dataclasses.replace(sc, name=f"{name}+runout", machine=machine)
 
 
-@pytest.mark.parametrize("name", [*builtin_names(), "paper-fig7+runout"])
+CHATTERING = ("chatter-onset", "chatter-avoid")  # built to chatter (tests/controller/test_chatter_run.py)
+
+
+@pytest.mark.parametrize("name", [*(n for n in builtin_names() if n not in CHATTERING), "paper-fig7+runout"])
 def test_no_detection_over_the_measured_force_of_every_built_in_scenario(name: str) -> None:
     sc = with_runout("paper-fig7", 5.0) if name.endswith("+runout") else load_scenario(name)
     run = simulate(sc, seed=1, duration_s=2.0, controller=sc.mode)

@@ -140,10 +140,13 @@ def test_the_forced_response_to_a_sine_is_the_receptance() -> None:
 # ---------------------------------------------------------------------------- the chip and its force
 
 
-def _quad_force(model: ForceModel, p: CuttingParams, ap: float, fz: float, phi0: float, dphi: float,
-                lo: float, hi: float, dx: float, dy: float) -> tuple[float, float]:  # fmt: skip
-    def forces(phi: float) -> tuple[float, float]:
-        ff = fn = 0.0
+def _quad_force(p: CuttingParams, ap: float, fz: float, phi0: float, dphi: float, lo: float, hi: float,
+                dx: float, dy: float) -> tuple[float, float]:  # fmt: skip
+    """The force law integrated numerically: per tooth the chip where positive, the edge forces over
+    the engagement; split where a tooth crosses lo, hi, the chip's root or 2π (the kinks)."""
+
+    def force(phi: float, which: int) -> float:
+        total = 0.0
         for j in range(p.teeth):
             a = (phi + j * 2 * math.pi / p.teeth) % (2 * math.pi)
             if not lo <= a <= hi:
@@ -151,18 +154,25 @@ def _quad_force(model: ForceModel, p: CuttingParams, ap: float, fz: float, phi0:
             h = max(0.0, (fz + dx) * math.sin(a) + dy * math.cos(a))
             ft = ap * (p.ktc_n_mm2 * h + p.kte_n_mm)
             fr = ap * (p.krc_n_mm2 * h + p.kre_n_mm)
-            ff += -ft * math.cos(a) - fr * math.sin(a)
-            fn += ft * math.sin(a) - fr * math.cos(a)
-        return ff, fn
+            ff, fn = -ft * math.cos(a) - fr * math.sin(a), ft * math.sin(a) - fr * math.cos(a)
+            total += ff if which == 0 else fn
+        return total
 
-    pts = [phi0 + dphi * i / 64 for i in range(65)]
-    pairs = list(itertools.pairwise(pts))
-    f = sum(scipy.integrate.quad(lambda q: forces(q)[0], a, b, limit=200)[0] for a, b in pairs)
-    n = sum(scipy.integrate.quad(lambda q: forces(q)[1], a, b, limit=200)[0] for a, b in pairs)
+    root = math.atan2(-dy, fz + dx) % math.pi
+    cuts = {phi0, phi0 + dphi}
+    for j in range(p.teeth):
+        for b in (lo, hi, root, 0.0):
+            for turn in (-1, 0, 1, 2):
+                x = b - j * 2 * math.pi / p.teeth + turn * 2 * math.pi
+                if phi0 < x < phi0 + dphi:
+                    cuts.add(x)
+    pairs = list(itertools.pairwise(sorted(cuts)))
+    f = sum(scipy.integrate.quad(force, a, b, args=(0,), epsabs=1e-12, epsrel=1e-12)[0] for a, b in pairs)
+    n = sum(scipy.integrate.quad(force, a, b, args=(1,), epsabs=1e-12, epsrel=1e-12)[0] for a, b in pairs)
     return f, n
 
 
-@settings(max_examples=30, deadline=None)
+@settings(max_examples=60, deadline=None)
 @given(phi0=st.floats(0.0, 6.28), dphi=st.floats(0.01, 1.0), ae=st.floats(0.05, 10.0), up=st.booleans(),
        dx=st.floats(-0.08, 0.08), dy=st.floats(-0.08, 0.08), teeth=st.integers(1, 4))  # fmt: skip
 def test_the_regenerative_chips_force_is_the_integral_of_the_force_law(phi0: float, dphi: float, ae: float,
@@ -174,8 +184,8 @@ def test_the_regenerative_chips_force_is_the_integral_of_the_force_law(phi0: flo
     phi_ex = math.acos(max(-1.0, 1 - 2 * ae / p.diameter_mm))
     lo, hi = (0.0, phi_ex) if up else (math.pi - phi_ex, math.pi)
     got = model.chip_integral(phi0, dphi, lo, hi, dx, dy)
-    want = _quad_force(model, p, 2.0, 0.05, phi0, dphi, lo, hi, dx, dy)
-    assert np.allclose(got, want, rtol=1e-7, atol=1e-9)
+    want = _quad_force(p, 2.0, 0.05, phi0, dphi, lo, hi, dx, dy)
+    assert np.allclose(got, want, rtol=1e-10, atol=1e-10)
     if dx == dy == 0.0:
         assert np.allclose(got, model.integral(phi0, dphi, lo, hi), rtol=1e-12, atol=1e-12)
 
@@ -295,8 +305,8 @@ def regeneration_growth(rpm: float, ap_mm: float, immersion: float, *, periods: 
 @pytest.mark.parametrize(("immersion", "rpm"), [(0.05, 25000.0), (0.05, 150000.0 / 7), (1.0, 15000.0)])
 def test_the_vibration_grows_above_and_decays_below_the_sd_boundary(immersion: float, rpm: float) -> None:
     a_lim, _ = sd_limit(BENCH, Cut(2, 6e8, 2e8, immersion, up_milling=False), rpm, ap_max_m=1e-2)
-    assert regeneration_growth(rpm, 0.8 * a_lim * 1e3, immersion, periods=200) < 0.1
-    assert regeneration_growth(rpm, 1.2 * a_lim * 1e3, immersion, periods=200) > 2.0
+    assert regeneration_growth(rpm, 0.8 * a_lim * 1e3, immersion) < 0.1
+    assert regeneration_growth(rpm, 1.2 * a_lim * 1e3, immersion) > 2.0
 
 
 @pytest.mark.parametrize(("immersion", "rpm", "factor"), [(0.05, 25000.0, 0.8), (1.0, 15000.0, 0.8),
@@ -312,6 +322,10 @@ def test_the_tool_point_moves_as_the_time_domain_check_of_the_lobes_says(immersi
     ref = regenerate(BENCH, cut, rpm, factor * a_lim, tooth_periods=periods, substeps=64 * per)
     sim = Simulator(cut_scenario(rpm, factor * a_lim * 1e3, structure={"x": [BENCH_MODE]},
                                  ae_mm=10.0 * immersion), mode="off")  # fmt: skip
+    vib = sim.machine.vibration
+    assert vib is not None
+    vib.reset()  # at rest on a perfect surface, as the check starts (not in the steady cut's response)
+    vib.set_spindle(rpm)
     x = []
     for _ in range(periods * per):
         sim.step()

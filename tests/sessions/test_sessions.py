@@ -267,3 +267,36 @@ def test_no_block_out_of_tolerance_judges_the_block_records(tmp_path):
         sim.step()
     assert not first.passed and first.measured == sorted(sim.out_of_tolerance()) and first.measured
     assert after.passed and after.measured == [] and "after the repeat pass" in after.message
+
+
+def test_no_chatter_holds_before_the_depth_step_of_chatter_onset_and_fails_after_it(tmp_path):
+    # the truth: the chatter channel of the same run simulated directly, and its chatter_detected event
+    r = simulate("chatter-onset", controller="off", seed=3, duration_s=0.8)
+    (onset,) = [t for t, kind, _ in r.events if kind == "chatter_detected"]
+    flagged = int(np.sum(r.data["chatter"][r.t_s >= 0.4]))
+    assert flagged > 0
+    p = write(
+        tmp_path,
+        """
+        scenario = "chatter-onset"
+        controller = "off"
+        duration_s = 0.8
+        seed = 3
+
+        [[expect]]
+        kind = "no_chatter"
+        to_s = 0.4
+
+        [[expect]]
+        kind = "no_chatter"
+        from_s = 0.4
+    """,
+    )
+    rep = run_session(load_session(p), record=False)
+    before, after = rep.outcomes
+    assert before.passed
+    assert not after.passed
+    m = re.search(r"chatter detected in (\d+) samples of \d+, first at t = ([0-9.]+) s", after.message)
+    assert m and int(m.group(1)) == flagged
+    # the channel is set from the sample the detector trips in: the event's time
+    assert float(m.group(2)) == pytest.approx(onset, abs=1.5 * r.scenario.machine.ts_s)

@@ -112,9 +112,11 @@ class _AlarmOut(Out):
 class MachineAlarmOut(_AlarmOut):
     """A latched alarm of the machine (overload, a detected fault, the loop-health watch)."""
 
-    kind: str = Field(description="overload, overload_hard, sensor_fault, slide_stuck, tool_breakage, ...")
+    kind: str = Field(
+        description="overload, overload_hard, sensor_fault, slide_stuck, tool_breakage, chatter, ..."
+    )
     severity: Literal["critical", "warning", "notice"]
-    reaction: Literal["message", "feed_hold", "retract"]
+    reaction: Literal["message", "feed_hold", "retract", "spindle_speed", "width_of_cut"]
     condition: str = Field(description="the detector condition behind it ('' for overload and external)")
 
 
@@ -200,6 +202,17 @@ class TeachOut(Out):
     start_model: TaughtModelOut | None = Field(description="the taught model the estimator started from")
 
 
+class ChatterOut(Out):
+    """Chatter detection in the measured force and its reaction (scenario table [chatter])."""
+
+    detect: bool = Field(description="the detector runs (on by default with [machine.structure])")
+    detected: bool = Field(description="chatter is detected now")
+    reaction: Literal["message", "spindle_speed", "width_of_cut"] = Field(
+        description="what a new chatter alarm does besides the message: move the spindle speed to the "
+        "nearest stable pocket of the lobes, or reduce the width of cut through the slide"
+    )
+
+
 class EstimateOut(Out):
     model_gain_wn_n_per_um: float | None = Field(description="|G| of the active model at ωn (N/µm)")
     true_gain_wn_n_per_um: float | None = Field(description="|G| of the linearised true plant at ωn (N/µm)")
@@ -270,5 +283,6 @@ class StateOut(Out):
     repeating: bool = Field(description="a repeat pass runs")
     repeat_blocks: list[int] = Field(description="blocks the running repeat still has to cut")
     teach: TeachOut
+    chatter: ChatterOut
     estimate: EstimateOut
     health: HealthOut
