@@ -279,6 +279,38 @@ def test_the_wall_is_the_periodic_forced_response_of_the_mode_when_a_tooth_passe
     assert np.ptp(sle_um) < 0.01 * abs(y0 * 1e6)  # the same wall at every tooth: periodic
 
 
+@pytest.mark.parametrize(("immersion", "rpm"), [(0.05, 15000.0), (1.0, 10000.0)])
+def test_a_stable_cut_starts_in_the_periodic_response_it_settles_to(immersion: float, rpm: float) -> None:
+    # the start (controller.plant.forced_response: Fourier series through the receptance) against the
+    # time-domain integration's own steady state long after: the first tooth period repeats there
+    cut = Cut(2, 6e8, 2e8, immersion, up_milling=False)
+    a_lim, _ = sd_limit(BENCH, cut, rpm, ap_max_m=1e-2)
+    ap_mm = 0.5 * min(a_lim, 1e-2) * 1e3
+    per = round(60.0 / (rpm * 2) / 2e-4)  # samples per tooth period (whole at these speeds)
+
+    def run(at_rest: bool) -> np.ndarray:
+        sim = Simulator(cut_scenario(rpm, ap_mm, structure={"x": [BENCH_MODE]}, ae_mm=10.0 * immersion),
+                        mode="off")  # fmt: skip
+        vib = sim.machine.vibration
+        assert vib is not None
+        if at_rest:
+            vib.reset()
+            vib.set_spindle(rpm)
+        x = []
+        for _ in range(150 * per):
+            sim.step()
+            x.append(sim.machine.vibration_x_um)
+        return np.array(x)
+
+    x = run(False)
+    first, settled = x[:per], x[-per:]
+    assert np.ptp(settled) > 1.0  # a forced vibration of micrometres, not a tool at rest
+    assert np.max(np.abs(first - settled)) < 0.01 * np.ptp(settled)
+    rest = run(True)  # struck at rest instead: the entry transient is no small part of the first period
+    assert np.max(np.abs(rest[:per] - settled)) > 0.1 * np.ptp(settled)
+    assert np.max(np.abs(rest[-per:] - settled)) < 0.01 * np.ptp(settled)  # and it settles the same
+
+
 # ------------------------------------------------------------------------------- stability, growth
 
 
