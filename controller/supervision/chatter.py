@@ -219,12 +219,14 @@ class ChatterDetector:
         """Judge one sample of a force vector, two channels (N, e.g. the feed and the feed-normal force):
         their non-synchronous energies are summed, and so are their energies and noise shares, with one
         level fitted to both (a deeper cut scales both)."""
-        if not math.isfinite(second_n):
+        if second_n - second_n != 0.0:  # not finite
             return self._step(second_n, 0.0, spindle_rpm, 2)  # a dropout restarts the comb
         return self._step(force_n, second_n, spindle_rpm, 2)
 
     def _step(self, force_n: float, second_n: float, spindle_rpm: float, channels: int) -> bool:
-        if not (math.isfinite(force_n) and math.isfinite(spindle_rpm) and spindle_rpm >= self._min_rpm):
+        # x − x == 0.0: x is finite (math.isfinite is a Python call from compiled code)
+        finite = force_n - force_n == 0.0 and spindle_rpm - spindle_rpm == 0.0
+        if not (finite and spindle_rpm >= self._min_rpm):
             self._restart()
             return self.detected
         per_rev = 60.0 / (spindle_rpm * self.ts_s)  # samples per revolution
@@ -349,7 +351,7 @@ class ChatterDetector:
         self._sy[i] = sy
         self._yy[i] = yy
         self._n_res = q + 1
-        target = min(length, cap, self._n_res)
+        target = min(min(length, cap), self._n_res)  # two arguments each: compiled natively
         if i == cap - 1:  # now and then summed afresh against rounding drift
             idx = [(q - j) % cap for j in range(target)]
             self._sum_ss = sum(self._ss[j] for j in idx)
