@@ -16,9 +16,9 @@
    speed chosen, revolutions to the chatter's end, force error after; no detection in the other
    built-in scenarios with the detector switched on.
 4. Speed: the headless ``simulate("paper-fig7")`` with its default controller (robust) on one core, best
-   of ``--repeat`` CPU times per sample and the real-time factor, rigid (as the scenario is), with the
-   benchmark mode in X (the chatter scenarios' tool point, the detector on) and in X and Y; and
-   chatter-avoid itself (the force loop, the detector, the speed change).
+   of ``--repeat`` alternating rounds of CPU time per sample and the real-time factor, rigid (as the
+   scenario is), with the benchmark mode in X (the chatter scenarios' tool point, the detector on) and in
+   X and Y; and chatter-avoid itself (the force loop, the detector, the speed change).
 """
 
 from __future__ import annotations
@@ -184,13 +184,19 @@ def speed(repeat: int) -> None:
          dataclasses.replace(base, structure=ModalStructure(x=(one,), y=(one,)), chatter=detect)),
         ("chatter-avoid", load_scenario("chatter-avoid")),
     ]  # fmt: skip
-    for label, sc in cases:
-        best = math.inf
-        for _ in range(repeat):
+    # the cases alternate, one run each per round, the best of the rounds kept: a load that comes and goes
+    # on the machine falls on all of them alike
+    best = {label: math.inf for label, _ in cases}
+    for _ in range(repeat):
+        for label, sc in cases:
             t0 = time.process_time()
             n = len(simulate(sc, seed=0))
-            best = min(best, (time.process_time() - t0) / n)
-        print(f"   {label:28s} {best * 1e6:8.2f} µs/sample = {sc.machine.ts_s / best:6.1f}× real time")
+            best[label] = min(best[label], (time.process_time() - t0) / n)
+    for label, sc in cases:
+        b = best[label]
+        ratio = b / best[cases[0][0]]
+        rtf = sc.machine.ts_s / b
+        print(f"   {label:28s} {b * 1e6:8.2f} µs/sample = {rtf:6.1f}× real time ({ratio:.2f} × rigid)")
 
 
 def main() -> None:
@@ -198,7 +204,7 @@ def main() -> None:
     ap.add_argument("--periods", type=int, default=300)
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--quick", action="store_true", help="every fourth speed only")
-    ap.add_argument("--repeat", type=int, default=3, help="section 4: best of this many runs")
+    ap.add_argument("--repeat", type=int, default=10, help="section 4: best of this many rounds")
     ap.add_argument("--only", default="1234", help="the sections to run, e.g. 14")
     args = ap.parse_args()
     if "1" in args.only:

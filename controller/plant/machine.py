@@ -33,7 +33,7 @@ from ..params import MIN_RPM, MachineParams, OperatingPoint, check_feed, check_r
 from .axis import ConventionalAxis
 from .cutting import TWO_PI, ForceModel, mean_force_per_rev
 from .dynamometer import Dynamometer
-from .forced_response import periodic_start
+from .forced_response import PeriodicStart, periodic_start
 from .guide import MagneticGuide
 from .revolution_mean import RevolutionMean
 from .structure import ModalStructure
@@ -129,6 +129,8 @@ class Machine:
             check_structure(structure, cut, params.ts_s, [operating.spindle_rpm])
             self.vibration = ToolVibration(structure, params.ts_s, cut.teeth, cut.diameter_mm, cut.up_milling)
         self._structure = structure
+        self._start: PeriodicStart | None = None  # the last periodic start and the cut it was for
+        self._start_key = (math.nan,) * 7
         self._vibrating = False
         self.vibration_x_um = self.vibration_y_um = 0.0  # the tool point's displacement (force frame)
         self.reset()
@@ -208,9 +210,16 @@ class Machine:
             vib.set_spindle(self.spindle_rpm)
             ae = self.nominal_ae_mm
             if self.engaged and ae > 0.0 and self.ap_mm > 0.0:
-                start = periodic_start(structure, self.force_model, rpm=self.spindle_rpm, ae_mm=ae,
-                                       up=self._up, diameter_mm=self.params.cutting.diameter_mm,
-                                       times_s=vib.history_times())  # fmt: skip
+                # the same cut as at the last reset (a simulator resets its new machine once more): the
+                # same start, computed once
+                kte, kre = self.edge_n_mm
+                key = (self.spindle_rpm, ae, self._cond_ap, self._cond_fz, self._cond_k, kte, kre)
+                start = self._start
+                if start is None or key != self._start_key:
+                    start = periodic_start(structure, self.force_model, rpm=self.spindle_rpm, ae_mm=ae,
+                                           up=self._up, diameter_mm=self.params.cutting.diameter_mm,
+                                           times_s=vib.history_times())  # fmt: skip
+                    self._start, self._start_key = start, key
                 vib.start(start.pos_m, start.vel_m_s, start.history_x_m, start.history_y_m, start.wall_um)
             self._vibrating = True
             self.vibration_x_um = vib.x_um
