@@ -4,6 +4,7 @@ request in the request's worker thread, from a copy of the ring's rows: the loop
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Query
@@ -13,28 +14,38 @@ from app.api.deps import JSONText, LoopDep, dumps
 from app.api.schemas.responses import json_body
 from app.api.schemas.spectrum import SpectrumOut
 from app.live import spectrum as window
+from app.live.background import Yielder
 from controller.control.tuning import TuningError
 
 router = APIRouter(prefix="/api", tags=["physics"])
 FIELDS_ALLOWED = f"comma-separated names from: {', '.join(window.CHANNELS)}"
-# floats encoded per call: the encoder holds the interpreter lock for the whole of one call, and thousands
-# of amplitudes in one (tens of ms on this machine) would hold up the live loop
+# the long lists are formatted a chunk at a time, pausing for the loop thread (app.live.background): a
+# thousand amplitudes take milliseconds of the interpreter (tens on a loaded 2-core machine), which the
+# paced loop would otherwise wait through; to 6 significant digits (finite numbers: valid JSON), half the
+# text and the time of the shortest exact form
 CHUNK = 256
+DIGITS = "{:.6g}".format
 
 
-def _floats(values: list[float]) -> str:
-    return "[" + ",".join(dumps(values[i : i + CHUNK])[1:-1] for i in range(0, len(values), CHUNK)) + "]"
+def _floats(values: list[float], pause: Callable[[], None]) -> str:
+    parts = []
+    for i in range(0, len(values), CHUNK):
+        parts.append(",".join(map(DIGITS, values[i : i + CHUNK])))
+        pause()
+    return "[" + ",".join(parts) + "]"
 
 
 def encode(body: dict[str, Any]) -> str:
-    """The body as JSON, its long lists (freq_hz, each channel's amplitude_n) a chunk at a time."""
+    """The body as JSON: its long lists (freq_hz, each channel's amplitude_n) to 6 significant digits, a
+    chunk at a time; every other number in the shortest form that reads back the same."""
+    pause = Yielder()
     chans = ",".join(
-        f'{dumps(name)}:{{"amplitude_n":{_floats(c["amplitude_n"])},"mean_n":{dumps(c["mean_n"])},'
+        f'{dumps(name)}:{{"amplitude_n":{_floats(c["amplitude_n"], pause)},"mean_n":{dumps(c["mean_n"])},'
         f'"harmonics_n":{dumps(c["harmonics_n"])}}}'
         for name, c in body["channels"].items()
     )
     rest = dumps({k: v for k, v in body.items() if k not in ("freq_hz", "channels")})
-    return f'{rest[:-1]},"freq_hz":{_floats(body["freq_hz"])},"channels":{{{chans}}}}}'
+    return f'{rest[:-1]},"freq_hz":{_floats(body["freq_hz"], pause)},"channels":{{{chans}}}}}'
 
 
 def parse_channels(fields: list[str] | None) -> tuple[str, ...]:

@@ -14,6 +14,8 @@ import { loadScenarios, renderControls, syncControls, wireForms } from './contro
 import { backfill, connect, loadChannels } from './link.js';
 import { makeCharts, startRedrawing } from './charts.js';
 import { makeHybrid } from './hybrid.js';
+import { makeLobes } from './lobes.js';
+import { makeSpectrum } from './spectrum.js';
 import { mf, onState } from './state.js';
 import { loadScene } from './scene.js';
 import { renderDesign } from './design.js';
@@ -30,6 +32,8 @@ async function main() {
   try { await loadChannels(); } catch (e) { mf.channels = null; }
   makeCharts();
   makeHybrid();
+  makeSpectrum();
+  makeLobes();
   buildEventFilters();
   wireForms();
   wireBanners();

@@ -58,6 +58,7 @@ def test_runout_is_in_the_force_and_not_in_the_revolution_mean(make_live_server:
     assert (body["spindle_rpm"], body["spindle_hz"], body["tooth_hz"]) == (6000.0, 100.0, 200.0)
     assert body["harmonics_hz"] == pytest.approx([100.0 * k for k in range(1, 26)])
     assert body["resolution_hz"] == pytest.approx(1.0) and body["bins"] == body["points"] == 2501
+    assert body["freq_hz"] == [float(k) for k in range(2501)]
     assert body["noise_floor_n"] == 0.0 and body["aliases"] == []
     tel = httpx.get(
         f"{base}/api/telemetry", params={"fields": "t_s,ff_n,ffn_n,force_n", "since": 1000}
@@ -72,7 +73,8 @@ def test_runout_is_in_the_force_and_not_in_the_revolution_mean(make_live_server:
         np.testing.assert_allclose(got, want, atol=1e-9)
         assert body["channels"][f]["mean_n"] == pytest.approx(np.mean(tel[f]), rel=1e-12)
         amp = body["channels"][f]["amplitude_n"]
-        assert amp[100] == got[0] and amp[0] == pytest.approx(abs(np.mean(tel[f])), rel=1e-12)
+        # the long lists to 6 significant digits
+        assert amp[100] == float(f"{got[0]:.6g}") and amp[0] == float(f"{abs(np.mean(tel[f])):.6g}")
     assert body["channels"]["ff_n"]["harmonics_n"][0] > 5.0  # 2|c1| sinc(1/50): 5.37 N
     assert body["channels"]["force_n"]["harmonics_n"][0] < 1e-9
     # fewer points: each group's peak, at the group's middle frequency

@@ -10,8 +10,9 @@ from app.api.schemas.base import Out
 class SpectrumChannelOut(Out):
     """One channel's spectrum over the window."""
 
-    amplitude_n: list[float] = Field(description="amplitude per point of freq_hz: a sinusoid of amplitude A "
-                                     "on a bin shows as A; the first point holds |mean_n| (N)")  # fmt: skip
+    amplitude_n: list[float] = Field(description="amplitude per point of freq_hz, to 6 significant digits: a "
+                                     "sinusoid of amplitude A on a bin shows as A; the first point holds "
+                                     "|mean_n| (N)")  # fmt: skip
     mean_n: float = Field(description="the channel's mean over the window (N)")
     harmonics_n: list[float] = Field(description="the amplitude at each of harmonics_hz, from every bin; "
                                      "the first, once per revolution, is runout's (N)")  # fmt: skip
@@ -58,5 +59,6 @@ class SpectrumOut(Out):
     aliases: list[AliasOut] | None = Field(default=None, description="where the tooth harmonics up to "
                                            "twice the sampling frequency fold to, those not on a "
                                            "harmonic")  # fmt: skip
-    freq_hz: list[float] = Field(description="frequencies of the points, ascending (Hz)")
+    freq_hz: list[float] = Field(description="frequencies of the points, ascending, to 6 significant digits "
+                                 "(Hz)")  # fmt: skip
     channels: dict[str, SpectrumChannelOut] = Field(description="per channel of fields, its spectrum")
