@@ -1,11 +1,19 @@
-"""GET /api/lobes: the stability lobes of the present scenario's tool point (docs/physics.md). The
-numerical work runs in the request's thread (a worker thread), pausing after every monodromy matrix
-(app.live.background.Yielder): without the pauses the live loop overran its ticks while it ran."""
+"""GET /api/lobes: the stability lobes of the present scenario's tool point (docs/physics.md).
+
+The semi-discretisation (seconds of CPU for a few dozen speeds) runs in a worker process, which the
+request's thread waits for: in the request's thread it held the interpreter lock the live loop needs and
+the loop overran its ticks (dozens of overruns and a lagging_loop alarm per request on a loaded 2-core
+machine; with the worker, as many as without the request: benchmarks/bench_physics_views.py). The
+worker is a ``forkserver`` process (forking a process that runs threads is unsafe), preloaded with the
+lobes' module, so it starts in milliseconds after the first. The last CACHED results are kept.
+"""
 
 from __future__ import annotations
 
 import functools
 import math
+import multiprocessing as mp
+from concurrent.futures import ProcessPoolExecutor
 from typing import TYPE_CHECKING, Annotated, Any
 
 import numpy as np
@@ -14,7 +22,6 @@ from fastapi import APIRouter, Query
 from app.api.deps import JSONText, LoopDep
 from app.api.schemas.lobes import LobesOut
 from app.api.schemas.responses import errors, json_body
-from app.live.background import Yielder
 
 if TYPE_CHECKING:
     from controller.analysis.lobes import Cut, Lobes
@@ -40,15 +47,24 @@ def _refuse(field: str, message: str, allowed: str, value: Any) -> JSONText:
                     status_code=422)  # fmt: skip
 
 
+def _context() -> mp.context.BaseContext:
+    if "forkserver" in mp.get_all_start_methods():
+        ctx = mp.get_context("forkserver")
+        ctx.set_forkserver_preload(["controller.analysis.lobes"])
+        return ctx
+    return mp.get_context("spawn")
+
+
 @functools.lru_cache(maxsize=CACHED)
 def computed(
     structure: ModalStructure, cut: Cut, rpm: tuple[float, ...], ap_max_mm: float, steps: int
 ) -> Lobes:
-    """The lobes of one structure, cut and grid, computed once (a page that asks again after a reset, a
-    second tab: seconds of CPU each time otherwise), pausing for the loop thread as it goes."""
+    """The lobes of one structure, cut and grid, computed once in a worker process (a page that asks
+    again after a reset, a second tab: seconds of CPU each time otherwise)."""
     from controller.analysis.lobes import lobes
 
-    return lobes(structure, cut, rpm, ap_max_mm=ap_max_mm, steps=steps, pause=Yielder())
+    with ProcessPoolExecutor(max_workers=1, mp_context=_context()) as pool:
+        return pool.submit(lobes, structure, cut, rpm, ap_max_mm=ap_max_mm, steps=steps).result()
 
 
 @router.get("/lobes", response_class=JSONText, summary="Stability lobes of the scenario's tool point",

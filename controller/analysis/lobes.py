@@ -41,7 +41,6 @@ finds the flip lobes of low radial immersion.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -301,10 +300,6 @@ def critical_multiplier(structure: ModalStructure, cut: Cut, rpm: float, ap_m: f
     return complex(mu[np.argmax(np.abs(mu))])
 
 
-def _no_pause() -> None:
-    pass
-
-
 def boundary_kind(mu: complex) -> str:
     """'flip' (period doubling) for a critical multiplier on the negative real axis, 'fold' on the
     positive one, else 'hopf'."""
@@ -314,24 +309,17 @@ def boundary_kind(mu: complex) -> str:
 
 
 def sd_limit(structure: ModalStructure, cut: Cut, rpm: float, *, ap_max_m: float, steps: int = 40,
-             scan: int = 24, tol_m: float = 1e-6,
-             pause: Callable[[], object] | None = None) -> tuple[float, str]:  # fmt: skip
+             scan: int = 24, tol_m: float = 1e-6) -> tuple[float, str]:  # fmt: skip
     """Smallest unstable a_p (m) at rpm: a scan of ``scan`` depths up to ap_max_m brackets the first
     instability, bisection narrows it to tol_m. Returns (a_lim, kind), (inf, '') when stable up to
-    ap_max_m. ``pause`` is called after every monodromy matrix (a caller beside a paced loop lets it
-    run there)."""
-    wait = pause or _no_pause
+    ap_max_m."""
     prev = 0.0
     for ap in np.linspace(ap_max_m / scan, ap_max_m, scan):
-        unstable = spectral_radius(structure, cut, rpm, float(ap), steps=steps) >= 1.0
-        wait()
-        if unstable:
+        if spectral_radius(structure, cut, rpm, float(ap), steps=steps) >= 1.0:
             lo, hi = prev, float(ap)
             while hi - lo > tol_m:
                 mid = 0.5 * (lo + hi)
-                unstable = spectral_radius(structure, cut, rpm, mid, steps=steps) >= 1.0
-                wait()
-                if unstable:
+                if spectral_radius(structure, cut, rpm, mid, steps=steps) >= 1.0:
                     hi = mid
                 else:
                     lo = mid
@@ -356,9 +344,8 @@ class Lobes:
 
 
 def lobes(structure: ModalStructure, cut: Cut, rpm: npt.ArrayLike, *, ap_max_mm: float = 10.0,
-          steps: int = 40, scan: int = 24, pause: Callable[[], object] | None = None) -> Lobes:  # fmt: skip
-    """Stability lobes by both methods at the spindle speeds rpm (1/min, > 0); ``pause`` as in
-    :func:`sd_limit`."""
+          steps: int = 40, scan: int = 24) -> Lobes:  # fmt: skip
+    """Stability lobes by both methods at the spindle speeds rpm (1/min, > 0)."""
     n = np.asarray(rpm, dtype=float).ravel()
     if n.size == 0 or not np.all(np.isfinite(n) & (n > 0.0)):
         raise ValueError("rpm must be one or more finite speeds > 0 1/min")
@@ -369,7 +356,7 @@ def lobes(structure: ModalStructure, cut: Cut, rpm: npt.ArrayLike, *, ap_max_mm:
     kinds = []
     for speed in n:
         a, kind = sd_limit(structure, cut, float(speed), ap_max_m=ap_max_mm * 1e-3, steps=steps, scan=scan,
-                           tol_m=ap_max_mm * 1e-7, pause=pause)  # fmt: skip
+                           tol_m=ap_max_mm * 1e-7)  # fmt: skip
         sd.append(a * 1e3)
         kinds.append(kind)
     return Lobes(n, zoa, np.array(sd), tuple(kinds), ap_max_mm)
