@@ -36,6 +36,10 @@ FLOOR_N = 1e-4  # the spectrum's log axis starts here
 COLUMN_W_IN = 4.6
 ROW_H_IN = 3.2
 LABEL = {"ff_n": "F_f measured", "ffn_n": "F_fn measured", "force_n": "F mean (controlled)"}
+SHORT = {"ff_n": "F_f", "ffn_n": "F_fn", "force_n": "F"}
+MARKS = ("marks: tooth-passing harmonics (green), spindle harmonics (red, dashed), where the tooth "
+         "harmonics above the Nyquist frequency fold to (grey, dotted), the dynamometer's noise floor "
+         "(dashed)")  # fmt: skip
 COLOUR = {"ff_n": "tab:blue", "ffn_n": "tab:purple", "force_n": "tab:orange"}
 
 
@@ -73,9 +77,14 @@ def spectrum_figure(runs: Sequence[RecordedRun]) -> Any:
     """The spectra side by side, one column per run, the amplitude axis shared; the matplotlib Figure."""
     from matplotlib.figure import Figure  # type: ignore[import-not-found, unused-ignore]
 
-    fig = Figure(figsize=(COLUMN_W_IN * len(runs), ROW_H_IN + 0.9), layout="constrained")
+    fig = Figure(figsize=(COLUMN_W_IN * len(runs), ROW_H_IN + 1.1), layout="constrained")
     axes = fig.subplots(1, len(runs), sharey=True, squeeze=False)[0]
-    fig.suptitle("Force spectrum of the last whole revolutions: measured F_f, F_fn and the controlled mean F")
+    fig.suptitle(
+        "Force spectrum of the last whole revolutions"
+        if len(runs) == 1
+        else "Force spectrum of the last whole revolutions: measured F_f, F_fn and the controlled mean F"
+    )
+    fig.supxlabel(MARKS, fontsize=7, wrap=True)
     for j, (ax, run) in enumerate(zip(axes, runs, strict=True)):
         ax.set_title(_title(run), fontsize=9)
         b = run_spectrum(run)
@@ -103,12 +112,10 @@ def spectrum_figure(runs: Sequence[RecordedRun]) -> Any:
             ax.axhline(b["noise_floor_n"], color="0.3", lw=0.8, ls="--", gid="noise_floor")
         ax.set_xlim(0.0, b["nyquist_hz"])
         ax.set_ylim(FLOOR_N, None)
-        once = ", ".join(f"{n} {ch['harmonics_n'][0]:.3g} N" for n, ch in b["channels"].items())
+        once = ", ".join(f"{SHORT[n]} {ch['harmonics_n'][0]:.3g} N" for n, ch in b["channels"].items())
         window = f"{b['spindle_rpm']:g} 1/min, {b['revolutions']} rev, Δf {b['resolution_hz']:.3g} Hz"
-        ax.text(0.01, 0.01, f"{window}\n"
-                f"1×/rev ({b['spindle_hz']:.4g} Hz): {once}\ngreen: tooth harmonics, red dashed: spindle "
-                "harmonics, grey dotted: folded tooth harmonics, dashed: noise floor", transform=ax.transAxes,
-                fontsize=6.5, va="bottom")  # fmt: skip
+        ax.text(0.01, 0.01, f"{window}\n1×/rev {b['spindle_hz']:.4g} Hz: {once}", transform=ax.transAxes,
+                fontsize=7, va="bottom", bbox={"facecolor": "white", "alpha": 0.8, "lw": 0})  # fmt: skip
         if j == 0:
             ax.legend(fontsize=7, loc="upper right")
     return fig
@@ -147,9 +154,11 @@ def lobes_figure(runs: Sequence[RecordedRun]) -> Any | None:
     found = [(run, got) for run in runs if (got := _lobes_of(run)) is not None]
     if not found:
         return None
+    from matplotlib.ticker import MaxNLocator  # type: ignore[import-not-found, unused-ignore]
+
     fig = Figure(figsize=(COLUMN_W_IN * len(found), ROW_H_IN + 0.9), layout="constrained")
     axes = fig.subplots(1, len(found), squeeze=False)[0]
-    fig.suptitle("Stability lobes of the tool point with the operating points of the run")
+    fig.suptitle("Stability lobes and the run's operating points")
     for j, (ax, (run, (sc, lb))) in enumerate(zip(axes, found, strict=True)):
         ax.set_title(_title(run), fontsize=9)
         sd = np.where(np.isfinite(lb.sd_mm), lb.sd_mm, np.nan)
@@ -173,6 +182,7 @@ def lobes_figure(runs: Sequence[RecordedRun]) -> Any | None:
                 [rpm[-1]], [ap[-1]], "o", ms=7, mfc="none", mec="k", label="at the end", gid="operating_last"
             )
         ax.set_xlim(lb.rpm[0], lb.rpm[-1])
+        ax.xaxis.set_major_locator(MaxNLocator(5))
         ax.set_ylim(0.0, top)
         ax.set_xlabel("spindle speed (1/min)")
         if j == 0:

@@ -155,10 +155,11 @@ def folded(f_hz: float, fs_hz: float) -> float:
     return abs(f_hz - fs_hz * round(f_hz / fs_hz))
 
 
-def harmonic_marks(rpm: float, teeth: int, ts_s: float, *, alias_folds: float = 2.0) -> Harmonics:
+def harmonic_marks(rpm: float, teeth: int, ts_s: float, *, alias_folds: float = 1.0) -> Harmonics:
     """The marks of a force spectrum at spindle speed rpm (1/min, > 0) with ``teeth`` teeth, sampled
     every ts_s (s): the spindle harmonics up to the Nyquist frequency and where the tooth harmonics up to
-    ``alias_folds`` × the sampling frequency fold to."""
+    ``alias_folds`` × the sampling frequency fold to (by default the first fold, from f_s/2 to f_s: beyond
+    it the interval mean's sinc has cut a harmonic to a fifth or less, and the marks would crowd)."""
     if not (math.isfinite(rpm) and rpm > 0.0):
         raise ValueError(f"rpm must be a spindle speed > 0 1/min, got {rpm!r}")
     if not (isinstance(teeth, int) and teeth >= 1):

@@ -57,7 +57,7 @@ class SpectrumOut(Out):
                                              "nyquist_hz; every teeth-th is a tooth-passing harmonic "
                                              "(Hz)")  # fmt: skip
     aliases: list[AliasOut] | None = Field(default=None, description="where the tooth harmonics up to "
-                                           "twice the sampling frequency fold to, those not on a "
+                                           "the sampling frequency fold to, those not on a "
                                            "harmonic")  # fmt: skip
     freq_hz: list[float] = Field(description="frequencies of the points, ascending, to 6 significant digits "
                                  "(Hz)")  # fmt: skip
