@@ -4,16 +4,21 @@ The semi-discretisation (seconds of CPU for a few dozen speeds) runs in a worker
 request's thread waits for: in the request's thread it held the interpreter lock the live loop needs and
 the loop overran its ticks (dozens of overruns and a lagging_loop alarm per request on a loaded 2-core
 machine; with the worker, as many as without the request: benchmarks/bench_physics_views.py). The
-worker is a ``forkserver`` process (forking a process that runs threads is unsafe), preloaded with the
-lobes' module, so it starts in milliseconds after the first. The last CACHED results are kept.
+worker is a fresh interpreter (``python -c``, the job and the result pickled through its pipes): not a
+fork of a process that runs threads, and unlike a multiprocessing worker it does not import the
+server's main module again (a script that serves the API without a ``__main__`` guard would run twice).
+Starting it costs about a second; the last CACHED results are kept.
 """
 
 from __future__ import annotations
 
 import functools
 import math
-import multiprocessing as mp
-from concurrent.futures import ProcessPoolExecutor
+import os
+import pickle
+import subprocess
+import sys
+from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
 import numpy as np
@@ -47,12 +52,29 @@ def _refuse(field: str, message: str, allowed: str, value: Any) -> JSONText:
                     status_code=422)  # fmt: skip
 
 
-def _context() -> mp.context.BaseContext:
-    if "forkserver" in mp.get_all_start_methods():
-        ctx = mp.get_context("forkserver")
-        ctx.set_forkserver_preload(["controller.analysis.lobes"])
-        return ctx
-    return mp.get_context("spawn")
+WORKER = ("import pickle, sys\n"
+          "from controller.analysis.lobes import lobes\n"
+          "args, kwargs = pickle.load(sys.stdin.buffer)\n"
+          "pickle.dump(lobes(*args, **kwargs), sys.stdout.buffer)\n")  # fmt: skip
+
+
+def in_worker(*args: Any, **kwargs: Any) -> Lobes:
+    """controller.analysis.lobes.lobes(*args, **kwargs) in a fresh interpreter that finds the same
+    ``controller`` package; a worker that fails raises RuntimeError with the end of its stderr."""
+    import controller
+
+    root = str(Path(controller.__file__).resolve().parents[1])
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([root, os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep),
+    }
+    # -P: the working directory does not shadow the package PYTHONPATH names
+    done = subprocess.run([sys.executable, "-P", "-c", WORKER], input=pickle.dumps((args, kwargs)),
+                          capture_output=True, env=env, check=False)  # fmt: skip
+    if done.returncode != 0:
+        raise RuntimeError(f"the lobes' worker failed: {done.stderr.decode(errors='replace')[-2000:]}")
+    out: Lobes = pickle.loads(done.stdout)
+    return out
 
 
 @functools.lru_cache(maxsize=CACHED)
@@ -61,10 +83,7 @@ def computed(
 ) -> Lobes:
     """The lobes of one structure, cut and grid, computed once in a worker process (a page that asks
     again after a reset, a second tab: seconds of CPU each time otherwise)."""
-    from controller.analysis.lobes import lobes
-
-    with ProcessPoolExecutor(max_workers=1, mp_context=_context()) as pool:
-        return pool.submit(lobes, structure, cut, rpm, ap_max_mm=ap_max_mm, steps=steps).result()
+    return in_worker(structure, cut, rpm, ap_max_mm=ap_max_mm, steps=steps)
 
 
 @router.get("/lobes", response_class=JSONText, summary="Stability lobes of the scenario's tool point",
