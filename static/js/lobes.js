@@ -63,6 +63,7 @@ function drawPoint(u) {
   ctx.arc(x, y, 5 * d, 0, 2 * Math.PI);
   ctx.fill();
   ctx.font = `${11 * d}px system-ui, sans-serif`;
+  ctx.textBaseline = 'alphabetic';  // uPlot leaves its axes' baseline set
   ctx.textAlign = x > left + width - 90 * d ? 'right' : 'left';
   ctx.fillText('now', x + (ctx.textAlign === 'right' ? -8 : 8) * d, y - 6 * d);
   ctx.restore();

@@ -53,6 +53,8 @@ function drawMarks(u) {
   ctx.save();
   ctx.lineWidth = 1 * devicePixelRatio;
   ctx.font = `${10 * devicePixelRatio}px system-ui, sans-serif`;
+  ctx.textAlign = 'left';           // uPlot leaves its axes' alignment set
+  ctx.textBaseline = 'alphabetic';
   const px = (f) => u.valToPos(f, 'x', true);
   const every = Math.max(1, Math.ceil(26 * devicePixelRatio / Math.max(1, px(b.tooth_hz) - px(0))));
   for (const a of b.aliases) vline(u, a.freq_hz, ALIAS, [1, 3], '');
