@@ -1,11 +1,24 @@
-"""GET /api/lobes: the stability lobes of the present scenario's tool point (docs/physics.md). The
-numerical work runs in the request's thread (a worker thread), pausing after every monodromy matrix
-(app.live.background.Yielder): without the pauses the live loop overran its ticks while it ran."""
+"""GET /api/lobes: the stability lobes of the present scenario's tool point (docs/physics.md).
+
+The semi-discretisation (seconds of CPU for a few dozen speeds) runs in a worker process, which the
+request's thread waits for: in the request's thread it held the interpreter lock the live loop needs and
+the loop overran its ticks (dozens of overruns and a lagging_loop alarm per request on a loaded 2-core
+machine; with the worker, as many as without the request: benchmarks/bench_physics_views.py). The
+worker is a fresh interpreter (``python -c``, the job and the result pickled through its pipes): not a
+fork of a process that runs threads, and unlike a multiprocessing worker it does not import the
+server's main module again (a script that serves the API without a ``__main__`` guard would run twice).
+Starting it costs about a second; the last CACHED results are kept.
+"""
 
 from __future__ import annotations
 
 import functools
 import math
+import os
+import pickle
+import subprocess
+import sys
+from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
 import numpy as np
@@ -14,7 +27,6 @@ from fastapi import APIRouter, Query
 from app.api.deps import JSONText, LoopDep
 from app.api.schemas.lobes import LobesOut
 from app.api.schemas.responses import errors, json_body
-from app.live.background import Yielder
 
 if TYPE_CHECKING:
     from controller.analysis.lobes import Cut, Lobes
@@ -40,15 +52,38 @@ def _refuse(field: str, message: str, allowed: str, value: Any) -> JSONText:
                     status_code=422)  # fmt: skip
 
 
+WORKER = ("import pickle, sys\n"
+          "from controller.analysis.lobes import lobes\n"
+          "args, kwargs = pickle.load(sys.stdin.buffer)\n"
+          "pickle.dump(lobes(*args, **kwargs), sys.stdout.buffer)\n")  # fmt: skip
+
+
+def in_worker(*args: Any, **kwargs: Any) -> Lobes:
+    """controller.analysis.lobes.lobes(*args, **kwargs) in a fresh interpreter that finds the same
+    ``controller`` package; a worker that fails raises RuntimeError with the end of its stderr."""
+    import controller
+
+    root = str(Path(controller.__file__).resolve().parents[1])
+    env = {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join([root, os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep),
+    }
+    # -P: the working directory does not shadow the package PYTHONPATH names
+    done = subprocess.run([sys.executable, "-P", "-c", WORKER], input=pickle.dumps((args, kwargs)),
+                          capture_output=True, env=env, check=False)  # fmt: skip
+    if done.returncode != 0:
+        raise RuntimeError(f"the lobes' worker failed: {done.stderr.decode(errors='replace')[-2000:]}")
+    out: Lobes = pickle.loads(done.stdout)
+    return out
+
+
 @functools.lru_cache(maxsize=CACHED)
 def computed(
     structure: ModalStructure, cut: Cut, rpm: tuple[float, ...], ap_max_mm: float, steps: int
 ) -> Lobes:
-    """The lobes of one structure, cut and grid, computed once (a page that asks again after a reset, a
-    second tab: seconds of CPU each time otherwise), pausing for the loop thread as it goes."""
-    from controller.analysis.lobes import lobes
-
-    return lobes(structure, cut, rpm, ap_max_mm=ap_max_mm, steps=steps, pause=Yielder())
+    """The lobes of one structure, cut and grid, computed once in a worker process (a page that asks
+    again after a reset, a second tab: seconds of CPU each time otherwise)."""
+    return in_worker(structure, cut, rpm, ap_max_mm=ap_max_mm, steps=steps)
 
 
 @router.get("/lobes", response_class=JSONText, summary="Stability lobes of the scenario's tool point",
