@@ -14,6 +14,7 @@ import { loadScenarios, renderControls, syncControls, wireForms } from './contro
 import { backfill, connect, loadChannels } from './link.js';
 import { makeCharts, startRedrawing } from './charts.js';
 import { makeHybrid } from './hybrid.js';
+import { loadControllers, renderPluginTuning, wirePluginTuning } from './plugins.js';
 import { mf, onState } from './state.js';
 import { loadScene } from './scene.js';
 import { renderDesign } from './design.js';
@@ -23,6 +24,7 @@ onState(renderStatus);
 onState(renderControls);
 onState(renderDesign);
 onState(renderAdaptive);
+onState(renderPluginTuning);
 
 async function main() {
   await ensureLogin();  // beyond loopback: the tab's token first (the login form asks for it)
@@ -35,7 +37,8 @@ async function main() {
   wireBanners();
   wireAdaptive();
   wireFaults();
-  await Promise.all([loadScenarios(), loadScene(), backfill()]);
+  wirePluginTuning();
+  await Promise.all([loadScenarios(), loadControllers(), loadScene(), backfill()]);
   if (mf.state) syncControls(mf.state);
   connect();
   loadFaults();  // the test section after the live view (it reads the OpenAPI document)

@@ -9,6 +9,7 @@ export const mf = window.millforce = {
   tsS: null,           // controller sample time, s, from the server
   charts: {},
   scenarios: [],
+  controllers: [],     // GET /api/controllers: the built-ins and the plugins, with their tunables
   events: [],
   resets: [],          // {t, est}
   scene: null,         // {url} or {error}

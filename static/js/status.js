@@ -31,7 +31,8 @@ function lastOverrun(log) {
   const e = log[log.length - 1];
   const ago = Math.max(0, Date.now() / 1000 - e.at);
   const gc = Number.isFinite(e.gc_ms) ? `, ${fmt(e.gc_ms, 1)} ms of it garbage collection` : '';
-  return ` (last ${fmt(e.late_ms, 1)} ms late at t = ${fmt(e.t_s, 2)} s, ${fmt(ago, 0)} s ago${gc})`;
+  const ctl = e.controller ? `, controller ${e.controller}` : '';
+  return ` (last ${fmt(e.late_ms, 1)} ms late at t = ${fmt(e.t_s, 2)} s, ${fmt(ago, 0)} s ago${gc}${ctl})`;
 }
 
 function renderStatusBar(st) {
