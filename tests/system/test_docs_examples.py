@@ -51,6 +51,8 @@ SKIPPED = {
     "opcua": "an OPC UA client fragment (top-level async with) against a running OPC UA server: "
              "tests/integrations/test_opcua.py runs such a client",
     "config": "configuration of another program (Prometheus), not read by millforce",
+    "packaging": "a package's metadata (pyproject.toml), read by pip when it installs the package: the test "
+                 "command installs examples/gspi, and its tests find the entry point it declares",
     "files": "reads the files of a run exported before (run.parquet, run.csv): tests/integrations/"
              "test_export.py exports a run both ways and reads it back as the block does",
 }  # fmt: skip
