@@ -44,6 +44,32 @@ def test_the_plugins_a_test_loads_are_gone_after_it() -> None:
     assert "raises" not in registry.controller_names()
 
 
+def test_entry_points_load_once_and_a_bad_one_is_refused_with_its_reason(plugins, monkeypatch) -> None:
+    import importlib.metadata as md
+
+    eps = [md.EntryPoint(n, v, registry.GROUP) for n, v in [
+        ("tuned", "faulty_plugins:Tuned"), ("no-range", "faulty_plugins:NoRange"),
+        ("robust", "faulty_plugins:Raises"), ("other", "faulty_plugins:ReturnsNan"),
+        ("gone", "no_such_module:Thing"),
+    ]]  # fmt: skip
+    monkeypatch.setattr(registry.metadata, "entry_points", lambda group: [e for e in eps if e.group == group])
+    monkeypatch.setattr(registry, "_discovered", False)
+    monkeypatch.setattr(registry, "_plugins", {})
+    monkeypatch.setattr(registry, "_refused", {})
+    assert registry.controller_names() == ("robust", "paper", "fixed", "off", "tuned")
+    assert registry.controller_spec("tuned").origin == "entry point tuned = faulty_plugins:Tuned"
+    why = {r["name"]: r["reason"] for r in registry.refused()}
+    assert set(why) == {"no-range", "robust", "other", "gone"}
+    assert "tunable gain_um_per_n declares no range" in why["no-range"]
+    assert why["robust"] == "the name robust is taken (built-in)"
+    assert "the class is named 'returns-nan', its entry point 'other'" in why["other"]
+    assert "cannot import no_such_module:Thing: ModuleNotFoundError" in why["gone"]
+    with pytest.raises(TuningError, match=r"the plugin no-range was refused at load: .*declares no range"):
+        registry.check_controller("no-range")
+    with pytest.raises(TuningError):
+        simulate("paper-fig7", controller="no-range", duration_s=0.01)
+
+
 def test_check_never_imports_a_module_path(plugins) -> None:
     with pytest.raises(TuningError) as exc:
         registry.check_controller("faulty_plugins:Raises")
