@@ -19,9 +19,11 @@ from controller.run import registry
 
 @pytest.fixture
 def api(plugins, make_loop) -> Iterator[TestClient]:
-    """A paused demo loop, the plugins Tuned and Raises loaded before the app is made (as serve does)."""
+    """A paused demo loop, the plugins Tuned, Raises and CtorFails loaded before the app is made (as serve
+    does)."""
     plugins.load("faulty_plugins:Tuned")
     plugins.load("faulty_plugins:Raises")
+    plugins.load("faulty_plugins:CtorFails")
     loop = make_loop("demo")
     with TestClient(create_app(loop, runs=False, scene=False)) as c:
         c.loop = loop  # type: ignore[attr-defined]
@@ -35,7 +37,8 @@ def entry(listing: dict[str, Any], name: str) -> dict[str, Any]:
 def test_the_listing_names_every_controller_with_its_tunables(api: TestClient) -> None:
     got = api.get("/api/controllers").json()
     names = [c["name"] for c in got["controllers"]]
-    assert names[:4] == ["robust", "paper", "fixed", "off"] and {"tuned", "raises"} <= set(names)
+    assert names[:4] == ["robust", "paper", "fixed", "off"]
+    assert {"tuned", "raises", "ctor-fails"} <= set(names)
     assert names == list(registry.controller_names())
     fixed = entry(got, "fixed")
     assert fixed["builtin"] and fixed["tunables"] == [] and fixed["tuning_path"] is None
@@ -141,3 +144,15 @@ def test_a_plugin_that_raises_is_an_alarm_and_the_loop_goes_on(api: TestClient) 
     st = api.put("/api/controller", json={"mode": "fixed"}).json()
     st = api.post("/api/run", json={"action": "step", "steps": 100}).json()
     assert st["mode"] == "fixed" and st["k"] == 500
+
+
+def test_a_plugin_whose_constructor_fails_is_a_422_and_nothing_changes(api: TestClient) -> None:
+    before = api.get("/api/state").json()
+    r = api.put("/api/controller", json={"mode": "ctor-fails"})
+    assert r.status_code == 422
+    (item,) = r.json()["detail"]
+    assert item["field"] == "mode" and "ctor-fails raised RuntimeError: no hardware found" in item["message"]
+    after = api.get("/api/state").json()
+    assert after["mode"] == before["mode"] == "robust" and after["k"] == before["k"]
+    st = api.post("/api/run", json={"action": "step", "steps": 50}).json()
+    assert st["mode"] == "robust" and st["k"] == before["k"] + 50
