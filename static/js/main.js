@@ -16,6 +16,7 @@ import { makeCharts, startRedrawing } from './charts.js';
 import { makeHybrid } from './hybrid.js';
 import { makeLobes } from './lobes.js';
 import { makeSpectrum } from './spectrum.js';
+import { loadControllers, renderPluginTuning, wirePluginTuning } from './plugins.js';
 import { mf, onState } from './state.js';
 import { loadScene } from './scene.js';
 import { renderDesign } from './design.js';
@@ -25,6 +26,7 @@ onState(renderStatus);
 onState(renderControls);
 onState(renderDesign);
 onState(renderAdaptive);
+onState(renderPluginTuning);
 
 async function main() {
   await ensureLogin();  // beyond loopback: the tab's token first (the login form asks for it)
@@ -39,7 +41,8 @@ async function main() {
   wireBanners();
   wireAdaptive();
   wireFaults();
-  await Promise.all([loadScenarios(), loadScene(), backfill()]);
+  wirePluginTuning();
+  await Promise.all([loadScenarios(), loadControllers(), loadScene(), backfill()]);
   if (mf.state) syncControls(mf.state);
   connect();
   loadFaults();  // the test section after the live view (it reads the OpenAPI document)
