@@ -119,17 +119,18 @@ def test_bad_workers_name_the_flag(tmp_path: Path, capsys: pytest.CaptureFixture
 
 
 def test_the_readme_table_is_the_one_the_command_prints(twice: tuple[Path, Path]) -> None:
-    """The README's controllers table has the generator's header and one row per built-in, in the order
+    """The README's controllers table has the generator's header and one row per controller, in the order
     of the command beside it (its figures come from running that command: docs/benchmark.md)."""
     from app.runs.bench_report import controllers_table
 
     readme = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
-    command = "millforce bench robust paper fixed off --suite v1 --seeds 5"
+    command = "millforce bench robust paper fixed off gs-pi --suite v1 --seeds 5"
     after = readme.split(command, 1)[1]
     rows = [ln for ln in after.split("\n\n", 2)[1].splitlines()]
     card = json.loads((twice[0] / "scorecard.json").read_text())
     gains = [{"gain": g} for g in (0.25, 0.5, 1.0, 2.0, 4.0)]
-    card["controllers"] = {n: {**card["controllers"]["fixed"], "gains": gains} for n in command.split()[2:6]}
+    card["controllers"] = {n: {**card["controllers"]["fixed"], "gains": gains} for n in command.split()[2:7]}
     generated = controllers_table(card)
     assert rows[:2] == generated[:2]
-    assert [r.split("|")[1].strip() for r in rows[2:]] == ["`robust`", "`paper`", "`fixed`", "`off`"]
+    names = [f"`{n}`" for n in command.split()[2:7]]
+    assert [r.split("|")[1].strip() for r in rows[2:]] == names

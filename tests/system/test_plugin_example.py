@@ -1,10 +1,12 @@
-"""The example plugin (gs-pi, examples/gspi), installed beside millforce and found by its entry point, through
-every door a controller has: the command line (simulate, session), REST (listed, selected, tuned; in the
-OpenAPI document) and the live loop, a real server on loopback."""
+"""The example plugin (gs-pi, examples/gspi), installed beside millforce and found by its entry point,
+through every door a controller has: the command line (simulate, session, bench), REST (listed,
+selected, tuned; in the OpenAPI document) and the live loop, a real server on loopback."""
 
 from __future__ import annotations
 
 import json
+import math
+from pathlib import Path
 from typing import Any
 
 import httpx
@@ -30,6 +32,24 @@ def test_a_session_runs_under_gs_pi_and_its_expectations_hold(capsys: pytest.Cap
     assert main(["session", "paper-fig7", "--controller", "gs-pi", "--no-record"]) == 0
     out = capsys.readouterr().out
     assert "session paper-fig7 PASSED" in out and "gs-pi" in out
+
+
+def test_bench_scores_gs_pi_in_worker_processes(tmp_path: Path) -> None:
+    """Worker processes find the plugin by its entry point; at the nominal process gain its step rises as
+    its own closed form says: F/F_ref = (1 − p)·q⁻¹/(1 − p·q⁻¹), a first-order lag of ``tcl_s``, whose
+    10–90 % rise time is ln 9 · tcl_s (the revolution mean adds a little)."""
+    from millforce_gspi import GainScheduledPI
+
+    out = tmp_path / "card"
+    assert main(["bench", "gs-pi", "--seeds", "1", "--family", "gain", "--workers", "2", "-q",
+                 "--out", str(out)]) == 0  # fmt: skip
+    card = json.loads((out / "scorecard.json").read_text())
+    gspi = card["controllers"]["gs-pi"]
+    assert [r["family"] for r in gspi["runs"]] == ["gain"] * 5 and gspi["never_risen"] == 0
+    nominal = next(g for g in gspi["gains"] if g["gain"] == 1.0)
+    rise_s = nominal["rise_ratio"] * card["design"]["rise_time_s"]
+    tcl_s = next(t.default for t in GainScheduledPI.tunables if t.name == "tcl_s")
+    assert rise_s == pytest.approx(math.log(9.0) * tcl_s, rel=0.1)
 
 
 def test_rest_lists_selects_and_tunes_gs_pi_and_the_live_loop_runs_it(make_live_server: Any) -> None:
