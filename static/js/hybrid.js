@@ -20,6 +20,12 @@ const TOL_BAND = 'rgba(86, 211, 100, 0.12)';
 // the main thread)
 const hy = mf.hybrid = { axisChart: null, surfaceChart: null, blocks: null, surface: null, polledAt: null, visible: false };
 
+const blockListeners = [];
+/** fn(records) after each poll of the block records (GET /api/nc/blocks), fn(null) when a new run drops
+ * them: the program's table (program.js) reads what this panel polls. */
+export function onBlocks(fn) { blockListeners.push(fn); }
+function publishBlocks() { for (const fn of blockListeners) fn(hy.blocks); }
+
 function makeAxisChart() {
   const sU = unitOf('t_s') || 's', yU = unitOf('axis_um') || 'µm';
   return new uPlot({
@@ -152,6 +158,7 @@ export async function pollNc() {
     hy.surface = surface;
     renderBlocks();
     drawSurface();
+    publishBlocks();
   } catch (e) { /* the next poll tries again; the link's own status says when the server is away */ }
 }
 
@@ -165,6 +172,7 @@ function syncCoordination(st) {
     hy.blocks = null;
     hy.surface = null;
     renderBlocks();
+    publishBlocks();
     if (hy.surfaceChart && hy.surfaceChart.data[0].length) hy.surfaceChart.setData(hy.surfaceChart.series.map(() => []));
   }
   const sel = $('in-coordination');

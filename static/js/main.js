@@ -17,6 +17,7 @@ import { makeHybrid } from './hybrid.js';
 import { makeLobes } from './lobes.js';
 import { makeSpectrum } from './spectrum.js';
 import { loadControllers, renderPluginTuning, wirePluginTuning } from './plugins.js';
+import { makeProgram } from './program.js';
 import { mf, onState } from './state.js';
 import { loadScene } from './scene.js';
 import { renderDesign } from './design.js';
@@ -36,6 +37,7 @@ async function main() {
   makeHybrid();
   makeSpectrum();
   makeLobes();
+  makeProgram();
   buildEventFilters();
   wireForms();
   wireBanners();
