@@ -73,6 +73,7 @@ function summary(r) {
   const done = count('in_tolerance') + count('repeated');
   if (done) parts.push(`${done} in tolerance`);
   if (count('out_of_tolerance')) parts.push(`${count('out_of_tolerance')} out of tolerance`);
+  if (count('cutting')) parts.push('1 cutting');
   if (count('pending')) parts.push(`${count('pending')} pending`);
   return parts.join(' · ') + ` (±${r.tolerance_um} µm)`;
 }
