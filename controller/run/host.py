@@ -60,6 +60,9 @@ class SimulatorHost(Protocol):
     _resume_coordination: str | None
     _hold_input: bool
     _reference_n: float
+    # the schedule's progress: the next entry's index and its time (s)
+    _sched_i: int
+    _next_at: float
 
     def log(self, kind: str, detail: str) -> None: ...
 

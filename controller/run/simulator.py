@@ -10,9 +10,10 @@ An NC program (:mod:`controller.process.nc`) gives the planned radial position a
 surface it produced (:mod:`controller.plant.surface`), a :class:`DeviationMonitor` compares the two per block,
 and :meth:`Simulator.repeat` re-cuts blocks along the plan over the surface the pass left.
 
-Here: set-up, reset, live setters, the step with its channel values, the schedule. The methods at the end
-call the modules named for the rest: :mod:`.reactions` (faults, alarms), :mod:`.teaching`, :mod:`.repeats`
-(NC blocks), :mod:`.gains` (at ωn), :mod:`.reach` (reachable force), :mod:`.snapshot` (the state).
+Here: set-up, reset, live setters, the step with its channel values. The methods at the end call the
+modules named for the rest: :mod:`.schedule` (the scenario's timed changes), :mod:`.reactions` (faults,
+alarms), :mod:`.teaching`, :mod:`.repeats` (NC blocks), :mod:`.gains` (at ωn), :mod:`.reach` (reachable
+force), :mod:`.snapshot` (the state).
 """
 
 # mypyc: compiled (the per-sample path; setup.py)
@@ -35,7 +36,6 @@ from ..plant.machine import Machine
 from ..plant.surface import Surface
 from ..process.coordination import MODE_HYBRID_FEED, Coordinator
 from ..process.deviation import DeviationMonitor
-from ..process.nc import NcError
 from ..process.repeat import RepeatPass
 from ..process.teach import TaughtModel
 from ..process.teach_in import TeachIn
@@ -46,10 +46,11 @@ from ..supervision.safety import safe_command
 from . import reach, reactions, repeats, snapshot, teaching
 from .controllers import make_controller
 from .gains import WnGains, known_plant_polys, true_gain_n_per_um
-from .reactions import inject_fault, on_detected, raise_alarm
-from .repeats import repeat, repeat_tick
+from .reactions import on_detected, raise_alarm
+from .repeats import repeat_tick
 from .scenario import Scenario
-from .teaching import teach_in, teach_step
+from .schedule import apply_schedule
+from .teaching import teach_step
 
 ALLOWANCE_HYST_UM: Final = 5.0
 # positions in a sample of the channels the simulator writes (the controller writes its estimates)
@@ -218,7 +219,7 @@ class Simulator:
     # -- the step ------------------------------------------------------------------------------
     def step(self) -> None:
         if self.t_s >= self._next_at - 1e-12:
-            self._apply_schedule()
+            apply_schedule(self)
         m = self.machine
         rp = self.repeat_pass
         if rp.phase:
@@ -332,49 +333,6 @@ class Simulator:
         self.saturated = True
         self.k += 1
         self.t_s = self.k * self.ts_s
-
-    def _apply_schedule(self) -> None:
-        sched = self.scenario.schedule
-        while self._sched_i < len(sched) and sched[self._sched_i].at_s <= self.t_s + 1e-12:
-            ev = sched[self._sched_i]
-            self._sched_i += 1
-            changes = dict(ev.changes)
-            tun = {k: v for k, v in changes.items() if k in Tuning.__dataclass_fields__}
-            if tun:
-                self.set_tuning(**tun)
-            if "mode" in changes and not self.retracted:  # a retract holds until the operator acts
-                self.set_mode(changes["mode"])
-            if "spindle_rpm" in changes:
-                self.machine.set_spindle(changes["spindle_rpm"])
-                self.controller.set_revolution(self.machine.samples_per_rev)
-                self.detectors.set_revolution(self.machine.samples_per_rev)
-                self.detectors.rebase(self.force_n)
-            if "feed_mm_s" in changes:
-                self._feed_base = float(changes["feed_mm_s"])
-                if self._feed_held is not None:  # under feed hold: the new feed applies on acknowledgement
-                    self._feed_held = self._feed_base
-                elif not self.repeat_pass.active:
-                    self.machine.set_feed(self._feed_base * self._override)
-                    self.detectors.rebase(self.force_n)
-            if "fault" in changes:
-                inject_fault(self, changes["fault"])
-            coord = {k: changes[k] for k in ("recentre_rad_s",) if k in changes}
-            if "coordination" in changes:
-                if self.retracted:  # the retract keeps the axis on the path: the recovery brings this one
-                    self._resume_coordination = self.coordination.replace(mode=changes["coordination"]).mode
-                else:
-                    coord["mode"] = changes["coordination"]
-            if coord:
-                self.set_coordination(**coord)
-            if "repeat" in changes:
-                try:
-                    repeat(self, changes["repeat"])
-                except NcError as exc:
-                    self.log("nc_repeat_refused", str(exc))
-            if "teach_in" in changes:
-                teach_in(self, changes["teach_in"])
-            self.log("scenario", ", ".join(f"{k}={v}" for k, v in changes.items()))
-        self._next_at = sched[self._sched_i].at_s if self._sched_i < len(sched) else math.inf
 
     # -- what the modules named for it do (see each function for units and conventions) -----------
     def teach_in(self, factor: Any = 1.0, revolutions: Any = 3) -> None:
