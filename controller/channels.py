@@ -79,6 +79,8 @@ CHANNELS: Final = (
     Channel("deviation_um", "µm", "float", "produced surface − planned at the tool"),
     Channel("feed_override", "", "float", "feed override (fraction)"),
     Channel("repeating", "", "bool", "a repeat pass owns the tool (position control along the plan)"),
+    # the wear monitor (controller.process.wear_monitor): NaN while it learns or is off
+    Channel("tool_wear_pct", "%", "float", "force growth of the tool at its learned cutting conditions"),
 )
 
 FIELDS: Final = tuple(c.name for c in CHANNELS)

@@ -127,7 +127,7 @@ class ForceModel:
 
     def _span(self, x0: float, x1: float) -> tuple[float, float]:
         """∫ (F_f, F_fn) dφ over [x0, x1] inside the engagement."""
-        return _span_of(self._a, self._b, self._te, self._re, x0, x1)
+        return span_integral(self._a, self._b, self._te, self._re, x0, x1)
 
     def integral(self, phi0: float, dphi: float, lo: float, hi: float) -> tuple[float, float]:
         """∫ (F_f, F_fn) dφ over the cutter rotation [phi0, phi0 + dphi] (rad, 0 ≤ phi0 < 2π, dphi < 2π),
@@ -194,13 +194,13 @@ class ForceModel:
             if v > u:
                 m = p[4 * q + 2]
                 d = p[4 * q + 3]
-                f, n = _span_of(a1 * m, b1 * m, te + tc * d, re + rc * d, u, v)
+                f, n = span_integral(a1 * m, b1 * m, te + tc * d, re + rc * d, u, v)
                 sf += f
                 sfn += n
         return sf, sfn
 
 
-def _span_of(a: float, b: float, te: float, re: float, x0: float, x1: float) -> tuple[float, float]:
+def span_integral(a: float, b: float, te: float, re: float, x0: float, x1: float) -> tuple[float, float]:
     """∫ (F_f, F_fn) dφ over [x0, x1] with F_t = a·sin φ + te, F_r = b·sin φ + re (N)."""
     s1, c1, s0, c0 = math.sin(x1), math.cos(x1), math.sin(x0), math.cos(x0)
     dw = 0.5 * ((x1 - s1 * c1) - (x0 - s0 * c0))

@@ -15,6 +15,8 @@ from ..process.deviation import DeviationMonitor
 from ..process.repeat import RepeatPass
 from ..process.teach import TaughtModel
 from ..process.teach_in import TeachIn
+from ..process.tool_record import ToolRecord
+from ..process.wear_monitor import WearMonitor
 from ..supervision.alarms import AlarmBook
 from ..supervision.faults import FaultDetectors
 from ..supervision.overload import OverloadMonitor
@@ -53,6 +55,8 @@ class SimulatorHost(Protocol):
     detectors: FaultDetectors
     alarm_book: AlarmBook
     wn_gains: WnGains
+    wear: WearMonitor
+    wear_start: ToolRecord | None  # the tool record the wear monitor starts from at a reset
     # the reactions' state: the feed a hold keeps (mm/s), the coordination a retract left, the input hold
     _feed_held: float | None
     _feed_base: float

@@ -27,6 +27,7 @@ from ..params import (
     MachineParams,
     OperatingPoint,
     SafetyParams,
+    WearMonitorParams,
     WearParams,
     check_feed,
     check_rpm,
@@ -94,6 +95,18 @@ class Scenario:
     structure: ModalStructure | None = None
     gcode: GcodeProgram | None = None  # the G-code program the blocks were read from ([nc] program)
     scan: Scan | None = None  # the measured stock the workpiece was read from ([workpiece] scan)
+    # the tool wear monitor's keys (controller/process/wear_monitor.py)
+    wear_monitor: WearMonitorParams = field(default_factory=WearMonitorParams)
+
+    @property
+    def tool_id(self) -> str:
+        """The tool's id for its wear record: ``T<n>`` of the NC program's first T word before a cut, else
+        the scenario's ``tool`` name."""
+        if self.gcode is not None:
+            for c in self.gcode.cuts:
+                if c.tool is not None:
+                    return f"T{c.tool}"
+        return self.tool
 
     def program(self) -> NcProgram:
         """The NC program: the scenario's blocks, or 5 mm blocks from x_start_mm over the path length
@@ -193,7 +206,7 @@ def check_repeat(v: Any) -> list[int] | str:
 
 TOP_KEYS = {"name", "description", "endless", "duration_s", "default_duration_s", "mode", "machine",
             "operating", "workpiece", "tuning", "schedule", "metrics", "safety", "tool",
-            "material", "coordination", "nc"}  # fmt: skip
+            "material", "coordination", "nc", "wear_monitor"}  # fmt: skip
 
 
 def scenario_from_dict(
@@ -305,6 +318,7 @@ def scenario_from_dict(
         structure=structure,
         gcode=gcode,
         scan=scan,
+        wear_monitor=_table(d.get("wear_monitor", {}), WearMonitorParams, "wear_monitor"),
     )
 
 

@@ -33,6 +33,7 @@ def apply_schedule(sim: SimulatorHost) -> None:
             sim.machine.set_spindle(changes["spindle_rpm"])
             sim.controller.set_revolution(sim.machine.samples_per_rev)
             sim.detectors.set_revolution(sim.machine.samples_per_rev)
+            sim.wear.set_revolution(sim.machine.samples_per_rev)
             sim.detectors.rebase(sim.force_n)
         if "feed_mm_s" in changes:
             sim._feed_base = float(changes["feed_mm_s"])

@@ -13,6 +13,7 @@ from ..analysis.metrics import compute_metrics, reachable_band
 from ..analysis.plotting import PANELS, draw, label_column, new_figure
 from ..channels import CHANNELS, FIELDS
 from ..control.tuning import canonical, field_names
+from ..process.tool_record import ToolRecord
 from .recording import record
 from .scenario import Scenario, load_scenario
 from .simulator import Simulator
@@ -32,6 +33,8 @@ class SimulationResult:
     events: list[tuple[float, str, str]] = field(default_factory=list)
     # the design in use at the end (controller.analysis.loop_analysis.loop_record); None without a model
     loop: dict[str, Any] | None = None
+    # the tool's wear record at the end (controller.process.wear_monitor); None with the monitor off
+    tool: ToolRecord | None = None
 
     def __getattr__(self, name: str) -> np.ndarray:
         data = self.__dict__.get("data", {})
@@ -83,11 +86,13 @@ def simulate(
     controller: str | None = None,
     seed: int = 0,
     duration_s: float | None = None,
+    tool_record: ToolRecord | None = None,
     **overrides: Any,
 ) -> SimulationResult:
     """Run ``scenario`` (object, built-in name or TOML path) under ``controller`` ("robust" by
     default, else the scenario's mode) for ``duration_s`` (default: the scenario's). ``overrides`` are
-    tunables (``wn_rad_s=60``, ``lam=0.99`` …) applied on top of the scenario's tuning."""
+    tunables (``wn_rad_s=60``, ``lam=0.99`` …) applied on top of the scenario's tuning. ``tool_record``:
+    the tool's wear record the wear monitor starts from (None: the run's first cut learns it)."""
     sc = load_scenario(scenario) if isinstance(scenario, str) else scenario
     overrides = canonical(overrides)
     unknown = set(overrides) - set(field_names())
@@ -98,7 +103,10 @@ def simulate(
     if not (isinstance(dur, int | float) and 0 < dur <= 3600):
         raise ValueError(f"duration_s must lie in (0, 3600] s, got {dur!r}")
     sim = Simulator(sc, mode=controller or sc.mode, seed=seed, tuning=tuning)
+    if tool_record is not None:
+        sim.use_tool_record(tool_record)
     cols = record(sim, round(dur / sim.ts_s))
     data = {c.name: c.cast(cols[c.name]) for c in CHANNELS}
     loop = loop_record(sim.loop_polys(), sim.ts_s)
-    return SimulationResult(sc, sim.mode, seed, data, list(sim.events), loop)
+    tool = sim.wear.record() if sim.wear.on else None
+    return SimulationResult(sc, sim.mode, seed, data, list(sim.events), loop, tool)

@@ -39,11 +39,13 @@ from ..process.deviation import DeviationMonitor
 from ..process.repeat import RepeatPass
 from ..process.teach import TaughtModel
 from ..process.teach_in import TeachIn
+from ..process.tool_record import ToolRecord
+from ..process.wear_monitor import WearMonitor
 from ..supervision.alarms import AlarmBook, AlarmError
 from ..supervision.faults import FaultDetectors
 from ..supervision.overload import Alarm, OverloadMonitor
 from ..supervision.safety import safe_command
-from . import reach, reactions, repeats, snapshot, teaching
+from . import reach, reactions, repeats, snapshot, teaching, wear
 from .controllers import make_controller
 from .gains import WnGains, known_plant_polys, true_gain_n_per_um
 from .reactions import on_detected, raise_alarm
@@ -51,6 +53,7 @@ from .repeats import repeat_tick
 from .scenario import Scenario
 from .schedule import apply_schedule
 from .teaching import teach_step
+from .wear import wear_tick
 
 ALLOWANCE_HYST_UM: Final = 5.0
 # positions in a sample of the channels the simulator writes (the controller writes its estimates)
@@ -77,6 +80,7 @@ _AT_PLANNED_UM: Final = POS["planned_um"]
 _AT_DEVIATION_UM: Final = POS["deviation_um"]
 _AT_FEED_OVERRIDE: Final = POS["feed_override"]
 _AT_REPEATING: Final = POS["repeating"]
+_AT_TOOL_WEAR_PCT: Final = POS["tool_wear_pct"]
 
 
 class Simulator:
@@ -115,6 +119,9 @@ class Simulator:
         self.alarm_book = AlarmBook()
         self._resume_coordination: str | None = None  # what a retract switched from (recover restores it)
         self.wn_gains = WnGains(self.ts_s)
+        self.wear = WearMonitor(scenario.wear_monitor, scenario.machine.cutting, scenario.tool_id,
+                                scenario.material, self.ts_s)  # fmt: skip
+        self.wear_start: ToolRecord | None = None  # the tool record the monitor starts from
         self.reset()
 
     # -- state ---------------------------------------------------------------------------------
@@ -159,6 +166,8 @@ class Simulator:
         self.teach.reset()
         self.taught_reference_n: float | None = None
         self.wn_gains.reset()
+        self.wear.set_revolution(self.machine.samples_per_rev)
+        self.wear.reset(self.wear_start)
 
     @property
     def reference_n(self) -> float:
@@ -291,6 +300,9 @@ class Simulator:
         alarm = self.overload.update(self.t_s, f)
         if alarm is not None:
             raise_alarm(self, alarm)
+        wm = self.wear
+        if wm.on and wm.sample(m):  # once per revolution: the wear estimate (controller.process.wear_monitor)
+            wear_tick(self)
 
     def fill_sample(self, out: list[float], at: int) -> None:
         """Write the channel values of the present sample into ``out[at : at + len(CHANNELS)]``, in the
@@ -323,6 +335,7 @@ class Simulator:
         out[at + _AT_DEVIATION_UM] = mon.deviation_um
         out[at + _AT_FEED_OVERRIDE] = self._override
         out[at + _AT_REPEATING] = 1.0 if self.repeat_pass.phase else 0.0
+        out[at + _AT_TOOL_WEAR_PCT] = self.wear.growth_pct
 
     def step_retracted(self) -> None:
         """One sample of the machine alone with the slide commanded to −travel: no controller, schedule
@@ -350,6 +363,10 @@ class Simulator:
     def use_model(self, model: TaughtModel) -> None:
         """Start the known-plant estimator from ``model`` (:func:`controller.run.teaching.use_model`)."""
         teaching.use_model(self, model)
+
+    def use_tool_record(self, record: ToolRecord) -> None:
+        """Start the wear monitor from the tool's record (:func:`controller.run.wear.use_tool_record`)."""
+        wear.use_tool_record(self, record)
 
     def nc_report(self) -> list[dict[str, Any]]:
         """Per NC block in path order: number, x range, planned_um, max_stock_um, max_overcut_um,

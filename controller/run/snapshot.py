@@ -81,6 +81,7 @@ def state_snapshot(sim: SimulatorHost) -> dict[str, Any]:
                      "tool": sim.scenario.tool, "material": sim.scenario.material,
                      "start_model": None if sim.start_model is None else sim.start_model.as_dict(),
                      }  # fmt: skip
+    snap["wear"] = sim.wear.state()
     model_wn, true_wn = sim.wn_gains.at_wn(m, ctrl, sim.tuning.wn_rad_s)
     rej = ctrl.rejections
     snap["estimate"] = {

@@ -52,6 +52,8 @@ SEVERITY = {
     "overload": "warning",
     "sensor_fault": "warning",
     "inclusion": "warning",
+    "tool_wear": "warning",  # the wear alarm (controller.process.wear_monitor): change the tool
+    "tool_wear_warning": "notice",  # the wear warning: plan the change
     LAGGING_LOOP: "notice",
 }
 
@@ -59,7 +61,7 @@ SEVERITY = {
 # should look at, that latches nothing), "info" (what the machine and the controller did).
 EVENT_LEVELS = ("alarm", "warning", "info")
 WARNING_EVENTS = frozenset({"fault_detected", "nc_deviation", "estimator_fault", "allowance_limit",
-                            "saturation_on", "guard_trip", "nc_repeat_refused"})  # fmt: skip
+                            "saturation_on", "guard_trip", "nc_repeat_refused", "wear_step"})  # fmt: skip
 
 ALARM_KEEP = 100  # alarms kept in a book (the oldest acknowledged ones go first)
 

@@ -8,6 +8,7 @@
 - :mod:`~app.api.schemas.telemetry` — channels, columnar samples, events, scenarios, WebSocket frames
 - :mod:`~app.api.schemas.runs` — recorded runs and the live recording
 - :mod:`~app.api.schemas.adaptive` — the taught model and the loop analysis
+- :mod:`~app.api.schemas.tools` — the tool's wear in the state and the tool records
 - :mod:`~app.api.schemas.views` — NC block records, the produced surface, the 3D scene
 - :mod:`~app.api.schemas.responses` — the error body and the responses each operation declares
 """

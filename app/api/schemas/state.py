@@ -12,6 +12,7 @@ from pydantic import Field, create_model
 
 from app.api.schemas.adaptive import TaughtModelOut
 from app.api.schemas.base import Out
+from app.api.schemas.tools import WearOut
 from app.api.schemas.tunables import TUNABLE_DESCRIPTIONS
 from controller.control.tuning import MODES, RANGES, Tuning
 from controller.params import COORDINATION_MODES
@@ -110,9 +111,10 @@ class _AlarmOut(Out):
 
 
 class MachineAlarmOut(_AlarmOut):
-    """A latched alarm of the machine (overload, a detected fault, the loop-health watch)."""
+    """A latched alarm of the machine (overload, a detected fault, tool wear, the loop-health watch)."""
 
-    kind: str = Field(description="overload, overload_hard, sensor_fault, slide_stuck, tool_breakage, ...")
+    kind: str = Field(description="overload, overload_hard, sensor_fault, slide_stuck, tool_breakage, "
+                                  "inclusion, tool_wear_warning, tool_wear, lagging_loop")  # fmt: skip
     severity: Literal["critical", "warning", "notice"]
     reaction: Literal["message", "feed_hold", "retract"]
     condition: str = Field(description="the detector condition behind it ('' for overload and external)")
@@ -271,4 +273,5 @@ class StateOut(Out):
     repeat_blocks: list[int] = Field(description="blocks the running repeat still has to cut")
     teach: TeachOut
     estimate: EstimateOut
+    wear: WearOut = Field(description="the tool's wear as its monitor measures it (docs/tool-wear.md)")
     health: HealthOut
