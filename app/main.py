@@ -34,11 +34,13 @@ from app.api import (
     routes_state,
     routes_static,
     routes_telemetry,
+    routes_tools,
     routes_viser,
 )
 from app.api.security import install_security
 from app.live.loop import LiveLoop
 from app.runs.taught import TaughtModels
+from app.runs.tools import ToolKeeper, ToolStore
 from controller import Scenario
 
 DEFAULT_VISER_PORT = 8080
@@ -104,6 +106,11 @@ def create_app(
         runs_service = runs_router.service  # type: ignore[attr-defined]
         routers.append(runs_router)
         loop.model_source = TaughtModels(runs_service.root).load  # a new run starts from a taught model
+        tools = ToolStore(runs_service.root)
+        keeper = ToolKeeper(loop, tools)  # and from its tool's wear record, kept there
+        loop.tool_store = keeper
+        routers.append(routes_tools.make_router(tools))
+        all_services.append(keeper)
         all_services.append(_Closer(runs_service.shutdown))  # close a live recording cleanly on exit
         urls.append(f"runs       {runs_service.root}")
         urls += [f"           run {r} was cut short: marked interrupted"

@@ -31,6 +31,7 @@ COMMAND_MODULES: list[str] = [
     "app.cli.nc",  # nc show, nc export
     "app.cli.calibrate",  # calibrate
     "app.cli.plan",  # plan
+    "app.cli.tools",  # tools
     "app.integrations.cli",  # serve --opcua/--metrics, sweep --scheduler, runs export (after the above)
 ]
 

@@ -85,20 +85,32 @@ def cmd_session(args: argparse.Namespace) -> int:
 
 # -- record ----------------------------------------------------------------------------------------
 def cmd_record(args: argparse.Namespace) -> int:
+    from app.runs.tools import ToolStore
     from app.runs.writer import record_result
     from controller import ScenarioError, TuningError, load_scenario, simulate
 
+    root = open_store(args).root
+    tools = ToolStore(root)
     try:
         sc = load_scenario(args.scenario)
         sets = parse_set(args.set)
         sc = sc.with_tuning(**sets) if sets else sc
-        res = simulate(sc, controller=args.controller, seed=args.seed, duration_s=args.duration)
+        start = tools.load(sc.tool_id) if sc.wear_monitor.enabled else None  # the tool's wear so far
+        res = simulate(sc, controller=args.controller, seed=args.seed, duration_s=args.duration,
+                       tool_record=start)  # fmt: skip
     except (ScenarioError, TuningError, ValueError) as exc:
         return fail("record", str(exc))
-    root = open_store(args).root
     run_id = record_result(res, root, kind="headless", label=args.label)
     m = res.metrics()
     print(f"{run_id}  rms_error_n={m['rms_error_n']:.4g}  saturated_fraction={m['saturated_fraction']:.3g}")
+    if res.tool is not None:
+        tools.save(res.tool, run=run_id)
+        g = res.tool.growth_pct
+        print(
+            f"tool {res.tool.tool}: {res.tool.cut_length_mm:.1f} mm cut, force growth "
+            + ("not yet measured" if g is None else f"{g:+.1f} %")
+            + f", {res.tool.level}"
+        )
     print(f"recorded in {root}")
     return EXIT_OK
 
@@ -220,8 +232,9 @@ def add_parser(subparsers: Any) -> None:
 
     p = subparsers.add_parser("record", help="simulate a scenario headless and record the run",
                               description="Simulate a scenario headless and record it as a run of kind "
-                              "'headless' in the runs directory; prints the run id and its "
-                              "metrics.")  # fmt: skip
+                              "'headless' in the runs directory; prints the run id and its metrics. The "
+                              "run's tool starts from its wear record there and leaves it updated "
+                              "(millforce tools).")  # fmt: skip
     p.add_argument("scenario", metavar="SCENARIO", help="built-in scenario name or TOML path")
     p.add_argument("--controller", choices=MODES, help="controller mode (default: the scenario's)")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="noise seed (default 0)")

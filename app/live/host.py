@@ -9,6 +9,16 @@ from typing import Any, Protocol
 from app.live.loop_alarms import LoopAlarms
 from controller import Simulator, Tuning
 from controller.process.teach import TaughtModel
+from controller.process.tool_record import ToolRecord
+
+
+class ToolKeeping(Protocol):
+    """Where the live loop's tool records are kept (app.runs.tools.ToolKeeper): a new run's tool record,
+    and the record of a run that ends (the live loop's run number ``run_id``)."""
+
+    def load(self, tool: str) -> ToolRecord | None: ...
+
+    def save_run(self, record: ToolRecord, run_id: int) -> None: ...
 
 
 class LoopHost(Protocol):
@@ -20,6 +30,7 @@ class LoopHost(Protocol):
     speed: float | None
     scenario_source: str | Mapping[str, Any] | None
     model_source: Callable[[str, str], TaughtModel | None] | None
+    tool_store: ToolKeeping | None
     _tuning: Tuning
     _alarms: LoopAlarms
     _max_write: int

@@ -119,8 +119,9 @@ class LiveLoop:
         # what the scenario was made from (a built-in name, a TOML path or an inline table; None: a
         # Scenario object), stored with a live recording so its metrics can be recomputed later
         self.scenario_source: str | Mapping[str, Any] | None = scenario if isinstance(scenario, str) else None
-        # (tool, material) -> the taught model a new run's estimator starts from (app.runs.taught), or None
+        # what a new run starts from (app.main sets them): the taught model (app.runs.taught), the tool record
         self.model_source: Callable[[str, str], TaughtModel | None] | None = None
+        self.tool_store: Any = None  # an app.live.host.ToolKeeping (app.runs.tools): records in, and out
         self._install(Simulator(sc, mode=mode or sc.mode, seed=seed), log=False)
         self._anchor(time.perf_counter())
         self._publish()
@@ -394,7 +395,7 @@ class LiveLoop:
 
     def _install(self, sim: Simulator, *, log: bool) -> None:
         """Make ``sim`` the live simulator (loop thread, or the constructor before the thread runs)."""
-        operations.start_from_taught(self.model_source, sim)
+        operations.start_run(self, sim)
         self.sim = sim
         self._scenario = sim.scenario
         self._tuning = sim.tuning

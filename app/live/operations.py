@@ -1,8 +1,8 @@
 """The live loop's commands as the loop thread applies them, between batches of samples: tuning and speed,
 a scenario switch, a run action and the reset, acknowledging alarms, the recovery after an alarm, the
-taught model a new run starts from. The caller's thread has validated
-the arguments (:class:`app.live.loop.LiveLoop`); what does not fit the run state raises
-:class:`app.live.commands.LoopConflictError` and changes nothing."""
+taught model and the tool record a new run starts from, and the record of a run that ends. The caller's
+thread has validated the arguments (:class:`app.live.loop.LiveLoop`); what does not fit the run state
+raises :class:`app.live.commands.LoopConflictError` and changes nothing."""
 
 from __future__ import annotations
 
@@ -49,15 +49,36 @@ def start_from_taught(source: Callable[[str, str], TaughtModel | None] | None, s
         sim.use_model(model)
 
 
+def start_run(loop: LoopHost, sim: Simulator) -> None:
+    """A new run: its estimator from the taught model (:func:`start_from_taught`), its wear monitor from
+    its tool's record when the loop keeps records (``tool_store``) and has one."""
+    start_from_taught(loop.model_source, sim)
+    store = loop.tool_store
+    if store is not None and sim.wear.on:
+        record = store.load(sim.wear.tool)
+        if record is not None:
+            sim.use_tool_record(record)
+
+
+def end_run(loop: LoopHost) -> None:
+    """The run ends (a reset, a scenario switch): its tool's record to the store, with the cut length to
+    the last sample, so that the next run continues from it."""
+    store = loop.tool_store
+    wear = loop.sim.wear
+    if store is not None and wear.on and wear.run_cut_mm > 0.0:
+        store.save_run(wear.record(), loop.run_id)
+
+
 def reset_run(loop: LoopHost) -> None:
     """Back to t = 0 as a new run; clears a fault (``fault``/``finished`` → ``paused``)."""
+    end_run(loop)
     if loop.run_state == FAULT:
         # the simulator raised mid-step: its state is suspect, build a fresh one
         old = loop.sim
         loop.sim = Simulator(old.scenario, mode=old.mode, seed=old.seed, tuning=old.tuning)
     else:
         loop.sim.reset()
-    start_from_taught(loop.model_source, loop.sim)
+    start_run(loop, loop.sim)
     loop._tuning = loop.sim.tuning
     loop.run_id += 1
     loop._begin_run()
@@ -81,6 +102,7 @@ def switch_scenario(
     tuning = merge_tuning(loop.sim.tuning, scenario.tuning, explicit_tuning)
     mode = scenario.mode if explicit_mode else loop.sim.mode
     sim = Simulator(scenario, mode=mode, seed=loop.sim.seed if seed is None else seed, tuning=tuning)
+    end_run(loop)
     loop.scenario_source = source
     loop._install(sim, log=True)
     new_tuning = tuning.as_dict()

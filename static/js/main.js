@@ -18,11 +18,13 @@ import { mf, onState } from './state.js';
 import { loadScene } from './scene.js';
 import { renderDesign } from './design.js';
 import { renderStatus, wireBanners } from './status.js';
+import { renderWear, startTools } from './tools.js';
 
 onState(renderStatus);
 onState(renderControls);
 onState(renderDesign);
 onState(renderAdaptive);
+onState(renderWear);
 
 async function main() {
   await ensureLogin();  // beyond loopback: the tab's token first (the login form asks for it)
@@ -42,6 +44,7 @@ async function main() {
   startRedrawing();
   startEvents();
   startAnalysis();
+  startTools();
 }
 
 main();
