@@ -42,3 +42,15 @@ def test_forget(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert "forgotten" in capsys.readouterr().out
     assert main(["tools", "--runs-dir", runs, "--json"]) == 0
     assert json.loads(capsys.readouterr().out) == []
+
+
+def test_a_bad_monitor_table_names_the_key(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A warning above the alarm: exit 2 naming the key, no run recorded, no tool record written."""
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "bad"\n[wear_monitor]\nwarning_pct = 40.0\nalarm_pct = 20.0\n')
+    runs = tmp_path / "runs"
+    assert main(["record", str(bad), "--runs-dir", str(runs)]) == 2
+    err = capsys.readouterr().err
+    assert "[wear_monitor] warning_pct = 40 is not allowed: below alarm_pct = 20" in err
+    assert not (runs / "tools.json").exists() and main(["runs", "--runs-dir", str(runs)]) == 0
+    assert capsys.readouterr().out.startswith("no runs in ")
