@@ -5,8 +5,9 @@ with ``updated_at`` (UTC, ISO 8601), ``runs`` (how many runs cut with it) and ``
 one's id: a recorded run's, or ``live-<start>-<n>`` for the live loop's run n).
 
 Who writes: ``millforce record`` after its run, and the live service — :class:`ToolKeeper` every
-``KEEP_EVERY_S`` of wall time while the tool cuts and when it stops, the loop thread itself when a run
-ends (a reset, a scenario switch) so that the next run continues from the exact cut length. A run of a
+``KEEP_EVERY_S`` of wall time while the tool cuts and when it stops, and at once the record the loop
+thread hands it when a run ends (a reset, a scenario switch; the next run continues from that exact cut
+length, taken from memory while the write is pending). A run of a
 tool with a record starts its wear monitor from it (:meth:`controller.Simulator.use_tool_record`).
 Writes are atomic (temporary file + ``os.replace``) and serialised by a lock per store object.
 """
@@ -135,21 +136,41 @@ class ToolKeeper:
         self._thread: threading.Thread | None = None
         self._kept: tuple[int, float] | None = None  # (run id, cut length) last saved
         self.saves = 0
+        self._pending: dict[str, tuple[ToolRecord, str]] = {}  # tool → (record, run) of runs that ended
+        self._pending_lock = threading.Lock()
+        self._wake = threading.Event()
 
     def run_label(self, run_id: int) -> str:
         """The ``last_run`` of the live loop's run ``run_id``."""
         return f"live-{self.started}-{run_id}"
 
     def load(self, tool: str) -> ToolRecord | None:
-        return self.store.load(tool)
+        """The tool's record: one a run that ended left to be written, else the stored one."""
+        with self._pending_lock:
+            pending = self._pending.get(tool)
+        return pending[0] if pending is not None else self.store.load(tool)
 
     def save_run(self, record: ToolRecord, run_id: int) -> None:
-        """The record of the live loop's run ``run_id`` as it ends (the loop thread; a failed write is
-        logged, the run goes on)."""
-        try:
-            self.store.save(record, run=self.run_label(run_id))
-        except OSError as exc:
-            log.warning("tool record of %r not stored in %s: %s", record.tool, self.store.path, exc)
+        """The record of the live loop's run ``run_id`` as it ends (the loop thread): kept in memory at
+        once — the next run loads it from there — and written by the keeper's thread (the loop thread
+        does not wait for a disk)."""
+        with self._pending_lock:
+            self._pending[record.tool] = (record, self.run_label(run_id))
+        self._wake.set()
+
+    def flush(self) -> None:
+        """Write the records runs that ended left (a failed write is logged; the record stays pending)."""
+        with self._pending_lock:
+            pending = dict(self._pending)
+        for tool, (record, run) in pending.items():
+            try:
+                self.store.save(record, run=run)
+            except OSError as exc:
+                log.warning("tool record of %r not stored in %s: %s", tool, self.store.path, exc)
+                continue
+            with self._pending_lock:
+                if self._pending.get(tool) == (record, run):
+                    del self._pending[tool]
 
     def start(self) -> None:
         """Start keeping; the run the loop is in (made before the keeper) adopts its tool's record."""
@@ -162,8 +183,10 @@ class ToolKeeper:
 
     def stop(self) -> None:
         self._stop.set()
+        self._wake.set()
         if self._thread is not None:
             self._thread.join(2.0)
+        self.flush()
         self.keep()
 
     def _adopt(self) -> None:
@@ -180,8 +203,12 @@ class ToolKeeper:
             adopt(self.loop.sim)
 
     def _run(self) -> None:
-        while not self._stop.wait(self.period_s):
-            self.keep()
+        while not self._stop.is_set():
+            self._wake.wait(self.period_s)
+            self._wake.clear()
+            self.flush()
+            if not self._stop.is_set():
+                self.keep()
 
     def keep(self) -> bool:
         """Store the live tool's record if it has cut since the last save; whether it did."""

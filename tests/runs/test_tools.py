@@ -70,8 +70,12 @@ def test_the_live_loop_hands_its_tool_over_between_runs(make_loop: Callable[...,
     keeper = ToolKeeper(loop, store)
     loop.tool_store = keeper
     loop.run("step", 2000)
-    st = loop.run("reset")  # the run ends: its record stored by the loop thread, to the last sample
+    st = loop.run("reset")  # the run ends: the loop thread hands its record over, to the last sample
+    assert store.load(TOOL) is None  # in memory until the keeper's thread writes it
+    assert keeper.load(TOOL).cut_length_mm == pytest.approx(2000 * MM_PER_SAMPLE, abs=1e-9)
+    keeper.flush()
     assert store.load(TOOL).cut_length_mm == pytest.approx(2000 * MM_PER_SAMPLE, abs=1e-9)
+    assert keeper.load(TOOL) == store.load(TOOL)
     w = st["wear"]
     assert w["from_record"] and w["level"] == "ok" and w["learned_revolutions"] is None
     assert (w["cut_length_mm"], w["run_cut_length_mm"]) == (pytest.approx(4.0), 0.0)
@@ -79,8 +83,10 @@ def test_the_live_loop_hands_its_tool_over_between_runs(make_loop: Callable[...,
     loop.run("step", 1000)
     assert keeper.keep() and not keeper.keep()  # saved once while it cuts; nothing new: not again
     assert store.load(TOOL).cut_length_mm == pytest.approx(6.0)
+    loop.run("step", 500)
     st = loop.set_scenario(load_scenario("worn-tool"))  # a switch ends the run too
-    assert st["wear"]["cut_length_mm"] == pytest.approx(6.0) and st["wear"]["from_record"]
+    assert st["wear"]["cut_length_mm"] == pytest.approx(7.0) and st["wear"]["from_record"]
+    keeper.flush()
     entry = store.entries()[0]
     assert entry["runs"] == 2 and entry["last_run"] == keeper.run_label(2)
 
