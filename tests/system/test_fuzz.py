@@ -35,7 +35,7 @@ EXAMPLES = {GenerationMode.POSITIVE: 6, GenerationMode.NEGATIVE: 6}
 # every response against the document: status code, content type, headers, body; invalid data refused
 CHECKS = (status_code_conformance, content_type_conformance, response_headers_conformance,
           response_schema_conformance, negative_data_rejection)  # fmt: skip
-RUNS_PATHS = ("/api/runs", "/api/recording", "/api/scene")  # test_fuzz_runs_recording_and_scene
+RUNS_PATHS = ("/api/runs", "/api/recording", "/api/scene", "/api/tools")  # test_fuzz_runs_recording_and_scene
 
 
 def message_of(body: Any) -> str:
@@ -142,7 +142,8 @@ def test_fuzz_runs_recording_and_scene(tmp_path: Path) -> None:
         srv.stop(2.0)
         loop.stop(2.0)
     ok = {op for op, c in seen if c == 200}
-    assert ok >= {"GET /api/runs", "GET /api/recording", "POST /api/recording", "GET /api/scene"}, ok
+    assert ok >= {"GET /api/runs", "GET /api/recording", "POST /api/recording", "GET /api/scene",
+                  "GET /api/tools"}, ok  # fmt: skip
 
 
 def test_the_fuzz_tests_cover_every_operation(tmp_path: Path) -> None:
