@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy.signal import lfilter
 
-from controller import load_scenario
+from controller import load_scenario, simulate
 from controller.control.known_plant import rise_time_s
 from controller.run.scenario import ScheduleEvent
 from controller.run.simulator import Simulator
@@ -22,10 +22,10 @@ SEEDS = (0, 1)
 
 
 def run(sc, mode: str, seed: int, probe_at: tuple[float, ...] = ()) -> tuple[np.ndarray, dict[float, float]]:
-    """The measured force of every sample, and the true small-signal gain dF/dy (N/µm) at the radial
-    position at each time of ``probe_at``."""
+    """The measured force of every sample up to the last step's response, and the true small-signal gain
+    dF/dy (N/µm) at the radial position at each time of ``probe_at``."""
     sim = Simulator(sc, mode=mode, seed=seed)
-    n = round(sc.duration_s / sim.ts_s)
+    n = round((LATE_S + STEP_FOR_S) / sim.ts_s)
     at = {round(t / sim.ts_s): t for t in probe_at}
     force = np.empty(n)
     gains = {}
@@ -47,7 +47,11 @@ def step_response(mode: str) -> tuple[dict[float, float], dict[float, float]]:
     bases = [run(sc, mode, s, (EARLY_S, LATE_S)) for s in SEEDS]
     for at in (EARLY_S, LATE_S):
         stepped = dataclasses.replace(sc, schedule=(ScheduleEvent(at, (("reference_n", 1.1 * ref),)),))
-        diffs = [run(stepped, mode, s)[0] - base for s, (base, _) in zip(SEEDS, bases, strict=True)]
+        diffs = [
+            simulate(stepped, controller=mode, seed=s, duration_s=at + STEP_FOR_S).force_n
+            - base[: round((at + STEP_FOR_S) / ts)]
+            for s, (base, _) in zip(SEEDS, bases, strict=True)
+        ]
         rel = np.mean(diffs, axis=0) / (0.1 * ref)
         w = round(0.01 / ts)
         smooth = np.convolve(rel, np.ones(w) / w, mode="same")[round(at / ts) : round((at + STEP_FOR_S) / ts)]

@@ -220,10 +220,16 @@ def test_a_step_is_not_wear():
 def law_force(sc, wm: WearMonitor, cut_mm: np.ndarray) -> np.ndarray:
     """The wear law's revolution-mean force at the monitor's reference conditions after cut_mm of cut (N),
     by the closed-form average force."""
+    from controller.plant.average_force import average_force_matrix
+
     w, cut, ref = sc.machine.wear, sc.machine.cutting, wm.reference()
-    return np.array([closed_force(cut, ref.ae_mm, ref.ap_mm, ref.fz_mm, ref.k_scale,
-                                  w.kte_per_vb_n_mm2 * w.vb_mm(x), w.kre_per_vb_n_mm2 * w.vb_mm(x))
-                     for x in cut_mm])  # fmt: skip
+    matrix = average_force_matrix(ref.ae_mm, ref.ap_mm, ref.fz_mm, teeth=cut.teeth,
+                                  diameter_mm=cut.diameter_mm, up_milling=cut.up_milling)[0]  # fmt: skip
+    vb = w.vb0_mm + w.rate_mm * (np.asarray(cut_mm) * 1e-3) ** w.exponent  # the law (WearParams.vb_mm)
+    te, re = cut.kte_n_mm + w.kte_per_vb_n_mm2 * vb, cut.kre_n_mm + w.kre_per_vb_n_mm2 * vb
+    k = np.stack([np.full_like(vb, cut.ktc_n_mm2), np.full_like(vb, cut.krc_n_mm2), te, re])
+    ff, ffn = matrix @ (ref.k_scale * k)
+    return np.hypot(ff, ffn)
 
 
 def true_growth(sc, wm: WearMonitor, cut_mm: np.ndarray) -> np.ndarray:
