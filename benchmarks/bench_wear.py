@@ -13,7 +13,8 @@ monitor:   per controller and seed, the law's growth (closed form, over the lear
            the wear warning (15 %) and the wear alarm (30 %) were raised; the channel's error against it.
 scenarios: every built-in scenario under robust, fixed and paper: the largest |growth| and the wear
            alarms and steps (without wear there should be none).
-cost:      µs per sample of paper-fig7 under robust with the monitor on and off (medians of 5 runs).
+cost:      CPU µs per sample of paper-fig7 under robust, Simulator.step and simulate(), with the monitor on
+           and off (best of 8, alternating).
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ import time
 import numpy as np
 from scipy.signal import lfilter
 
-from controller import builtin_names, load_scenario, simulate
+from controller import builtin_names, load_scenario, native_core, simulate
 from controller.control.known_plant import rise_time_s
 from controller.params import WearMonitorParams, WearParams
 from controller.plant.average_force import average_forces
@@ -188,20 +189,29 @@ def section_scenarios() -> None:
         print(f"| {name} | " + " | ".join(cells) + " |")
 
 
-def section_cost(repeats: int = 5) -> None:
+def section_cost(repeats: int = 8) -> None:
+    """CPU time per sample (process time: another program's load on the host does not count), best of
+    ``repeats``, of Simulator.step alone and of simulate(), monitor on and off, rounds alternating."""
     sc = load_scenario("paper-fig7")
     off = dataclasses.replace(sc, wear_monitor=WearMonitorParams(enabled=False))
-    per = {"on": [], "off": []}
+    per: dict[str, list[float]] = {}
     for _ in range(repeats):
         for label, s in (("on", sc), ("off", off)):
-            t = time.perf_counter()
+            sim = Simulator(s, mode="robust", seed=0)
+            t = time.process_time()
+            for _ in range(6000):
+                sim.step()
+            per.setdefault(f"step {label}", []).append((time.process_time() - t) / 6000 * 1e6)
+            t = time.process_time()
             r = simulate(s, controller="robust", seed=0)
-            per[label].append((time.perf_counter() - t) / len(r) * 1e6)
-    on, of = np.median(per["on"]), np.median(per["off"])
-    print(
-        f"\n## cost: paper-fig7, robust, {repeats} runs each: {on:.3f} µs per sample with the monitor, "
-        f"{of:.3f} without ({on - of:+.3f} µs, {on / of - 1:+.1%})"
-    )
+            per.setdefault(f"simulate {label}", []).append((time.process_time() - t) / len(r) * 1e6)
+    best = {k: min(v) for k, v in per.items()}
+    print(f"\n## cost: paper-fig7 under robust, CPU µs per sample, best of {repeats} (native core: "
+          f"{native_core()})\n")  # fmt: skip
+    for what in ("step", "simulate"):
+        on, of = best[f"{what} on"], best[f"{what} off"]
+        print(f"{what:8s}: {on:.3f} with the monitor, {of:.3f} without ({on - of:+.3f} µs, "
+              f"{on / of - 1:+.1%})")  # fmt: skip
 
 
 def main() -> None:
