@@ -28,8 +28,9 @@ from scipy.signal import lfilter
 
 from controller import builtin_names, load_scenario, native_core, simulate
 from controller.control.known_plant import rise_time_s
-from controller.params import WearMonitorParams, WearParams
+from controller.params import WearParams
 from controller.plant.average_force import average_forces
+from controller.process.wear_monitor_params import WearMonitorParams
 from controller.run.scenario import ScheduleEvent
 from controller.run.simulator import Simulator
 

@@ -67,6 +67,7 @@ CHANNELS: Final = (
     Channel("nominal_ae_mm", "mm", "float", "nominal width of cut"),
     Channel("k_scale", "", "float", "cutting coefficient scale"),
     Channel("fz_mm", "mm", "float", "feed per tooth"),
+    Channel("spindle_rpm", "1/min", "float", "spindle speed"),
     Channel("model_gain_wn_n_per_um", "N/µm", "float", "model gain |G| at ωn (every 50 ms, held)"),
     Channel("true_gain_wn_n_per_um", "N/µm", "float", "linearised plant gain |G| at ωn (every 50 ms, held)"),
     Channel("rejections", "", "int", "estimates the guard rejected since the controller started"),
@@ -79,6 +80,9 @@ CHANNELS: Final = (
     Channel("deviation_um", "µm", "float", "produced surface − planned at the tool"),
     Channel("feed_override", "", "float", "feed override (fraction)"),
     Channel("repeating", "", "bool", "a repeat pass owns the tool (position control along the plan)"),
+    # the magnetic guide's coil currents (NaN for the linear guide, which has no coils)
+    Channel("coil_plus_a", "A", "float", "coil current of the magnets on the +y (material) side"),
+    Channel("coil_minus_a", "A", "float", "coil current of the magnets on the −y side"),
     # the wear monitor (controller.process.wear_monitor): NaN while it learns or is off
     Channel("tool_wear_pct", "%", "float", "force growth of the tool at its learned cutting conditions"),
 )

@@ -1,7 +1,7 @@
 """Tool wear monitoring in the manner of industrial monitors (Caron TMAC, Marposs ARTIS): learn the force
 of a tool's first cut, follow its growth at the same cutting conditions, raise a wear warning and then a
-wear alarm at set percentages (:class:`~controller.params.WearMonitorParams`, scenario table
-``[wear_monitor]``).
+wear alarm at set percentages (scenario table ``[wear_monitor]``,
+:class:`~controller.process.wear_monitor_params.WearMonitorParams`).
 
 **What is measured.** Flank wear adds a rubbing force on the wear land: it raises the edge coefficients
 K_te, K_re and leaves the shearing of the chip (K_tc, K_rc) as it is (docs/physics.md, tool wear). The
@@ -49,10 +49,11 @@ from __future__ import annotations
 import math
 from typing import Any, Final
 
-from ..params import CuttingParams, WearMonitorParams
+from ..params import CuttingParams
 from ..plant.cutting import TWO_PI, engagement, span_integral
 from ..plant.machine import Machine
 from .tool_record import ToolRecord, WearReference
+from .wear_monitor_params import WearMonitorParams
 
 MIN_AE_MM: Final = 0.02  # below this the edge terms are too small against the noise to estimate
 STEP_PCT: Final = 15.0  # a revolution this far from the smoothed growth (percentage points) is a step

@@ -22,15 +22,14 @@ from __future__ import annotations
 
 import math
 import operator
-from collections.abc import Collection
+from collections.abc import Collection, Mapping
 from typing import Any, Final, SupportsIndex
 
 import numpy as np
 
 from ..channels import POS
 from ..control.design import RSTDesign
-from ..control.interface import ForceController
-from ..control.tuning import Tuning, check_mode
+from ..control.tuning import Tuning
 from ..params import Coordination
 from ..plant.machine import Machine
 from ..plant.surface import Surface
@@ -48,7 +47,8 @@ from ..supervision.safety import safe_command
 from . import reach, reactions, repeats, snapshot, teaching, wear
 from .controllers import make_controller
 from .gains import WnGains, known_plant_polys, true_gain_n_per_um
-from .reactions import on_detected, raise_alarm
+from .reactions import controller_events, on_detected, raise_alarm
+from .registry import check_controller, check_params
 from .repeats import repeat_tick
 from .scenario import Scenario
 from .schedule import apply_schedule
@@ -70,6 +70,7 @@ _AT_AP_MM: Final = POS["ap_mm"]
 _AT_NOMINAL_AE_MM: Final = POS["nominal_ae_mm"]
 _AT_K_SCALE: Final = POS["k_scale"]
 _AT_FZ_MM: Final = POS["fz_mm"]
+_AT_SPINDLE_RPM: Final = POS["spindle_rpm"]
 _AT_MODEL_GAIN_WN_N_PER_UM: Final = POS["model_gain_wn_n_per_um"]
 _AT_TRUE_GAIN_WN_N_PER_UM: Final = POS["true_gain_wn_n_per_um"]
 _AT_AXIS_UM: Final = POS["axis_um"]
@@ -84,14 +85,16 @@ _AT_TOOL_WEAR_PCT: Final = POS["tool_wear_pct"]
 
 
 class Simulator:
-    """One scenario under one controller. ``seed`` (a whole number, numpy's included) seeds the
-    dynamometer noise."""
+    """One scenario under one controller (built-in or plugin: :mod:`.registry`). ``seed`` (a whole number,
+    numpy's too) seeds the noise; ``params``: plugins' own tunables by name (controllers.set_params)."""
 
     def __init__(self, scenario: Scenario, *, mode: str | None = None, seed: SupportsIndex = 0,
-                 tuning: Tuning | None = None) -> None:  # fmt: skip
+                 tuning: Tuning | None = None,
+                 params: Mapping[str, Mapping[str, Any]] | None = None) -> None:  # fmt: skip
         self.scenario = scenario
         self.seed = operator.index(seed)  # np.int64 too: the compiled class stores a Python int
-        self.mode = check_mode(mode or scenario.mode)
+        self.mode = check_controller(mode or scenario.mode)
+        self.params = {name: check_params(name, p) for name, p in (params or {}).items()}
         self.tuning = tuning or scenario.tuning
         self.coordination = scenario.coordination
         self._travel_um = self.tuning.travel_um  # per-sample copies (see set_tuning)
@@ -110,7 +113,7 @@ class Simulator:
         self.repeat_pass = RepeatPass(self.ts_s)
         self.teach = TeachIn()
         self.start_model: TaughtModel | None = None  # the taught model the estimator starts from
-        self.controller: ForceController = make_controller(self.mode, self.tuning, self.ts_s, self.machine)
+        self.controller = make_controller(self.mode, self.tuning, self.ts_s, self.machine, self.params)
         self.events: list[tuple[float, str, str]] = []
         # overload monitor and fault detectors (thresholds from the scenario's [safety] table)
         self.safety = scenario.safety
@@ -132,7 +135,7 @@ class Simulator:
         self.force_n = self.machine.reset()
         # a new controller: the one in use may carry what the run taught it (a repeat pass hands the
         # gain it estimated to the controller after it); only the run's start model is kept
-        self.controller = make_controller(self.mode, self.tuning, self.ts_s, self.machine)
+        self.controller = make_controller(self.mode, self.tuning, self.ts_s, self.machine, self.params)
         if self.start_model is not None:
             self.controller.start_from_gain(self.start_model.gain_n_per_um)
         self.controller.reset()
@@ -188,20 +191,20 @@ class Simulator:
         return new
 
     def _new_controller(self, mode: str) -> None:
-        """A controller for ``mode`` that starts from the present radial command (bumpless)."""
-        self.controller = make_controller(mode, self.tuning, self.ts_s, self.machine)
-        self.controller.reset(start_um=self.radial_command_um)
+        """A controller for ``mode`` from the present radial command (bumpless); TuningError: none made."""
+        ctrl = make_controller(mode, self.tuning, self.ts_s, self.machine, self.params)
+        ctrl.reset(start_um=self.radial_command_um)
+        self.controller = ctrl
         self.start_model = None  # a new controller starts from θ0
 
     def set_mode(self, mode: str) -> None:
         """Switch controller; the new one starts from the slide's present command (bumpless)."""
-        check_mode(mode)
+        check_controller(mode)
+        if mode != self.mode:
+            self._new_controller(mode)
+            self.mode = mode
+            self.log("command", f"controller mode {mode}")
         self.retracted = False  # an explicit mode choice ends a retract
-        if mode == self.mode:
-            return
-        self.mode = mode
-        self._new_controller(mode)
-        self.log("command", f"controller mode {mode}")
 
     def set_coordination(self, **changes: Any) -> Coordination:
         """Validated change of the coordination (mode, recentre_rad_s, feedforward, allowance_um,
@@ -252,10 +255,8 @@ class Simulator:
             if u - u != 0.0:
                 u = self.radial_command_um
             u = hi if u > hi else lo if u < lo else u
-            if ctrl.events:
-                ts = self.ts_s
-                self.events.extend((k * ts, kind, detail) for k, kind, detail in ctrl.events)
-                ctrl.events.clear()
+            if ctrl.events:  # a plugin's fault among them: alarm, switched off (reactions.py)
+                controller_events(self, ctrl)
         sat = u >= hi or u <= lo
         if sat != self.saturated:
             self.saturated = sat
@@ -323,19 +324,19 @@ class Simulator:
         out[at + _AT_AP_MM] = m.ap_mm
         out[at + _AT_NOMINAL_AE_MM] = m.nominal_ae_mm
         out[at + _AT_K_SCALE] = m.k_scale
-        out[at + _AT_FZ_MM] = m.fz_mm
+        out[at + _AT_FZ_MM], out[at + _AT_SPINDLE_RPM] = m.fz_mm, m.spindle_rpm
         held = self.wn_gains.held(self.k, m, self.controller, self._wn_rad_s)
         out[at + _AT_MODEL_GAIN_WN_N_PER_UM], out[at + _AT_TRUE_GAIN_WN_N_PER_UM] = held
         out[at + _AT_AXIS_UM] = m.axis.position_um
         out[at + _AT_AXIS_COMMAND_UM] = m.axis.command_um
         out[at + _AT_RADIAL_UM] = m.radial_um
         out[at + _AT_RADIAL_COMMAND_UM] = self.radial_command_um
-        mon = self.monitor
-        out[at + _AT_PLANNED_UM] = mon.planned_um
-        out[at + _AT_DEVIATION_UM] = mon.deviation_um
+        out[at + _AT_PLANNED_UM] = self.monitor.planned_um
+        out[at + _AT_DEVIATION_UM] = self.monitor.deviation_um
         out[at + _AT_FEED_OVERRIDE] = self._override
         out[at + _AT_REPEATING] = 1.0 if self.repeat_pass.phase else 0.0
         out[at + _AT_TOOL_WEAR_PCT] = self.wear.growth_pct
+        m.guide.fill_sample(out, at)
 
     def step_retracted(self) -> None:
         """One sample of the machine alone with the slide commanded to −travel: no controller, schedule
@@ -470,5 +471,4 @@ class Simulator:
         return snapshot.state_snapshot(self)
 
 
-# AlarmError and make_controller: where the rest of the code has always found them
 __all__ = ["AlarmError", "Simulator", "make_controller"]

@@ -9,10 +9,13 @@ from typing import Any
 
 from ..analysis.loop_analysis import loop_analysis
 from ..control.interface import ForceController
-from ..control.tuning import MODE_LABELS, ranges, unused_tunables
+from ..control.tuning import MODE_LABELS, ranges
+from ..plant.machine import Machine
+from ..plant.magnetic_guide import MagnetPairGuide
 from .host import SimulatorHost
 from .reach import reach_limit, reachable_range
 from .reactions import recovery
+from .registry import controller_label, is_builtin, params_of, unused_tunables
 from .repeats import repeat_blocks
 
 
@@ -24,7 +27,7 @@ def mode_label(sim: SimulatorHost) -> str:
     if sim.mode == "robust" and sim.tuning.known_plant:
         label = MODE_LABELS["robust known-plant"]
         return label + (" (integral action)" if sim.tuning.integral else "")
-    return MODE_LABELS[sim.mode]
+    return controller_label(sim.mode)
 
 
 def analyse_loop(controller: ForceController, ts_s: float, **kw: Any) -> dict[str, Any] | None:
@@ -35,6 +38,19 @@ def analyse_loop(controller: ForceController, ts_s: float, **kw: Any) -> dict[st
         return None
     a, b, r, s, t, tf = polys
     return loop_analysis(a, b, r, s, t, ts_s, tf=tf, **kw)
+
+
+def guide_state(m: Machine) -> dict[str, Any]:
+    """The guide's model and, for the magnetic one, its coil currents (A), the amplifier's current limit,
+    the bias and the loop's static stiffness (N/µm); None for the linear guide's (it has no coils)."""
+    p = m.params.guide
+    g = m.guide
+    if not isinstance(g, MagnetPairGuide):
+        return {"model": p.model, "coil_plus_a": None, "coil_minus_a": None, "bias_current_a": None,
+                "max_current_a": None, "stiffness_n_per_um": None}  # fmt: skip
+    return {"model": p.model, "coil_plus_a": g.coil_plus_a, "coil_minus_a": g.coil_minus_a,
+            "bias_current_a": p.bias_current_a, "max_current_a": p.max_current_a,
+            "stiffness_n_per_um": g.loop.stiffness_n_m * 1e-6}  # fmt: skip
 
 
 def state_snapshot(sim: SimulatorHost) -> dict[str, Any]:
@@ -51,11 +67,13 @@ def state_snapshot(sim: SimulatorHost) -> dict[str, Any]:
         "seq": sim.k, "t_s": sim.t_s, "x_mm": m.x_mm,
         "reference_n": ref, "force_n": sim.force_n, "ff_n": m.ff_n, "ffn_n": m.ffn_n,
         "command_um": sim.command_um, "slide_um": m.slide_um, "saturated": sim.saturated,
-        "travel_um": travel, "air_gap_um": m.params.guide.air_gap_um,
+        "travel_um": travel, "air_gap_um": m.params.guide.air_gap_um, "guide": guide_state(m),
         "ap_mm": m.ap_mm, "ae_mm": m.ae_mm, "spindle_rpm": m.spindle_rpm, "feed_mm_s": m.feed_mm_s,
         "mode": sim.mode, "mode_label": mode_label(sim),
         "tuning": sim.tuning.as_dict(), "tuning_ranges": ranges(),
         "unused_tunables": unused_tunables(sim.mode, sim.tuning),
+        # the running controller's own tunables (a plugin's; the built-ins read only the tuning above)
+        "controller_tuning": {} if is_builtin(sim.mode) else params_of(sim.mode, sim.params),
         "reachable": {"min_n": c_lo, "max_n": c_hi, "ok": c_lo <= ref <= c_hi,
                       "limit": reach_limit(sim.coordination, travel, axis_travel)},
         "scenario": sim.scenario.name, "seed": sim.seed,

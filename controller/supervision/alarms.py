@@ -29,6 +29,7 @@ from ..params import REACTIONS
 FAULTS = ("dropout", "stale", "spike", "stuck", "tool_breakage", "inclusion")
 CLEAR = "clear"
 LAGGING_LOOP = "lagging_loop"
+CONTROLLER_FAULT = "controller_fault"  # a plugin controller raised or gave no finite command (run/guard.py)
 CONDITIONS = (*FAULTS, LAGGING_LOOP)
 
 # condition -> (alarm kind, reaction); stale and stuck also hold the controller's input (the simulator),
@@ -54,6 +55,7 @@ SEVERITY = {
     "inclusion": "warning",
     "tool_wear": "warning",  # the wear alarm (controller.process.wear_monitor): change the tool
     "tool_wear_warning": "notice",  # the wear warning: plan the change
+    CONTROLLER_FAULT: "warning",
     LAGGING_LOOP: "notice",
 }
 
@@ -61,7 +63,8 @@ SEVERITY = {
 # should look at, that latches nothing), "info" (what the machine and the controller did).
 EVENT_LEVELS = ("alarm", "warning", "info")
 WARNING_EVENTS = frozenset({"fault_detected", "nc_deviation", "estimator_fault", "allowance_limit",
-                            "saturation_on", "guard_trip", "nc_repeat_refused", "wear_step"})  # fmt: skip
+                            "saturation_on", "guard_trip", "nc_repeat_refused", "wear_step",
+                            CONTROLLER_FAULT})  # fmt: skip
 
 ALARM_KEEP = 100  # alarms kept in a book (the oldest acknowledged ones go first)
 

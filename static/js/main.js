@@ -14,6 +14,9 @@ import { loadScenarios, renderControls, syncControls, wireForms } from './contro
 import { backfill, connect, loadChannels } from './link.js';
 import { makeCharts, startRedrawing } from './charts.js';
 import { makeHybrid } from './hybrid.js';
+import { makeLobes } from './lobes.js';
+import { makeSpectrum } from './spectrum.js';
+import { loadControllers, renderPluginTuning, wirePluginTuning } from './plugins.js';
 import { mf, onState } from './state.js';
 import { loadScene } from './scene.js';
 import { renderDesign } from './design.js';
@@ -25,6 +28,7 @@ onState(renderControls);
 onState(renderDesign);
 onState(renderAdaptive);
 onState(renderWear);
+onState(renderPluginTuning);
 
 async function main() {
   await ensureLogin();  // beyond loopback: the tab's token first (the login form asks for it)
@@ -32,12 +36,15 @@ async function main() {
   try { await loadChannels(); } catch (e) { mf.channels = null; }
   makeCharts();
   makeHybrid();
+  makeSpectrum();
+  makeLobes();
   buildEventFilters();
   wireForms();
   wireBanners();
   wireAdaptive();
   wireFaults();
-  await Promise.all([loadScenarios(), loadScene(), backfill()]);
+  wirePluginTuning();
+  await Promise.all([loadScenarios(), loadControllers(), loadScene(), backfill()]);
   if (mf.state) syncControls(mf.state);
   connect();
   loadFaults();  // the test section after the live view (it reads the OpenAPI document)

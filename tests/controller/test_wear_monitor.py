@@ -18,7 +18,6 @@ from controller.params import (
     DynamometerParams,
     MachineParams,
     OperatingPoint,
-    WearMonitorParams,
     WearParams,
 )
 from controller.plant.average_force import average_forces
@@ -26,6 +25,7 @@ from controller.plant.machine import Machine
 from controller.plant.workpiece import MaterialZone, Profile, Workpiece
 from controller.process.tool_record import ToolRecord, ToolRecordError, WearReference
 from controller.process.wear_monitor import LEARNED, WearMonitor
+from controller.process.wear_monitor_params import WearMonitorParams
 from controller.run.scenario import ScenarioError, ScheduleEvent
 from controller.run.simulator import Simulator
 

@@ -8,8 +8,8 @@ from typing import Literal
 from pydantic import Field
 
 from app.api.schemas.base import Out
-from controller.params import WEAR_ALARM_REACTIONS
 from controller.process.tool_record import LEVELS
+from controller.process.wear_monitor_params import WEAR_ALARM_REACTIONS
 
 Level = Literal[LEVELS]  # type: ignore[valid-type]
 LEVEL_TEXT = ("how far the wear has come: learning (the first cut learns its force), ok, warning (growth ≥ "
