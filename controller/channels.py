@@ -83,6 +83,8 @@ CHANNELS: Final = (
     # the magnetic guide's coil currents (NaN for the linear guide, which has no coils)
     Channel("coil_plus_a", "A", "float", "coil current of the magnets on the +y (material) side"),
     Channel("coil_minus_a", "A", "float", "coil current of the magnets on the −y side"),
+    # the wear monitor (controller.process.wear_monitor): NaN while it learns or is off
+    Channel("tool_wear_pct", "%", "float", "force growth of the tool at its learned cutting conditions"),
 )
 
 FIELDS: Final = tuple(c.name for c in CHANNELS)

@@ -13,6 +13,7 @@ from ..analysis.metrics import compute_metrics, reachable_band
 from ..analysis.plotting import PANELS, draw, label_column, new_figure
 from ..channels import CHANNELS, FIELDS
 from ..control.tuning import canonical, field_names
+from ..process.tool_record import ToolRecord
 from .nc_blocks import nc_blocks
 from .recording import record
 from .registry import check_controller, controller_spec
@@ -36,6 +37,8 @@ class SimulationResult:
     loop: dict[str, Any] | None = None
     # the NC block table at the end (controller.run.nc_blocks.nc_blocks): the program's blocks, their status
     nc: dict[str, Any] | None = None
+    # the tool's wear record at the end (controller.process.wear_monitor); None with the monitor off
+    tool: ToolRecord | None = None
 
     def __getattr__(self, name: str) -> np.ndarray:
         data = self.__dict__.get("data", {})
@@ -87,12 +90,15 @@ def simulate(
     controller: str | None = None,
     seed: int = 0,
     duration_s: float | None = None,
+    tool_record: ToolRecord | None = None,
     **overrides: Any,
 ) -> SimulationResult:
     """Run ``scenario`` (object, built-in name or TOML path) under ``controller`` (a built-in or a
     plugin's name, :mod:`controller.run.registry`; default: the scenario's mode, "robust" for the
     built-ins) for ``duration_s`` (default: the scenario's). ``overrides`` are tunables (``wn_rad_s=60``,
-    ``lam=0.99`` …) applied on top of the scenario's tuning, and the plugin's own tunables by name."""
+    ``lam=0.99`` …) applied on top of the scenario's tuning, and the plugin's own tunables by name.
+    ``tool_record``: the tool's wear record the wear monitor starts from (None: the run's first cut
+    learns it)."""
     sc = load_scenario(scenario) if isinstance(scenario, str) else scenario
     mode = check_controller(controller or sc.mode)
     own = {t.name for t in controller_spec(mode).tunables}
@@ -107,7 +113,10 @@ def simulate(
     if not (isinstance(dur, int | float) and 0 < dur <= 3600):
         raise ValueError(f"duration_s must lie in (0, 3600] s, got {dur!r}")
     sim = Simulator(sc, mode=mode, seed=seed, tuning=tuning, params=params)
+    if tool_record is not None:
+        sim.use_tool_record(tool_record)
     cols = record(sim, round(dur / sim.ts_s))
     data = {c.name: c.cast(cols[c.name]) for c in CHANNELS}
     loop = loop_record(sim.loop_polys(), sim.ts_s)
-    return SimulationResult(sc, sim.mode, seed, data, list(sim.events), loop, nc_blocks(sim))
+    tool = sim.wear.record() if sim.wear.on else None
+    return SimulationResult(sc, sim.mode, seed, data, list(sim.events), loop, nc_blocks(sim), tool)

@@ -22,11 +22,13 @@ import { mf, onState } from './state.js';
 import { loadScene } from './scene.js';
 import { renderDesign } from './design.js';
 import { renderStatus, wireBanners } from './status.js';
+import { renderWear, startTools } from './tools.js';
 
 onState(renderStatus);
 onState(renderControls);
 onState(renderDesign);
 onState(renderAdaptive);
+onState(renderWear);
 onState(renderPluginTuning);
 
 async function main() {
@@ -51,6 +53,7 @@ async function main() {
   startRedrawing();
   startEvents();
   startAnalysis();
+  startTools();
 }
 
 main();
