@@ -25,20 +25,25 @@ from app.api import (
     openapi,
     routes_adaptive,
     routes_control,
+    routes_controllers,
     routes_lobes,
     routes_nc,
     routes_nc_program,
     routes_runs,
     routes_safety,
     routes_scene,
+    routes_spectrum,
     routes_state,
     routes_static,
+    routes_structure,
     routes_telemetry,
+    routes_tools,
     routes_viser,
 )
 from app.api.security import install_security
 from app.live.loop import LiveLoop
 from app.runs.taught import TaughtModels
+from app.runs.tools import ToolKeeper, ToolStore
 from controller import Scenario
 
 DEFAULT_VISER_PORT = 8080
@@ -95,7 +100,9 @@ def create_app(
     routers: list[APIRouter] = [routes_state.router, routes_control.router, routes_telemetry.router,
                                 routes_safety.router, routes_adaptive.router, routes_nc.router,
                                 routes_nc_program.router,
-                                routes_adaptive.make_analysis_route(), routes_lobes.router]  # fmt: skip
+                                routes_adaptive.make_analysis_route(), routes_lobes.router,
+                                routes_spectrum.router, routes_structure.router,
+                                routes_controllers.make_router()]  # fmt: skip
     all_services: list[Service] = list(services)
     urls: list[str] = []
     runs_service = slide_scene = None
@@ -104,6 +111,11 @@ def create_app(
         runs_service = runs_router.service  # type: ignore[attr-defined]
         routers.append(runs_router)
         loop.model_source = TaughtModels(runs_service.root).load  # a new run starts from a taught model
+        tools = ToolStore(runs_service.root)
+        keeper = ToolKeeper(loop, tools)  # and from its tool's wear record, kept there
+        loop.tool_store = keeper
+        routers.append(routes_tools.make_router(tools))
+        all_services.append(keeper)
         all_services.append(_Closer(runs_service.shutdown))  # close a live recording cleanly on exit
         urls.append(f"runs       {runs_service.root}")
         urls += [f"           run {r} was cut short: marked interrupted"

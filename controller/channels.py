@@ -67,6 +67,7 @@ CHANNELS: Final = (
     Channel("nominal_ae_mm", "mm", "float", "nominal width of cut"),
     Channel("k_scale", "", "float", "cutting coefficient scale"),
     Channel("fz_mm", "mm", "float", "feed per tooth"),
+    Channel("spindle_rpm", "1/min", "float", "spindle speed"),
     Channel("model_gain_wn_n_per_um", "N/µm", "float", "model gain |G| at ωn (every 50 ms, held)"),
     Channel("true_gain_wn_n_per_um", "N/µm", "float", "linearised plant gain |G| at ωn (every 50 ms, held)"),
     Channel("rejections", "", "int", "estimates the guard rejected since the controller started"),
@@ -83,6 +84,11 @@ CHANNELS: Final = (
     Channel("vibration_x_um", "µm", "float", "tool point displacement along the feed (X)"),
     Channel("vibration_y_um", "µm", "float", "tool point displacement feed-normal (Y)"),
     Channel("chatter", "", "bool", "chatter detected in the measured force ([chatter])"),
+    # the magnetic guide's coil currents (NaN for the linear guide, which has no coils)
+    Channel("coil_plus_a", "A", "float", "coil current of the magnets on the +y (material) side"),
+    Channel("coil_minus_a", "A", "float", "coil current of the magnets on the −y side"),
+    # the wear monitor (controller.process.wear_monitor): NaN while it learns or is off
+    Channel("tool_wear_pct", "%", "float", "force growth of the tool at its learned cutting conditions"),
 )
 
 FIELDS: Final = tuple(c.name for c in CHANNELS)

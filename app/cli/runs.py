@@ -1,6 +1,6 @@
 """CLI commands for scripted sessions, recorded runs, reports and sweeps (plugged into :mod:`app.cli.main`).
 
-    millforce session FILE [--live URL] [--seed N] [--runs-dir DIR] [--junit FILE]
+    millforce session FILE [--live URL] [--seed N] [--controller NAME ...] [--runs-dir DIR] [--junit FILE]
     millforce record SCENARIO [--controller C] [--seed N] [--duration S] [--set NAME=VALUE ...]
     millforce runs [--runs-dir D] [--json] [--kind K] [--scenario S] [--controller C] [--limit N]
     millforce report RUN [RUN ...] --out DIR
@@ -16,12 +16,14 @@ prefix lists the candidates), 3 the work could not be done (server unreachable, 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
 from typing import Any
 
 from app.cli.options import (
+    CONTROLLER_HELP,
     EXIT_ERROR,
     EXIT_FAILED,
     EXIT_OK,
@@ -29,6 +31,7 @@ from app.cli.options import (
     add_set_flag,
     fail,
     parse_set,
+    resolve_flag,
 )
 from controller import MODES
 
@@ -50,9 +53,15 @@ def cmd_session(args: argparse.Namespace) -> int:
     from app.sessions.runner import run_session
 
     try:
+        chosen = tuple(resolve_flag("--controller", c) for c in args.controller or ())
+    except ValueError as exc:
+        return fail("session", str(exc))
+    try:
         session = load_session(resolve_session_path(args.file))
     except SessionError as exc:
         return fail("session", str(exc))
+    if chosen:  # instead of the file's; an expectation kept for other controllers does not apply
+        session = dataclasses.replace(session, controllers=tuple(dict.fromkeys(chosen)))
     root = None if args.no_record or args.live else open_store(args).root
     try:
         if args.live:
@@ -85,20 +94,32 @@ def cmd_session(args: argparse.Namespace) -> int:
 
 # -- record ----------------------------------------------------------------------------------------
 def cmd_record(args: argparse.Namespace) -> int:
+    from app.runs.tools import ToolStore
     from app.runs.writer import record_result
     from controller import ScenarioError, TuningError, load_scenario, simulate
 
+    root = open_store(args).root
+    tools = ToolStore(root)
     try:
         sc = load_scenario(args.scenario)
         sets = parse_set(args.set)
         sc = sc.with_tuning(**sets) if sets else sc
-        res = simulate(sc, controller=args.controller, seed=args.seed, duration_s=args.duration)
+        start = tools.load(sc.tool_id) if sc.wear_monitor.enabled else None  # the tool's wear so far
+        res = simulate(sc, controller=args.controller, seed=args.seed, duration_s=args.duration,
+                       tool_record=start)  # fmt: skip
     except (ScenarioError, TuningError, ValueError) as exc:
         return fail("record", str(exc))
-    root = open_store(args).root
     run_id = record_result(res, root, kind="headless", label=args.label)
     m = res.metrics()
     print(f"{run_id}  rms_error_n={m['rms_error_n']:.4g}  saturated_fraction={m['saturated_fraction']:.3g}")
+    if res.tool is not None:
+        tools.save(res.tool, run=run_id)
+        g = res.tool.growth_pct
+        print(
+            f"tool {res.tool.tool}: {res.tool.cut_length_mm:.1f} mm cut, force growth "
+            + ("not yet measured" if g is None else f"{g:+.1f} %")
+            + f", {res.tool.level}"
+        )
     print(f"recorded in {root}")
     return EXIT_OK
 
@@ -212,6 +233,9 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--live", metavar="URL", help="run on the server at URL (e.g. http://127.0.0.1:8000)")
     p.add_argument("--token", metavar="TOKEN", help="API token for --live")
     p.add_argument("--seed", type=int, metavar="N", help="noise seed (default: the session's)")
+    p.add_argument("--controller", action="append", metavar="NAME",
+                   help=f"run the session under this controller instead of the file's (repeatable): "
+                   f"{CONTROLLER_HELP}")  # fmt: skip
     add_runs_dir_flag(p)
     p.add_argument("--no-record", action="store_true", help="do not record the runs")
     p.add_argument("--junit", metavar="FILE", help="write JUnit XML (one testcase per expectation)")
@@ -220,8 +244,9 @@ def add_parser(subparsers: Any) -> None:
 
     p = subparsers.add_parser("record", help="simulate a scenario headless and record the run",
                               description="Simulate a scenario headless and record it as a run of kind "
-                              "'headless' in the runs directory; prints the run id and its "
-                              "metrics.")  # fmt: skip
+                              "'headless' in the runs directory; prints the run id and its metrics. The "
+                              "run's tool starts from its wear record there and leaves it updated "
+                              "(millforce tools).")  # fmt: skip
     p.add_argument("scenario", metavar="SCENARIO", help="built-in scenario name or TOML path")
     p.add_argument("--controller", choices=MODES, help="controller mode (default: the scenario's)")
     p.add_argument("--seed", type=int, default=0, metavar="N", help="noise seed (default 0)")

@@ -16,7 +16,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ..control.tuning import ALIASES, MODES, Tuning, TuningError, check_mode, field_names
+from ..control.tuning import ALIASES, Tuning, TuningError, field_names
 from ..params import (
     AxisParams,
     Coordination,
@@ -31,16 +31,21 @@ from ..params import (
     check_feed,
     check_rpm,
 )
-from ..plant.scan import Scan, ScanError, read_scan
+from ..plant.guide_design import GuideDesignError, design_loop
+from ..plant.point_cloud import CloudProjection
+from ..plant.scan import Scan, ScanError
+from ..plant.scan_file import read_scan
 from ..plant.structure import ModalStructure, structure_from_dict
 from ..plant.vibration import check_structure
 from ..plant.workpiece import MaterialZone, Profile, Workpiece
 from ..process.gcode import GcodeProgram
 from ..process.nc import NcError, NcProgram, default_program
 from ..process.teach import check_teach
+from ..process.wear_monitor_params import WearMonitorParams
 from ..supervision.alarms import check_fault
 from ..supervision.chatter_params import ChatterSettings, chatter_settings
 from .gcode_scenario import check_one_feed, nc_table, operating_of
+from .registry import check_controller
 
 
 class ScenarioError(ValueError):
@@ -99,6 +104,18 @@ class Scenario:
     scan: Scan | None = None  # the measured stock the workpiece was read from ([workpiece] scan)
     # chatter detection and the reaction to it ([chatter]; detection on by default with the structure)
     chatter: ChatterSettings = field(default_factory=ChatterSettings)
+    # the tool wear monitor's keys (controller/process/wear_monitor.py)
+    wear_monitor: WearMonitorParams = field(default_factory=WearMonitorParams)
+
+    @property
+    def tool_id(self) -> str:
+        """The tool's id for its wear record: ``T<n>`` of the NC program's first T word before a cut, else
+        the scenario's ``tool`` name."""
+        if self.gcode is not None:
+            for c in self.gcode.cuts:
+                if c.tool is not None:
+                    return f"T{c.tool}"
+        return self.tool
 
     def program(self) -> NcProgram:
         """The NC program: the scenario's blocks, or 5 mm blocks from x_start_mm over the path length
@@ -160,7 +177,7 @@ def _schedule(entries: Any) -> tuple[ScheduleEvent, ...]:
                 raise ScenarioError(f"{where}: unknown key '{k}'; allowed: {', '.join(sorted(allowed))}")
             try:
                 if k == "mode":
-                    check_mode(v)
+                    check_controller(v)
                 elif k == "spindle_rpm":
                     check_rpm(v)
                 elif k == "feed_mm_s":
@@ -198,7 +215,7 @@ def check_repeat(v: Any) -> list[int] | str:
 
 TOP_KEYS = {"name", "description", "endless", "duration_s", "default_duration_s", "mode", "machine",
             "operating", "workpiece", "tuning", "schedule", "metrics", "safety", "tool",
-            "material", "coordination", "nc", "chatter"}  # fmt: skip
+            "material", "coordination", "nc", "chatter", "wear_monitor"}  # fmt: skip
 
 
 def scenario_from_dict(
@@ -238,10 +255,17 @@ def scenario_from_dict(
         raise ScenarioError(f"[machine] unknown key '{sorted(m)[0]}'")
     if not (1e-5 <= machine.ts_s <= 1e-2):
         raise ScenarioError("machine.ts_s must lie in [1e-5, 1e-2] s")
+    if machine.guide.model == "magnetic":  # its position loop must exist for these magnets
+        try:
+            design_loop(machine.guide, machine.ts_s)
+        except GuideDesignError as exc:
+            raise ScenarioError(f"[machine.guide] {exc}") from None
     w = dict(d.get("workpiece", {}))
     zones = []
     for i, z in enumerate(w.pop("zones", [])):
         zones.append(_table(z, MaterialZone, f"workpiece.zones[{i}]"))
+    if "scan_bin_mm" in w and "scan" not in w:
+        raise ScenarioError("workpiece.scan_bin_mm: the bin width of a point-cloud scan; there is no scan")
     scan = _scan(w, base) if "scan" in w else None
     try:
         workpiece = Workpiece(
@@ -265,8 +289,10 @@ def scenario_from_dict(
     if duration is not None and not (isinstance(duration, int | float) and 0 < duration <= 3600):
         raise ScenarioError("duration_s must lie in (0, 3600] s (omit it with endless = true)")
     mode = d.get("mode", "robust")
-    if mode not in MODES:
-        raise ScenarioError(f"mode must be one of {', '.join(MODES)}")
+    try:
+        check_controller(mode)
+    except TuningError as exc:
+        raise ScenarioError(f"mode must be {exc.allowed}") from None
     default_duration = float(d.get("default_duration_s", duration or 1.0))
     names = {}
     for key in ("tool", "material"):
@@ -328,25 +354,34 @@ def scenario_from_dict(
         gcode=gcode,
         scan=scan,
         chatter=chatter,
+        wear_monitor=_table(d.get("wear_monitor", {}), WearMonitorParams, "wear_monitor"),
     )
 
 
 def _scan(w: dict[str, Any], base: Path | None) -> Scan:
-    """``[workpiece] scan = "part.csv"``: the measured stock (path relative to the scenario file, as
-    ``[nc] program``), in place of ``ap_mm`` and ``ae_offset_mm``; removed from ``w``."""
+    """``[workpiece] scan = "part.csv"`` (or a PLY point cloud, with ``scan_bin_mm`` its projection's bin
+    width): the measured stock (path relative to the scenario file, as ``[nc] program``), in place of
+    ``ap_mm`` and ``ae_offset_mm``; both keys removed from ``w``."""
     name = w.pop("scan")
+    bin_mm = w.pop("scan_bin_mm", None)
     if not isinstance(name, str) or not name.strip():
-        raise ScenarioError(f"workpiece.scan: the path of a scan CSV file, got {name!r}")
+        raise ScenarioError(f"workpiece.scan: the path of a scan CSV or PLY file, got {name!r}")
     given = [k for k in ("ap_mm", "ae_offset_mm") if k in w]
     if given:
         raise ScenarioError(f"workpiece.scan: the scan {name} gives the stock; remove workpiece.{given[0]}")
+    projection = None
+    if bin_mm is not None:
+        try:
+            projection = CloudProjection(bin_mm=bin_mm)
+        except ValueError as exc:
+            raise ScenarioError(f"workpiece.scan_{exc}") from None  # "bin_mm: must be …"
     if base is None:  # an inline table (an API request, a stored run) must not make the server read files
         raise ScenarioError("workpiece.scan: a scan file is read only for a scenario file, relative to it")
     path = Path(name)
     if not path.is_absolute():
         path = base / path
     try:
-        scan = read_scan(path)
+        scan = read_scan(path, projection)
     except ScanError as exc:
         raise ScenarioError(f"workpiece.scan: {exc}") from None
     return scan
@@ -399,8 +434,9 @@ def with_program(sc: Scenario, prog: GcodeProgram, *, feeds: bool = False) -> Sc
     ``feed_mm_s`` schedule entry at the time the tool reaches each block where the feed changes, the pass
     being continuous at the feeds of the blocks (a gap between blocks at the feed of the block before it).
     The time holds as long as nothing else changes the feed (no feed override, feed hold or repeat pass
-    before the end of the pass); the scenario's own schedule must then not set ``feed_mm_s``. Otherwise a
-    program that changes F is refused (NcError naming its line)."""
+    before the end of the pass); the scenario's own schedule must then not set ``feed_mm_s`` nor repeat
+    blocks before the pass ends. Otherwise a program that changes F is refused (NcError naming its
+    line)."""
     if not feeds:
         check_one_feed(prog)
         operating = dataclasses.replace(sc.operating, **operating_of(prog))
@@ -413,6 +449,13 @@ def with_program(sc: Scenario, prog: GcodeProgram, *, feeds: bool = False) -> Sc
                                      f"{c.spindle_rpm:g})")  # fmt: skip
     if any(k == "feed_mm_s" for ev in sc.schedule for k, _ in ev.changes):
         raise NcError("program", "the scenario's schedule sets feed_mm_s: the program's feeds set it here")
+    end_s = pass_time_s(prog)
+    early = next((ev for ev in sc.schedule if ev.at_s < end_s and any(k == "repeat" for k, _ in ev.changes)),
+                 None)  # fmt: skip
+    if early is not None:
+        raise NcError("program", f"the scenario's schedule repeats blocks at t = {early.at_s:g} s, before "
+                      f"the pass at the program's feeds ends at {end_s:.3f} s: the feeds are timed for a "
+                      "pass without a repeat")  # fmt: skip
     events = []
     t_s = 0.0
     for prev, c in zip(prog.cuts, prog.cuts[1:], strict=False):

@@ -1,5 +1,7 @@
-"""The scenario's schedule on a simulator: each entry's changes applied when its time comes, and the spindle
-speed change that the schedule and the chatter reaction share. Time in s, speeds in 1/min, feeds in mm/s."""
+"""A scenario's schedule on a simulator: the timed changes (tunables, the controller, the spindle speed and
+the feed, faults, the coordination, repeat passes, teach-in cuts) applied when the machine time reaches
+them, each logged as a ``scenario`` event, and the spindle speed change that the schedule and the chatter
+reaction share (:func:`change_spindle`). Time in s, feeds in mm/s, speeds in rpm."""
 
 # mypyc: compiled (the per-sample path; setup.py)
 
@@ -17,17 +19,19 @@ from .teaching import teach_in
 
 def change_spindle(sim: SimulatorHost, rpm: float) -> None:
     """The spindle at rpm (1/min) from the next sample, the feed velocity kept: the machine, the
-    controller's revolution window, the fault detectors' revolution and level, the chatter watch.
-    ValueError (nothing changed) for a speed the machine cannot run."""
+    controller's revolution window, the fault detectors' revolution and level, the wear monitor's
+    revolution. ValueError (nothing changed) for a speed the machine cannot run."""
     sim.machine.set_spindle(rpm)
     spr = sim.machine.samples_per_rev
     sim.controller.set_revolution(spr)
     sim.detectors.set_revolution(spr)
+    sim.wear.set_revolution(spr)
     sim.detectors.rebase(sim.force_n)
 
 
 def apply_schedule(sim: SimulatorHost) -> None:
-    """Apply every schedule entry due at sim.t_s, in order, and find the next one's time."""
+    """Apply every schedule entry due at ``sim.t_s`` (a retract holds the mode and the coordination until
+    the operator acts), and set the time of the next one."""
     sched = sim.scenario.schedule
     while sim._sched_i < len(sched) and sched[sim._sched_i].at_s <= sim.t_s + 1e-12:
         ev = sched[sim._sched_i]

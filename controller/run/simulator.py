@@ -10,9 +10,10 @@ An NC program (:mod:`controller.process.nc`) gives the planned radial position a
 surface it produced (:mod:`controller.plant.surface`), a :class:`DeviationMonitor` compares the two per block,
 and :meth:`Simulator.repeat` re-cuts blocks along the plan over the surface the pass left.
 
-Here: set-up, reset, live setters, the step with its channel values, the schedule. The methods at the end
-call the modules named for the rest: :mod:`.reactions` (faults, alarms), :mod:`.teaching`, :mod:`.repeats`
-(NC blocks), :mod:`.gains` (at ωn), :mod:`.reach` (reachable force), :mod:`.snapshot` (the state).
+Here: set-up, reset, live setters, the step with its channel values. The methods at the end call the
+modules named for the rest: :mod:`.schedule` (the scenario's timed changes), :mod:`.reactions` (faults,
+alarms), :mod:`.teaching`, :mod:`.repeats` (NC blocks), :mod:`.gains` (at ωn), :mod:`.reach` (reachable
+force), :mod:`.snapshot` (the state).
 """
 
 # mypyc: compiled (the per-sample path; setup.py)
@@ -21,15 +22,14 @@ from __future__ import annotations
 
 import math
 import operator
-from collections.abc import Collection
+from collections.abc import Collection, Mapping
 from typing import Any, Final, SupportsIndex
 
 import numpy as np
 
 from ..channels import POS
 from ..control.design import RSTDesign
-from ..control.interface import ForceController
-from ..control.tuning import Tuning, check_mode
+from ..control.tuning import Tuning
 from ..params import Coordination
 from ..plant.machine import Machine
 from ..plant.surface import Surface
@@ -38,20 +38,24 @@ from ..process.deviation import DeviationMonitor
 from ..process.repeat import RepeatPass
 from ..process.teach import TaughtModel
 from ..process.teach_in import TeachIn
+from ..process.tool_record import ToolRecord
+from ..process.wear_monitor import WearMonitor
 from ..supervision.alarms import AlarmBook, AlarmError
 from ..supervision.faults import FaultDetectors
 from ..supervision.overload import Alarm, OverloadMonitor
 from ..supervision.safety import safe_command
-from . import reach, reactions, repeats, snapshot, teaching
+from . import reach, reactions, repeats, snapshot, teaching, wear
 from .chatter import on_chatter_change
 from .chatter_watch import ChatterWatch
 from .controllers import make_controller
 from .gains import WnGains, known_plant_polys, true_gain_n_per_um
-from .reactions import on_detected, raise_alarm
+from .reactions import controller_events, on_detected, raise_alarm
+from .registry import check_controller, check_params
 from .repeats import repeat_tick
 from .scenario import Scenario
 from .schedule import apply_schedule
 from .teaching import teach_step
+from .wear import wear_tick
 
 ALLOWANCE_HYST_UM: Final = 5.0
 # positions in a sample of the channels the simulator writes (the controller writes its estimates)
@@ -68,6 +72,7 @@ _AT_AP_MM: Final = POS["ap_mm"]
 _AT_NOMINAL_AE_MM: Final = POS["nominal_ae_mm"]
 _AT_K_SCALE: Final = POS["k_scale"]
 _AT_FZ_MM: Final = POS["fz_mm"]
+_AT_SPINDLE_RPM: Final = POS["spindle_rpm"]
 _AT_MODEL_GAIN_WN_N_PER_UM: Final = POS["model_gain_wn_n_per_um"]
 _AT_TRUE_GAIN_WN_N_PER_UM: Final = POS["true_gain_wn_n_per_um"]
 _AT_AXIS_UM: Final = POS["axis_um"]
@@ -81,17 +86,20 @@ _AT_REPEATING: Final = POS["repeating"]
 _AT_VIBRATION_X_UM: Final = POS["vibration_x_um"]
 _AT_VIBRATION_Y_UM: Final = POS["vibration_y_um"]
 _AT_CHATTER: Final = POS["chatter"]
+_AT_TOOL_WEAR_PCT: Final = POS["tool_wear_pct"]
 
 
 class Simulator:
-    """One scenario under one controller. ``seed`` (a whole number, numpy's included) seeds the
-    dynamometer noise."""
+    """One scenario under one controller (built-in or plugin: :mod:`.registry`). ``seed`` (a whole number,
+    numpy's too) seeds the noise; ``params``: plugins' own tunables by name (controllers.set_params)."""
 
     def __init__(self, scenario: Scenario, *, mode: str | None = None, seed: SupportsIndex = 0,
-                 tuning: Tuning | None = None) -> None:  # fmt: skip
+                 tuning: Tuning | None = None,
+                 params: Mapping[str, Mapping[str, Any]] | None = None) -> None:  # fmt: skip
         self.scenario = scenario
         self.seed = operator.index(seed)  # np.int64 too: the compiled class stores a Python int
-        self.mode = check_mode(mode or scenario.mode)
+        self.mode = check_controller(mode or scenario.mode)
+        self.params = {name: check_params(name, p) for name, p in (params or {}).items()}
         self.tuning = tuning or scenario.tuning
         self.coordination = scenario.coordination
         self._travel_um = self.tuning.travel_um  # per-sample copies (see set_tuning)
@@ -111,7 +119,7 @@ class Simulator:
         self.repeat_pass = RepeatPass(self.ts_s)
         self.teach = TeachIn()
         self.start_model: TaughtModel | None = None  # the taught model the estimator starts from
-        self.controller: ForceController = make_controller(self.mode, self.tuning, self.ts_s, self.machine)
+        self.controller = make_controller(self.mode, self.tuning, self.ts_s, self.machine, self.params)
         self.events: list[tuple[float, str, str]] = []
         # overload monitor and fault detectors (thresholds from the scenario's [safety] table)
         self.safety = scenario.safety
@@ -120,6 +128,9 @@ class Simulator:
         self.alarm_book = AlarmBook()
         self._resume_coordination: str | None = None  # what a retract switched from (recover restores it)
         self.wn_gains = WnGains(self.ts_s)
+        self.wear = WearMonitor(scenario.wear_monitor, scenario.machine.cutting, scenario.tool_id,
+                                scenario.material, self.ts_s)  # fmt: skip
+        self.wear_start: ToolRecord | None = None  # the tool record the monitor starts from
         self.chatter = ChatterWatch(scenario.chatter, self.ts_s)  # [chatter] (controller.run.chatter)
         self.reset()
 
@@ -131,7 +142,7 @@ class Simulator:
         self.force_n = self.machine.reset()
         # a new controller: the one in use may carry what the run taught it (a repeat pass hands the
         # gain it estimated to the controller after it); only the run's start model is kept
-        self.controller = make_controller(self.mode, self.tuning, self.ts_s, self.machine)
+        self.controller = make_controller(self.mode, self.tuning, self.ts_s, self.machine, self.params)
         if self.start_model is not None:
             self.controller.start_from_gain(self.start_model.gain_n_per_um)
         self.controller.reset()
@@ -166,6 +177,8 @@ class Simulator:
         self.taught_reference_n: float | None = None
         self.wn_gains.reset()
         self.chatter.reset()
+        self.wear.set_revolution(self.machine.samples_per_rev)
+        self.wear.reset(self.wear_start)
 
     @property
     def reference_n(self) -> float:
@@ -186,20 +199,20 @@ class Simulator:
         return new
 
     def _new_controller(self, mode: str) -> None:
-        """A controller for ``mode`` that starts from the present radial command (bumpless)."""
-        self.controller = make_controller(mode, self.tuning, self.ts_s, self.machine)
-        self.controller.reset(start_um=self.radial_command_um)
+        """A controller for ``mode`` from the present radial command (bumpless); TuningError: none made."""
+        ctrl = make_controller(mode, self.tuning, self.ts_s, self.machine, self.params)
+        ctrl.reset(start_um=self.radial_command_um)
+        self.controller = ctrl
         self.start_model = None  # a new controller starts from θ0
 
     def set_mode(self, mode: str) -> None:
         """Switch controller; the new one starts from the slide's present command (bumpless)."""
-        check_mode(mode)
+        check_controller(mode)
+        if mode != self.mode:
+            self._new_controller(mode)
+            self.mode = mode
+            self.log("command", f"controller mode {mode}")
         self.retracted = False  # an explicit mode choice ends a retract
-        if mode == self.mode:
-            return
-        self.mode = mode
-        self._new_controller(mode)
-        self.log("command", f"controller mode {mode}")
 
     def set_coordination(self, **changes: Any) -> Coordination:
         """Validated change of the coordination (mode, recentre_rad_s, feedforward, allowance_um,
@@ -250,10 +263,8 @@ class Simulator:
             if u - u != 0.0:
                 u = self.radial_command_um
             u = hi if u > hi else lo if u < lo else u
-            if ctrl.events:
-                ts = self.ts_s
-                self.events.extend((k * ts, kind, detail) for k, kind, detail in ctrl.events)
-                ctrl.events.clear()
+            if ctrl.events:  # a plugin's fault among them: alarm, switched off (reactions.py)
+                controller_events(self, ctrl)
         sat = u >= hi or u <= lo
         if sat != self.saturated:
             self.saturated = sat
@@ -303,6 +314,9 @@ class Simulator:
             change = ch.update(m.ff_n, m.ffn_n, m.spindle_rpm)
             if change:
                 on_chatter_change(self, change)
+        wm = self.wear
+        if wm.on and wm.sample(m):  # once per revolution: the wear estimate (controller.process.wear_monitor)
+            wear_tick(self)
 
     def fill_sample(self, out: list[float], at: int) -> None:
         """Write the channel values of the present sample into ``out[at : at + len(CHANNELS)]``, in the
@@ -323,21 +337,22 @@ class Simulator:
         out[at + _AT_AP_MM] = m.ap_mm
         out[at + _AT_NOMINAL_AE_MM] = m.nominal_ae_mm
         out[at + _AT_K_SCALE] = m.k_scale
-        out[at + _AT_FZ_MM] = m.fz_mm
+        out[at + _AT_FZ_MM], out[at + _AT_SPINDLE_RPM] = m.fz_mm, m.spindle_rpm
         held = self.wn_gains.held(self.k, m, self.controller, self._wn_rad_s)
         out[at + _AT_MODEL_GAIN_WN_N_PER_UM], out[at + _AT_TRUE_GAIN_WN_N_PER_UM] = held
         out[at + _AT_AXIS_UM] = m.axis.position_um
         out[at + _AT_AXIS_COMMAND_UM] = m.axis.command_um
         out[at + _AT_RADIAL_UM] = m.radial_um
         out[at + _AT_RADIAL_COMMAND_UM] = self.radial_command_um
-        mon = self.monitor
-        out[at + _AT_PLANNED_UM] = mon.planned_um
-        out[at + _AT_DEVIATION_UM] = mon.deviation_um
+        out[at + _AT_PLANNED_UM] = self.monitor.planned_um
+        out[at + _AT_DEVIATION_UM] = self.monitor.deviation_um
         out[at + _AT_FEED_OVERRIDE] = self._override
         out[at + _AT_REPEATING] = 1.0 if self.repeat_pass.phase else 0.0
         out[at + _AT_VIBRATION_X_UM] = m.vibration_x_um
         out[at + _AT_VIBRATION_Y_UM] = m.vibration_y_um
         out[at + _AT_CHATTER] = 1.0 if self.chatter.detected else 0.0
+        out[at + _AT_TOOL_WEAR_PCT] = self.wear.growth_pct
+        m.guide.fill_sample(out, at)
 
     def step_retracted(self) -> None:
         """One sample of the machine alone with the slide commanded to −travel: no controller, schedule
@@ -365,6 +380,10 @@ class Simulator:
     def use_model(self, model: TaughtModel) -> None:
         """Start the known-plant estimator from ``model`` (:func:`controller.run.teaching.use_model`)."""
         teaching.use_model(self, model)
+
+    def use_tool_record(self, record: ToolRecord) -> None:
+        """Start the wear monitor from the tool's record (:func:`controller.run.wear.use_tool_record`)."""
+        wear.use_tool_record(self, record)
 
     def nc_report(self) -> list[dict[str, Any]]:
         """Per NC block in path order: number, x range, planned_um, max_stock_um, max_overcut_um,
@@ -468,5 +487,4 @@ class Simulator:
         return snapshot.state_snapshot(self)
 
 
-# AlarmError and make_controller: where the rest of the code has always found them
 __all__ = ["AlarmError", "Simulator", "make_controller"]

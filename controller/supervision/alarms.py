@@ -30,6 +30,7 @@ FAULTS = ("dropout", "stale", "spike", "stuck", "tool_breakage", "inclusion")
 CLEAR = "clear"
 LAGGING_LOOP = "lagging_loop"
 CHATTER = "chatter"  # the chatter detector's condition and its alarm's kind (controller.run.chatter)
+CONTROLLER_FAULT = "controller_fault"  # a plugin controller raised or gave no finite command (run/guard.py)
 CONDITIONS = (*FAULTS, LAGGING_LOOP, CHATTER)
 # what an alarm's reaction may be: the overload's and the faults', and the chatter's own
 ALARM_REACTIONS = tuple(dict.fromkeys((*REACTIONS, *CHATTER_REACTIONS)))
@@ -56,6 +57,9 @@ SEVERITY = {
     "sensor_fault": "warning",
     "inclusion": "warning",
     CHATTER: "warning",
+    "tool_wear": "warning",  # the wear alarm (controller.process.wear_monitor): change the tool
+    "tool_wear_warning": "notice",  # the wear warning: plan the change
+    CONTROLLER_FAULT: "warning",
     LAGGING_LOOP: "notice",
 }
 
@@ -63,8 +67,8 @@ SEVERITY = {
 # should look at, that latches nothing), "info" (what the machine and the controller did).
 EVENT_LEVELS = ("alarm", "warning", "info")
 WARNING_EVENTS = frozenset({"fault_detected", "nc_deviation", "estimator_fault", "allowance_limit",
-                            "saturation_on", "guard_trip", "nc_repeat_refused",
-                            "chatter_detected"})  # fmt: skip
+                            "saturation_on", "guard_trip", "nc_repeat_refused", "wear_step",
+                            "chatter_detected", CONTROLLER_FAULT})  # fmt: skip
 
 ALARM_KEEP = 100  # alarms kept in a book (the oldest acknowledged ones go first)
 

@@ -85,11 +85,17 @@ def test_reset_and_rerun_equals_a_fresh_run_bit_for_bit(name: str) -> None:
     first = _run(sim, n)
     events = list(sim.events)
     sim.reset()
+    kept = sim.tuning  # a reset keeps the tuning as it is now: a scheduled change of a tunable too
     again = _run(sim, n)
     fresh_sim = Simulator(sc, seed=7)
     fresh = _run(fresh_sim, n)
-    assert first.tobytes() == again.tobytes() == fresh.tobytes()
-    assert sim.events == events == fresh_sim.events
+    assert first.tobytes() == fresh.tobytes()
+    assert events == fresh_sim.events
+    if kept != sc.tuning:  # chatter-avoid raises the reference: the rerun is a fresh run from that tuning
+        fresh_sim = Simulator(sc, seed=7, tuning=kept)
+        fresh = _run(fresh_sim, n)
+    assert again.tobytes() == fresh.tobytes()
+    assert sim.events == fresh_sim.events
 
 
 @pytest.mark.parametrize(("name", "mode"), [("paper-fig7", "paper"), ("recontour", "fixed")])

@@ -32,6 +32,8 @@ from controller.run.scenario import Scenario, ScenarioError, scenario_from_dict
 DATA = Path(__file__).resolve().parents[1] / "data"
 BENCH_MODE = {"frequency_hz": 922.0, "damping": 0.011, "mass_kg": 0.03993}
 BENCH = ModalStructure(x=(Mode.from_mass(922.0, 0.011, 0.03993),))
+STRUCTURE_CHANNELS = ("vibration_x_um", "vibration_y_um", "chatter")  # what the vibrating tool writes
+WEAR_EVENTS = ("wear", "wear_step")
 
 
 def cut_scenario(rpm: float, ap_mm: float, *, structure: dict[str, Any] | None, ae_mm: float = 0.5,
@@ -71,12 +73,15 @@ def test_without_structure_every_built_in_run_is_the_recorded_run_of_the_rigid_t
         tag = f"{name}|{mode}|{duration}"
         for key, col in r.data.items():
             want = digests.get(f"{tag}|{key}")
-            if want is None:  # a channel added since: nothing without the structure
-                assert not np.any(col), (tag, key)
+            if want is None:  # a channel added since: the tool point's are nothing without the structure
+                if key in STRUCTURE_CHANNELS:
+                    assert not np.any(col), (tag, key)
                 continue
             got = hashlib.sha256(np.ascontiguousarray(col, dtype="<f8").tobytes()).hexdigest()[:16]
             assert got == want, (tag, key)
-        assert hashlib.sha256(json.dumps(r.events).encode()).hexdigest()[:16] == digests[f"{tag}|events"], tag
+        # the wear monitor's events came later (controller.process.wear_monitor): not the recording's
+        events = [e for e in r.events if e[1] not in WEAR_EVENTS]
+        assert hashlib.sha256(json.dumps(events).encode()).hexdigest()[:16] == digests[f"{tag}|events"], tag
 
 
 # ------------------------------------------------------------------------------------------- the modes
