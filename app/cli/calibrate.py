@@ -106,11 +106,12 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         unset = [f for f, v in (("--teeth", args.teeth), ("--diameter", args.diameter),
                                 ("--up or --down", args.up)) if v is None]  # fmt: skip
         if unset:
-            return fail(
-                "calibrate",
-                f"{unset[0]}: required for {runs[0].path}: its config.json names no "
-                "scenario whose [machine.cutting] can be read (not a built-in one, no source kept)",
-            )
+            folder = Path(runs[0].path)
+            folder = folder if folder.is_dir() else folder.parent
+            why = ("it has no config.json beside it" if not (folder / "config.json").is_file() else
+                   "its config.json names no scenario whose [machine.cutting] can be read (not a "
+                   "built-in one, no source kept)")  # fmt: skip
+            return fail("calibrate", f"{unset[0]}: required for {runs[0].path}: {why}")
     teeth = args.teeth if args.teeth is not None else base.teeth
     diameter = args.diameter if args.diameter is not None else base.diameter_mm
     up = args.up if args.up is not None else base.up_milling

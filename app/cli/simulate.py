@@ -9,9 +9,11 @@ scenarios`` (the built-in ones).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import json
 import math
+import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -24,8 +26,10 @@ def _clean(obj: Any) -> Any:
     return jsonable(obj)
 
 
-def write_outputs(result: Any, out: Path) -> list[Path]:
-    """data.csv (one row per sample), metrics.json, events.csv in ``out``."""
+def write_outputs(result: Any, out: Path, config: dict[str, Any] | None = None) -> list[Path]:
+    """data.csv (one row per sample), metrics.json, events.csv in ``out``; with ``config``, also
+    config.json (what ran: the scenario's name and, for a scenario file, its tables as read), which
+    ``millforce calibrate`` reads the cutter from."""
     from app.runs.writer import csv_lines
 
     out.mkdir(parents=True, exist_ok=True)
@@ -42,7 +46,32 @@ def write_outputs(result: Any, out: Path) -> list[Path]:
         w.writerow(["t_s", "kind", "detail"])
         for t_s, kind, detail in result.events:
             w.writerow([repr(float(t_s)), kind, detail])
-    return [data, metrics, events]
+    paths = [data, metrics, events]
+    if config is not None:
+        cfg = out / "config.json"
+        cfg.write_text(json.dumps(_clean(config), indent=2) + "\n", encoding="utf-8")
+        paths.append(cfg)
+    return paths
+
+
+def run_config(
+    scenario_arg: str,
+    name: str,
+    controller: str,
+    seed: int,
+    overrides: dict[str, Any],
+    duration_s: float | None,
+) -> dict[str, Any]:
+    """What a headless run was: the scenario (a built-in's name, or a file's tables as read, so that
+    the run can be read back without the file), the controller, seed, duration and --set values."""
+    config: dict[str, Any] = {"scenario": name, "controller": controller, "seed": seed,
+                              "duration_s": duration_s, "set": overrides}  # fmt: skip
+    path = Path(scenario_arg)
+    if path.suffix == ".toml" and path.is_file():
+        # load_scenario read it a moment ago; without its tables the run still names it
+        with contextlib.suppress(OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+            config["scenario_dict"] = tomllib.loads(path.read_text(encoding="utf-8"))
+    return config
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -80,7 +109,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     metrics = _clean(result.metrics())
     if args.out:
         try:
-            paths = write_outputs(result, Path(args.out))
+            config = run_config(args.scenario, sc.name, result.mode, args.seed, overrides, args.duration)
+            paths = write_outputs(result, Path(args.out), config)
         except OSError as exc:
             return fail("simulate", f"--out: cannot write {args.out}: {exc.strerror or exc}")
     if args.json:
@@ -121,7 +151,9 @@ def add_parser(subparsers: Any) -> None:
     p.add_argument("--duration", type=float, metavar="S", help="machine time (s; default: the scenario's)")
     add_set_flag(p)
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
-    p.add_argument("--out", metavar="DIR", help="output folder for data.csv, metrics.json and events.csv")
+    p.add_argument(
+        "--out", metavar="DIR", help="output folder for data.csv, metrics.json, events.csv and config.json"
+    )
     p.set_defaults(func=cmd_simulate)
 
     p = subparsers.add_parser(

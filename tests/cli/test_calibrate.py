@@ -106,6 +106,30 @@ def test_a_simulated_run_gives_the_machines_coefficients(run_dir: Path, tmp_path
     assert doc["n_cuts"] == 4 and doc["dof"] == 2 * doc["n_observations"] - 4
 
 
+def test_a_simulated_run_names_its_cutter(run_dir: Path, tmp_path: Path, capsys: Cap) -> None:
+    """``simulate --out`` keeps what ran (config.json): calibrate reads the cutter from a scenario file's
+    tables and from a built-in's name, without the cutter flags, and fits as with them; a folder
+    without config.json asks for them."""
+    from controller import load_scenario
+
+    cfg = json.loads((run_dir / "config.json").read_text(encoding="utf-8"))
+    assert cfg["scenario"] == "calibration-feeds" and cfg["controller"] == "off"
+    assert cfg["scenario_dict"]["machine"]["cutting"]["teeth"] == 3
+    assert main(["calibrate", str(run_dir), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    np.testing.assert_allclose(coefficients_of(doc), TRUE_K, rtol=0.02)  # the cutter's 3 teeth, 12 mm
+    built = tmp_path / "built-in"
+    assert main(["simulate", "spindle-change", "--out", str(built)]) == 0
+    assert "config.json" in capsys.readouterr().out
+    assert main(["calibrate", str(built)]) == 0
+    cut = load_scenario("spindle-change").machine.cutting
+    assert f"{cut.teeth} teeth, D = {cut.diameter_mm:g} mm" in capsys.readouterr().out
+    (built / "config.json").unlink()
+    assert main(["calibrate", str(built)]) == 2
+    err = capsys.readouterr().err
+    assert "--teeth: required for" in err and "it has no config.json beside it" in err
+
+
 def test_csv_files_one_per_cut_with_fz_or_feed_give_the_same_fit(run_dir: Path, tmp_path: Path,
                                                                  capsys: Cap) -> None:  # fmt: skip
     one = dynamometer_csv(run_dir, tmp_path / "all.csv")
@@ -154,7 +178,6 @@ def test_csv_with_the_spindle_angle_needs_no_speed(tmp_path: Path, run_dir: Path
                                           "fy_n": np.ones(300), "feed_per_tooth_mm": np.full(300, 0.05)}),
      ["--ae", "1", "--ap", "2", "--rpm", "5000"], "feed_per_tooth_mm: 1 distinct feed per tooth"),
     (lambda t, r: t / "missing.csv", [], "missing.csv: cannot read"),
-    (lambda t, r: r, [], "--teeth: required for"),
 ])  # fmt: skip
 def test_bad_input_names_the_file_column_or_flag(make: Callable[[Path, Path], Path], argv: list[str],
                                                  words: str, tmp_path: Path, run_dir: Path,
