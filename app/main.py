@@ -106,6 +106,8 @@ def create_app(
     all_services: list[Service] = list(services)
     urls: list[str] = []
     runs_service = slide_scene = None
+    if not runs:
+        routers.append(routes_tools.make_router(None))
     if runs:
         runs_router = routes_runs.make_router(loop, runs_root)
         runs_service = runs_router.service  # type: ignore[attr-defined]

@@ -13,8 +13,9 @@ from app.jsonvalues import jsonable
 from app.runs.tools import ToolStore
 
 
-def make_router(store: ToolStore) -> APIRouter:
-    """The router around ``store`` (the runs directory's records)."""
+def make_router(store: ToolStore | None) -> APIRouter:
+    """The router around ``store`` (the runs directory's records); None: a server that keeps no runs
+    directory, which has no records (an empty list and no path, so that the page need not ask first)."""
     r = APIRouter(prefix="/api", tags=["runs"])
 
     @r.get("/tools", response_class=JSONText, summary="How far each tool has worn",
@@ -24,7 +25,11 @@ def make_router(store: ToolStore) -> APIRouter:
         material over every run), ``reference`` (what its first cut learned: the conditions, the edge
         coefficients in N/mm over the scenario's and the force in N), ``growth_pct`` and
         ``max_growth_pct`` (force growth at those conditions, %), ``level``, ``runs``, ``last_run`` and
-        ``updated_at``. A damaged file is a 500 (logged); an unreadable record in it is left out."""
+        ``updated_at``. A damaged file is a 500 (logged); an unreadable record in it is left out. A
+        server built without a runs directory (``create_app(runs=False)``) has none:
+        ``{"tools": [], "path": null}``."""
+        if store is None:
+            return JSONText({"tools": [], "path": None})
         return JSONText(jsonable({"tools": store.entries(), "path": str(store.path)}))
 
     return r

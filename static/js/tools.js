@@ -37,7 +37,7 @@ function renderTools(body) {
     + `<td class="num">${t.max_growth_pct === null ? '—' : signed(t.max_growth_pct, 1)}</td>`
     + `<td><span class="pill ${PILL[t.level] || 'pill-idle'}">${esc(t.level)}</span></td><td class="num">${t.runs}</td></tr>`);
   $('wear-tools-body').innerHTML = rows.join('') || '<tr><td colspan="6">no tool records yet</td></tr>';
-  $('wear-tools-where').textContent = body.path;
+  $('wear-tools-where').textContent = body.path === null ? 'this server keeps no runs directory' : body.path;
 }
 
 /** Poll the tool records (once now, then every TOOLS_EVERY_MS). */

@@ -34,7 +34,8 @@ def test_the_tools_endpoint_lists_the_records(worn: TestClient, tmp_path: Path) 
 
 
 def test_no_runs_directory_no_tools(client: TestClient) -> None:
-    assert client.get("/api/tools").status_code == 404
+    r = client.get("/api/tools")  # an empty answer, not a 404 the page would log as an error
+    assert r.status_code == 200 and r.json() == {"tools": [], "path": None}
     assert client.get("/api/state").json()["wear"]["enabled"] is True
 
 

@@ -77,4 +77,4 @@ class ToolsOut(Out):
     """Every tool record of the runs directory, by tool id."""
 
     tools: list[ToolOut]
-    path: str = Field(description="the file that keeps them")
+    path: str | None = Field(description="the file that keeps them; null: the server keeps no runs directory")
