@@ -80,6 +80,10 @@ CHANNELS: Final = (
     Channel("deviation_um", "µm", "float", "produced surface − planned at the tool"),
     Channel("feed_override", "", "float", "feed override (fraction)"),
     Channel("repeating", "", "bool", "a repeat pass owns the tool (position control along the plan)"),
+    # the tool point's vibration ([machine.structure]; 0 with a rigid tool), the force frame's X and Y
+    Channel("vibration_x_um", "µm", "float", "tool point displacement along the feed (X)"),
+    Channel("vibration_y_um", "µm", "float", "tool point displacement feed-normal (Y)"),
+    Channel("chatter", "", "bool", "chatter detected in the measured force ([chatter])"),
     # the magnetic guide's coil currents (NaN for the linear guide, which has no coils)
     Channel("coil_plus_a", "A", "float", "coil current of the magnets on the +y (material) side"),
     Channel("coil_minus_a", "A", "float", "coil current of the magnets on the −y side"),

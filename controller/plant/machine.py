@@ -8,6 +8,12 @@ stock a_e = a_e0 + offset(x) + r; where an earlier pass left its surface S (:cla
 a_e = r − S. Positions in µm (+ towards the material, 0 the nominal path), path position x in mm,
 forces in N.
 
+The tool point (``structure``, ``[machine.structure]``; None by default, a rigid tool): its modes vibrate
+under the cutting force in sub-steps of each interval, the chip carries the surface the previous tooth
+left (regeneration) and the width of cut the deflection, and the wall takes the deflection at the
+instant a tooth generates it (:mod:`controller.plant.vibration`). Without it every interval is computed
+as before, bit for bit.
+
 Flank wear (``params.wear``, off by default): each interval with the tool in the material adds its feed
 path to the cut length, the wear land VB follows its law, and the force model's edge coefficients follow
 VB from the next interval on (:class:`~controller.params.WearParams`). A reset is a fresh start of the
@@ -27,9 +33,12 @@ from ..params import MIN_RPM, MachineParams, OperatingPoint, check_feed, check_r
 from .axis import ConventionalAxis
 from .cutting import TWO_PI, ForceModel, mean_force_per_rev
 from .dynamometer import Dynamometer
+from .forced_response import PeriodicStart, periodic_start
 from .magnetic_guide import make_guide
 from .revolution_mean import RevolutionMean
+from .structure import ModalStructure
 from .surface import Surface
+from .vibration import ToolVibration, check_structure
 from .workpiece import Workpiece
 
 # bound once: compiled code calls a math function without a native counterpart through the module's
@@ -82,6 +91,7 @@ class Machine:
         operating: OperatingPoint,
         rng: np.random.Generator,
         surface: Surface | None = None,
+        structure: ModalStructure | None = None,
     ) -> None:
         self.params = params
         self.workpiece = workpiece
@@ -116,10 +126,23 @@ class Machine:
         self._kte0, self._kre0 = params.cutting.kte_n_mm, params.cutting.kre_n_mm  # the sharp tool's
         self.cut_length_mm = 0.0  # feed path cut with the tool in the material since the reset
         self.vb_mm = 0.0  # flank wear land width
+        # the vibrating tool point (controller.plant.vibration; None: a rigid tool)
+        self.vibration: ToolVibration | None = None
+        if structure is not None:
+            cut = params.cutting
+            check_structure(structure, cut, params.ts_s, [operating.spindle_rpm])
+            self.vibration = ToolVibration(structure, params.ts_s, cut.teeth, cut.diameter_mm, cut.up_milling)
+        self._structure = structure
+        self._start: PeriodicStart | None = None  # the last periodic start and the cut it was for
+        self._start_key = (math.nan,) * 7
+        self._vibrating = False
+        self.vibration_x_um = self.vibration_y_um = 0.0  # the tool point's displacement (force frame)
         self.reset()
 
     # -- operating point -------------------------------------------------------------------------
     def set_spindle(self, rpm: float) -> None:
+        if self.vibration is not None:
+            self.vibration.set_spindle(check_rpm(rpm))
         self.spindle_rpm = check_rpm(rpm)
         self._dphi = TWO_PI * rpm / 60.0 * self.ts_s
         self._update_fz()
@@ -175,7 +198,8 @@ class Machine:
             self._set_wear_edge()
         self.mean.reset()
         self._frac = self._boundary_fraction()
-        # pre-roll: the revolution before t = 0, cut with the slide centred
+        # pre-roll: the revolution before t = 0, cut with the slide centred (by a rigid tool)
+        self._vibrating = False
         n_pre = math.ceil(self.samples_per_rev) + 1
         self.phi = (-n_pre * self._dphi) % TWO_PI
         for _ in range(n_pre):
@@ -184,6 +208,27 @@ class Machine:
         self.phi = 0.0
         self._bin = -1
         self.guide.preload(self.mean_ffn_n * self._load_sign)  # the slide yields under the cut's mean force
+        vib = self.vibration
+        structure = self._structure
+        if vib is not None and structure is not None:  # the tool point in the steady cut of the pre-roll
+            vib.reset()
+            vib.set_spindle(self.spindle_rpm)
+            ae = self.nominal_ae_mm
+            if self.engaged and ae > 0.0 and self.ap_mm > 0.0:
+                # the same cut as at the last reset (a simulator resets its new machine once more): the
+                # same start, computed once
+                kte, kre = self.edge_n_mm
+                key = (self.spindle_rpm, ae, self._cond_ap, self._cond_fz, self._cond_k, kte, kre)
+                start = self._start
+                if start is None or key != self._start_key:
+                    start = periodic_start(structure, self.force_model, rpm=self.spindle_rpm, ae_mm=ae,
+                                           up=self._up, diameter_mm=self.params.cutting.diameter_mm,
+                                           times_s=vib.history_times())  # fmt: skip
+                    self._start, self._start_key = start, key
+                vib.start(start.pos_m, start.vel_m_s, start.history_x_m, start.history_y_m, start.wall_um)
+            self._vibrating = True
+            self.vibration_x_um = vib.x_um
+            self.vibration_y_um = vib.y_um
         return self.force_n
 
     def _enter_segment(self, x_mm: float) -> None:
@@ -327,28 +372,36 @@ class Machine:
         if ap != self._cond_ap or fz != self._cond_fz or k != self._cond_k:  # constant along most of the path
             self._cond_ap, self._cond_fz, self._cond_k = ap, fz, k
             model.set_conditions(ap_mm=ap, fz_mm=fz, k_scale=k)
-        # engagement(), inlined: this runs 5000 times a second
-        if ae <= 0.0:
-            lo = hi = 0.0
-        else:
-            c = 1.0 - ae * self._two_over_d
-            phi_ex = math.pi if c <= -1.0 else _ACOS(c)
-            lo, hi = (0.0, phi_ex) if self._up else (math.pi - phi_ex, math.pi)
         dphi = self._dphi
         phi = self.phi
-        sf, sn = model.integral(phi, dphi, lo, hi)
         frac = self._frac
+        vib = self.vibration
+        if vib is not None and self._vibrating:  # the vibrating tool: sub-steps, regenerative chip
+            sf, sn, tf, tn = vib.interval(model, phi, dphi, frac, ae, self.engaged)
+            self.vibration_x_um = vib.x_um
+            self.vibration_y_um = vib.y_um
+            wall = radial_um + vib.surface_um
+            self.produced_um = wall if wall > before else before
+        else:
+            # engagement(), inlined: this runs 5000 times a second
+            if ae <= 0.0:
+                lo = hi = 0.0
+            else:
+                c = 1.0 - ae * self._two_over_d
+                phi_ex = math.pi if c <= -1.0 else _ACOS(c)
+                lo, hi = (0.0, phi_ex) if self._up else (math.pi - phi_ex, math.pi)
+            sf, sn = model.integral(phi, dphi, lo, hi)
+            if frac > 0.0:
+                tail_phi = phi + (1.0 - frac) * dphi
+                tf, tn = model.integral(tail_phi - TWO_PI if tail_phi >= TWO_PI else tail_phi,
+                                        frac * dphi, lo, hi)  # fmt: skip
+            else:
+                tf = tn = 0.0
         ff = sf / dphi
         ffn = sn / dphi
         self.slide_load_n = ffn * self._load_sign
-        if frac > 0.0:
-            tail_phi = phi + (1.0 - frac) * dphi
-            tf, tn = model.integral(tail_phi - TWO_PI if tail_phi >= TWO_PI else tail_phi,
-                                    frac * dphi, lo, hi)  # fmt: skip
-            tf /= dphi
-            tn /= dphi
-        else:
-            tf = tn = 0.0
+        tf /= dphi
+        tn /= dphi
         if noise:
             dyn = self.dynamometer
             if dyn.ideal:

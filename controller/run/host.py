@@ -20,6 +20,7 @@ from ..process.wear_monitor import WearMonitor
 from ..supervision.alarms import AlarmBook
 from ..supervision.faults import FaultDetectors
 from ..supervision.overload import OverloadMonitor
+from .chatter_watch import ChatterWatch
 from .gains import WnGains
 from .scenario import Scenario
 
@@ -56,6 +57,7 @@ class SimulatorHost(Protocol):
     detectors: FaultDetectors
     alarm_book: AlarmBook
     wn_gains: WnGains
+    chatter: ChatterWatch
     wear: WearMonitor
     wear_start: ToolRecord | None  # the tool record the wear monitor starts from at a reset
     # the reactions' state: the feed a hold keeps (mm/s), the coordination a retract left, the input hold

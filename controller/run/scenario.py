@@ -36,12 +36,14 @@ from ..plant.point_cloud import CloudProjection
 from ..plant.scan import Scan, ScanError
 from ..plant.scan_file import read_scan
 from ..plant.structure import ModalStructure, structure_from_dict
+from ..plant.vibration import check_structure
 from ..plant.workpiece import MaterialZone, Profile, Workpiece
 from ..process.gcode import GcodeProgram
 from ..process.nc import NcError, NcProgram, default_program
 from ..process.teach import check_teach
 from ..process.wear_monitor_params import WearMonitorParams
 from ..supervision.alarms import check_fault
+from ..supervision.chatter_params import ChatterSettings, chatter_settings
 from .gcode_scenario import check_one_feed, nc_table, operating_of
 from .registry import check_controller
 
@@ -95,10 +97,13 @@ class Scenario:
     material: str = "Al7075-T6"
     coordination: Coordination = field(default_factory=Coordination)
     nc: NcProgram | None = None  # None: 5 mm blocks over the path the run covers (:meth:`program`)
-    # modes of the tool point for the stability lobes ([machine.structure]); the per-sample model ignores it
+    # modes of the tool point ([machine.structure]): the machine model's vibrating tool and the lobes;
+    # None: a rigid tool
     structure: ModalStructure | None = None
     gcode: GcodeProgram | None = None  # the G-code program the blocks were read from ([nc] program)
     scan: Scan | None = None  # the measured stock the workpiece was read from ([workpiece] scan)
+    # chatter detection and the reaction to it ([chatter]; detection on by default with the structure)
+    chatter: ChatterSettings = field(default_factory=ChatterSettings)
     # the tool wear monitor's keys (controller/process/wear_monitor.py)
     wear_monitor: WearMonitorParams = field(default_factory=WearMonitorParams)
 
@@ -210,7 +215,7 @@ def check_repeat(v: Any) -> list[int] | str:
 
 TOP_KEYS = {"name", "description", "endless", "duration_s", "default_duration_s", "mode", "machine",
             "operating", "workpiece", "tuning", "schedule", "metrics", "safety", "tool",
-            "material", "coordination", "nc", "wear_monitor"}  # fmt: skip
+            "material", "coordination", "nc", "chatter", "wear_monitor"}  # fmt: skip
 
 
 def scenario_from_dict(
@@ -312,6 +317,23 @@ def scenario_from_dict(
             raise ScenarioError(str(exc)) from None
         if isinstance(operating, Mapping):
             operating = {**operating, **by_program}
+    schedule = _schedule(d.get("schedule", []))
+    operating_point = _table(operating, OperatingPoint, "operating")
+    try:
+        chatter = chatter_settings(d.get("chatter"), structure=structure is not None,
+                                   noise_n=machine.dynamometer.noise_n)  # fmt: skip
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
+    if structure is not None:
+        # every speed the run can have: the scenario's, the schedule's, the chatter reaction's fastest
+        rpms = [operating_point.spindle_rpm] + [float(v) for ev in schedule for k, v in ev.changes
+                                                if k == "spindle_rpm"]  # fmt: skip
+        if chatter.reaction == "spindle_speed":
+            rpms.append(chatter.rpm_max)
+        try:
+            check_structure(structure, machine.cutting, machine.ts_s, rpms)
+        except ValueError as exc:
+            raise ScenarioError(str(exc)) from None
     return Scenario(
         name=nm,
         description=str(d.get("description", "")),
@@ -319,10 +341,10 @@ def scenario_from_dict(
         default_duration_s=default_duration,
         mode=mode,
         machine=machine,
-        operating=_table(operating, OperatingPoint, "operating"),
+        operating=operating_point,
         workpiece=workpiece,
         tuning=tuning,
-        schedule=_schedule(d.get("schedule", [])),
+        schedule=schedule,
         metrics=_table(d.get("metrics", {}), MetricsSpec, "metrics"),
         safety=_table(d.get("safety", {}), SafetyParams, "safety"),  # errors name [safety] and the key
         **names,
@@ -331,6 +353,7 @@ def scenario_from_dict(
         structure=structure,
         gcode=gcode,
         scan=scan,
+        chatter=chatter,
         wear_monitor=_table(d.get("wear_monitor", {}), WearMonitorParams, "wear_monitor"),
     )
 

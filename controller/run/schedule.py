@@ -1,6 +1,7 @@
 """A scenario's schedule on a simulator: the timed changes (tunables, the controller, the spindle speed and
 the feed, faults, the coordination, repeat passes, teach-in cuts) applied when the machine time reaches
-them, each logged as a ``scenario`` event. Time in s, feeds in mm/s, speeds in rpm."""
+them, each logged as a ``scenario`` event, and the spindle speed change that the schedule and the chatter
+reaction share (:func:`change_spindle`). Time in s, feeds in mm/s, speeds in rpm."""
 
 # mypyc: compiled (the per-sample path; setup.py)
 
@@ -14,6 +15,18 @@ from .host import SimulatorHost
 from .reactions import inject_fault
 from .repeats import repeat
 from .teaching import teach_in
+
+
+def change_spindle(sim: SimulatorHost, rpm: float) -> None:
+    """The spindle at rpm (1/min) from the next sample, the feed velocity kept: the machine, the
+    controller's revolution window, the fault detectors' revolution and level, the wear monitor's
+    revolution. ValueError (nothing changed) for a speed the machine cannot run."""
+    sim.machine.set_spindle(rpm)
+    spr = sim.machine.samples_per_rev
+    sim.controller.set_revolution(spr)
+    sim.detectors.set_revolution(spr)
+    sim.wear.set_revolution(spr)
+    sim.detectors.rebase(sim.force_n)
 
 
 def apply_schedule(sim: SimulatorHost) -> None:
@@ -30,11 +43,7 @@ def apply_schedule(sim: SimulatorHost) -> None:
         if "mode" in changes and not sim.retracted:  # a retract holds until the operator acts
             sim.set_mode(changes["mode"])
         if "spindle_rpm" in changes:
-            sim.machine.set_spindle(changes["spindle_rpm"])
-            sim.controller.set_revolution(sim.machine.samples_per_rev)
-            sim.detectors.set_revolution(sim.machine.samples_per_rev)
-            sim.wear.set_revolution(sim.machine.samples_per_rev)
-            sim.detectors.rebase(sim.force_n)
+            change_spindle(sim, changes["spindle_rpm"])
         if "feed_mm_s" in changes:
             sim._feed_base = float(changes["feed_mm_s"])
             if sim._feed_held is not None:  # under feed hold: the new feed applies on acknowledgement

@@ -45,6 +45,8 @@ from ..supervision.faults import FaultDetectors
 from ..supervision.overload import Alarm, OverloadMonitor
 from ..supervision.safety import safe_command
 from . import reach, reactions, repeats, snapshot, teaching, wear
+from .chatter import on_chatter_change
+from .chatter_watch import ChatterWatch
 from .controllers import make_controller
 from .gains import WnGains, known_plant_polys, true_gain_n_per_um
 from .reactions import controller_events, on_detected, raise_alarm
@@ -81,6 +83,9 @@ _AT_PLANNED_UM: Final = POS["planned_um"]
 _AT_DEVIATION_UM: Final = POS["deviation_um"]
 _AT_FEED_OVERRIDE: Final = POS["feed_override"]
 _AT_REPEATING: Final = POS["repeating"]
+_AT_VIBRATION_X_UM: Final = POS["vibration_x_um"]
+_AT_VIBRATION_Y_UM: Final = POS["vibration_y_um"]
+_AT_CHATTER: Final = POS["chatter"]
 _AT_TOOL_WEAR_PCT: Final = POS["tool_wear_pct"]
 
 
@@ -106,7 +111,8 @@ class Simulator:
         prog = self.program
         n_bins = round((prog.x_to_mm - prog.x_from_mm) / 0.01)
         surface = Surface(prog.x_from_mm, n_bins)
-        self.machine = Machine(scenario.machine, scenario.workpiece, scenario.operating, self.rng, surface)
+        self.machine = Machine(scenario.machine, scenario.workpiece, scenario.operating, self.rng, surface,
+                               scenario.structure)  # fmt: skip
         self.coordinator = Coordinator(self.coordination, scenario.machine.axis, scenario.machine.guide,
                                        self.ts_s)  # fmt: skip
         self.monitor = DeviationMonitor(prog, self.coordination.tolerance_um, self.ts_s)
@@ -125,6 +131,7 @@ class Simulator:
         self.wear = WearMonitor(scenario.wear_monitor, scenario.machine.cutting, scenario.tool_id,
                                 scenario.material, self.ts_s)  # fmt: skip
         self.wear_start: ToolRecord | None = None  # the tool record the monitor starts from
+        self.chatter = ChatterWatch(scenario.chatter, self.ts_s)  # [chatter] (controller.run.chatter)
         self.reset()
 
     # -- state ---------------------------------------------------------------------------------
@@ -169,6 +176,7 @@ class Simulator:
         self.teach.reset()
         self.taught_reference_n: float | None = None
         self.wn_gains.reset()
+        self.chatter.reset()
         self.wear.set_revolution(self.machine.samples_per_rev)
         self.wear.reset(self.wear_start)
 
@@ -301,6 +309,11 @@ class Simulator:
         alarm = self.overload.update(self.t_s, f)
         if alarm is not None:
             raise_alarm(self, alarm)
+        ch = self.chatter
+        if ch.on:
+            change = ch.update(m.ff_n, m.ffn_n, m.spindle_rpm)
+            if change:
+                on_chatter_change(self, change)
         wm = self.wear
         if wm.on and wm.sample(m):  # once per revolution: the wear estimate (controller.process.wear_monitor)
             wear_tick(self)
@@ -335,6 +348,9 @@ class Simulator:
         out[at + _AT_DEVIATION_UM] = self.monitor.deviation_um
         out[at + _AT_FEED_OVERRIDE] = self._override
         out[at + _AT_REPEATING] = 1.0 if self.repeat_pass.phase else 0.0
+        out[at + _AT_VIBRATION_X_UM] = m.vibration_x_um
+        out[at + _AT_VIBRATION_Y_UM] = m.vibration_y_um
+        out[at + _AT_CHATTER] = 1.0 if self.chatter.detected else 0.0
         out[at + _AT_TOOL_WEAR_PCT] = self.wear.growth_pct
         m.guide.fill_sample(out, at)
 

@@ -123,9 +123,10 @@ class MachineAlarmOut(_AlarmOut):
     """A latched alarm of the machine (overload, a detected fault, tool wear, the loop-health watch)."""
 
     kind: str = Field(description="overload, overload_hard, sensor_fault, slide_stuck, tool_breakage, "
-                                  "inclusion, tool_wear_warning, tool_wear, lagging_loop")  # fmt: skip
+                                  "inclusion, tool_wear_warning, tool_wear, chatter, "
+                                  "lagging_loop")  # fmt: skip
     severity: Literal["critical", "warning", "notice"]
-    reaction: Literal["message", "feed_hold", "retract"]
+    reaction: Literal["message", "feed_hold", "retract", "spindle_speed", "width_of_cut"]
     condition: str = Field(description="the detector condition behind it ('' for overload and external)")
 
 
@@ -212,6 +213,17 @@ class TeachOut(Out):
     tool: str = Field(description="the scenario's tool name")
     material: str = Field(description="the scenario's material name")
     start_model: TaughtModelOut | None = Field(description="the taught model the estimator started from")
+
+
+class ChatterOut(Out):
+    """Chatter detection in the measured force and its reaction (scenario table [chatter])."""
+
+    detect: bool = Field(description="the detector runs (on by default with [machine.structure])")
+    detected: bool = Field(description="chatter is detected now")
+    reaction: Literal["message", "spindle_speed", "width_of_cut"] = Field(
+        description="what a new chatter alarm does besides the message: move the spindle speed to the "
+        "nearest stable pocket of the lobes, or reduce the width of cut through the slide"
+    )
 
 
 class GuideOut(Out):
@@ -311,6 +323,7 @@ class StateOut(Out):
     repeating: bool = Field(description="a repeat pass runs")
     repeat_blocks: list[int] = Field(description="blocks the running repeat still has to cut")
     teach: TeachOut
+    chatter: ChatterOut
     estimate: EstimateOut
     wear: WearOut = Field(description="the tool's wear as its monitor measures it (docs/tool-wear.md)")
     health: HealthOut
