@@ -16,6 +16,10 @@ the scene, because a 200 µm travel is invisible at machine scale:
 - **path ×10**: 1 mm of tool path is 10 mm in the scene (the workpiece slides under the tool on the X
   table, so the guide stays in view).
 - **depth ×100**: the axial depth of cut a_p (the step profile) is drawn 100 mm per mm.
+- **vibration ×1000** (with ``[machine.structure]`` only): the tool's vibration about the slide, 1 µm
+  drawn as 1 mm, along the path (X) and towards the material (+y, the label's y), at most
+  ``TOOL_VIBRATION_MAX_M`` either way (chatter's tens of µm would carry the tool out of the picture;
+  the cut label's second line gives the values).
 """
 
 from __future__ import annotations
@@ -39,7 +43,9 @@ EXAGGERATION_RANGE = (1.0, 500.0)
 PATH_SCALE_M_PER_MM = 0.01  # path ×10
 DEPTH_SCALE_M_PER_MM = 0.1  # depth ×100: the 0.2 mm steps of a_p become 2 cm
 FORCE_SCALE_M_PER_N = 0.012  # force arrow length per newton of mean force
-FORCE_ARROW_MAX_M = 0.45  # a spike or a fault must not draw an arrow across the whole scene
+FORCE_ARROW_MAX_M = 0.45
+VIBRATION_EXAGGERATION = 1000.0  # the tool's vibration: 1 µm drawn as 1 mm
+TOOL_VIBRATION_MAX_M = 0.05  # a spike or a fault must not draw an arrow across the whole scene
 # the scene's update rate: viser's page renders a frame for every update it receives, and a browser
 # without a GPU (software WebGL) pays for each frame in CPU the loop on the same machine may need
 DEFAULT_RATE_HZ = 10.0
@@ -232,6 +238,7 @@ class SceneView:
     scale_text: str
     envelope_text: str
     scenario: str
+    tool_offset_m: tuple[float, float] = (0.0, 0.0)  # the tool's vibration about the slide (x, y), drawn
 
 
 def compute_view(snap: Mapping[str, Any], exaggeration: float, x_start_mm: float = 0.0) -> SceneView:
@@ -251,6 +258,8 @@ def compute_view(snap: Mapping[str, Any], exaggeration: float, x_start_mm: float
     saturated = bool(snap.get("saturated"))
     x_mm = snapshot_number(snap, "x_mm")
     mode = str(snap.get("mode", "?"))
+    vib = snap.get("vibration") or {}
+    vx, vy = snapshot_number(vib, "x_um"), snapshot_number(vib, "towards_material_um")
     return SceneView(
         exaggeration=k,
         carrier_y_m=exaggerated_m(axis, k),
@@ -289,13 +298,26 @@ def compute_view(snap: Mapping[str, Any], exaggeration: float, x_start_mm: float
         cut_text=(
             f"x {_fmt(snap.get('x_mm'), '.1f')} mm · ap {_fmt(snap.get('ap_mm'), '.2f')} mm"
             f" · ae {_fmt(snap.get('ae_mm'), '.3f')} mm"
+            # a vibrating tool: its displacement, the second line (a rigid tool has none to give)
+            + (
+                f"\nvibration ×{VIBRATION_EXAGGERATION:g}: x {vx:+.2f} · y {vy:+.2f} µm"
+                if vib.get("structure")
+                else ""
+            )
         ),
         scale_text=(
             f"air gap ×{k:g} · path ×{1e3 * PATH_SCALE_M_PER_MM:g} · depth ×{1e3 * DEPTH_SCALE_M_PER_MM:g}"
         ),
         envelope_text=f"travel ±{travel:.0f} µm",
         scenario=str(snap.get("scenario") or ""),
+        tool_offset_m=(vibration_m(vx), vibration_m(vy)),
     )
+
+
+def vibration_m(um: float) -> float:
+    """A vibration displacement (µm) as drawn (scene m): ×VIBRATION_EXAGGERATION, clipped to
+    ±TOOL_VIBRATION_MAX_M."""
+    return max(-TOOL_VIBRATION_MAX_M, min(TOOL_VIBRATION_MAX_M, um * 1e-6 * VIBRATION_EXAGGERATION))
 
 
 @dataclass(frozen=True)

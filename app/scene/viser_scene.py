@@ -383,6 +383,7 @@ class SlideScene:
         fz = self._force_z_m
         put("force", "points", (((0.0, 0.0, fz), (0.0, -v.force_len_m, fz)),))
         put("reference", "points", (((0.0, 0.0, fz + 0.025), (0.0, -v.reference_len_m, fz + 0.025)),))
+        put("tool", "position", (*v.tool_offset_m, (TOOL_TOP_Z_M + TOOL_TIP_Z_M) / 2))
         put("table", "position", (v.table_x_m, 0.0, 0.0))
         put("trail", "dimensions", (max(v.trail_len_m, 1e-4), 0.006, 0.006))
         # the trail runs from the part's start to the present path position (part-local coordinates)

@@ -106,6 +106,11 @@ def state_snapshot(sim: SimulatorHost) -> dict[str, Any]:
     }  # fmt: skip
     snap["chatter"] = {"detect": sim.chatter.on, "detected": sim.chatter.detected,
                        "reaction": sim.chatter.reaction}  # fmt: skip
+    # the tool point's vibration, also towards the material (+Y in up milling, −Y in down milling)
+    side = 1.0 if m.params.cutting.up_milling else -1.0
+    snap["vibration"] = {"structure": m.vibration is not None, "x_um": m.vibration_x_um,
+                         "y_um": m.vibration_y_um,
+                         "towards_material_um": side * m.vibration_y_um}  # fmt: skip
     snap["teach"] = {"teaching": sim.teach.left > 0, "taught_reference_n": sim.taught_reference_n,
                      "tool": sim.scenario.tool, "material": sim.scenario.material,
                      "start_model": None if sim.start_model is None else sim.start_model.as_dict(),

@@ -96,6 +96,7 @@ WORST = [  # the longest texts each label can carry
         ae_mm=1.234,
         mode="robust",
         alarms=[{"kind": "lagging_loop", "message": "m" * 120, "active": True, "acknowledged": False}],
+        vibration={"structure": True, "x_um": -99.99, "y_um": 99.99, "towards_material_um": -99.99},
     ),
     dict(run="paused", saturated=True, slide_um=200.0, command_um=200.0, axis_um=300.0, force_n=float("nan")),
     dict(slide_um=0.0, command_um=0.0, alarms=[]),

@@ -225,6 +225,33 @@ def test_magnetic_guide_colours_the_magnets_by_their_current(server: viser.Viser
     assert h["label/gap/-y"].text == f"Y− gaps {700.0 + snap['slide_um']:.0f} µm · {g['coil_minus_a']:.2f} A"
 
 
+def test_the_vibrating_tool_is_drawn_about_the_slide_and_labelled(server: viser.ViserServer) -> None:
+    """chatter-benchmark's tool vibrates ([machine.structure]): the tool stands at its displacement ×1000
+    about the slide (x along the path, y into the material: +Y up milling, −Y down milling), the label
+    gives the values; a rigid tool stands at the slide's axis and says nothing."""
+    sim = Simulator(load_scenario("chatter-benchmark"))
+    for _ in range(500):
+        sim.step()
+    snap = sim.snapshot()
+    vib = snap["vibration"]
+    side = 1.0 if sim.scenario.machine.cutting.up_milling else -1.0
+    assert vib["structure"] and vib["x_um"] != 0.0  # its one mode is along the feed
+    assert vib["towards_material_um"] == side * vib["y_um"]
+    scene = viser_scene.SlideScene(server, sim.snapshot)
+    scene.update_once()
+    h = scene.handles
+    x_m, y_m, _ = (float(c) for c in h["tool"].position)
+    clip = view.TOOL_VIBRATION_MAX_M
+    assert x_m == pytest.approx(max(-clip, min(clip, vib["x_um"] * 1e-3)), abs=1e-9)
+    assert y_m == pytest.approx(max(-clip, min(clip, vib["towards_material_um"] * 1e-3)), abs=1e-9)
+    line = h["label/cut"].text.split("\n")[1]
+    assert line == f"vibration ×1000: x {vib['x_um']:+.2f} · y {vib['towards_material_um']:+.2f} µm"
+    rigid = viser_scene.SlideScene(server, Simulator(load_scenario("demo")).snapshot)
+    rigid.update_once()
+    assert tuple(float(c) for c in rigid.handles["tool"].position)[:2] == (0.0, 0.0)
+    assert "\n" not in rigid.handles["label/cut"].text
+
+
 def test_fault_tints_and_labels(server: viser.ViserServer) -> None:
     alarm = {"kind": "fault", "message": "dynamometer dropout", "t_s": 1.2, "acknowledged": False}
     snap = demo_snapshot(run="fault", alarms=[alarm], force_n=float("nan"), slide_um=-40.0, command_um=-40.0)

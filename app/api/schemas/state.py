@@ -226,6 +226,16 @@ class ChatterOut(Out):
     )
 
 
+class VibrationOut(Out):
+    """The tool point's displacement from its modes ([machine.structure]; docs/physics.md), at the end of
+    the newest sample; all 0 with a rigid tool."""
+
+    structure: bool = Field(description="the scenario has [machine.structure]: the tool vibrates")
+    x_um: float = Field(description="along the feed (force frame X, µm)")
+    y_um: float = Field(description="feed-normal (force frame Y, µm)")
+    towards_material_um: float = Field(description="of y, towards the material (+Y up milling, −Y down; µm)")
+
+
 class GuideOut(Out):
     """The slide's guide (docs/magnetic-guide.md): the model and, for the magnetic one, its coils."""
 
@@ -324,6 +334,7 @@ class StateOut(Out):
     repeat_blocks: list[int] = Field(description="blocks the running repeat still has to cut")
     teach: TeachOut
     chatter: ChatterOut
+    vibration: VibrationOut
     estimate: EstimateOut
     wear: WearOut = Field(description="the tool's wear as its monitor measures it (docs/tool-wear.md)")
     health: HealthOut
