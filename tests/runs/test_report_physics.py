@@ -19,20 +19,28 @@ from app.runs.writer import record_result
 from controller import scenario_from_dict, simulate
 from controller.analysis.lobes import cut_of, lobes
 
+# a cutter with runout (the spectrum's once-per-revolution line) and, a run of its own, the literature's
+# one mode (the lobes; the vibrating tool is modelled without runout)
 SCENARIO = {"name": "bench-runout", "duration_s": 0.6, "mode": "off",
             "machine": {"cutting": {"teeth": 2, "up_milling": False, "ktc_n_mm2": 600.0, "krc_n_mm2": 200.0,
                                     "runout_um": 5.0},
-                        "dynamometer": {"noise_n": 0.0},
-                        "structure": {"x": [{"frequency_hz": 922.0, "damping": 0.011, "mass_kg": 0.03993}]}},
+                        "dynamometer": {"noise_n": 0.0}},
             "operating": {"ae0_mm": 0.5, "x_start_mm": 80.0}, "workpiece": {"ap_mm": 1.5},
             "schedule": [{"at_s": 0.3, "spindle_rpm": 7000.0}]}  # fmt: skip
+MODES = {**SCENARIO, "name": "bench-modes",
+         "machine": {"cutting": {**SCENARIO["machine"]["cutting"], "runout_um": 0.0},
+                     "dynamometer": {"noise_n": 0.0},
+                     "structure": {"x": [{"frequency_hz": 922.0, "damping": 0.011,
+                                          "mass_kg": 0.03993}]}}}  # fmt: skip
 
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     root = tmp_path_factory.mktemp("runs")
-    results = [simulate(scenario_from_dict(SCENARIO), seed=0), simulate("paper-fig7", seed=0, duration_s=0.3)]
-    ids = [record_result(results[0], root, scenario_dict=SCENARIO), record_result(results[1], root)]
+    results = [simulate(scenario_from_dict(SCENARIO), seed=0), simulate("paper-fig7", seed=0, duration_s=0.3),
+               simulate(scenario_from_dict(MODES), seed=0)]  # fmt: skip
+    ids = [record_result(results[0], root, scenario_dict=SCENARIO), record_result(results[1], root),
+           record_result(results[2], root, scenario_dict=MODES)]  # fmt: skip
     return root, ids, results
 
 
@@ -53,7 +61,7 @@ def test_the_spectrum_page_holds_the_last_whole_revolutions(runs):
     k1 = 2 * abs(np.exp(-2j * math.pi * n * 7000 / 60 * 2e-4) @ (x - x.mean())) / 1200
     assert b["channels"]["ff_n"]["harmonics_n"][0] == pytest.approx(k1, rel=1e-9)
     assert b["channels"]["force_n"]["harmonics_n"][0] < 1e-9 and b["noise_floor_n"] == 0.0
-    fig = spectrum_figure(rr)
+    fig = spectrum_figure(rr[:2])
     ax0, ax1 = fig.axes
     [line] = by_gid(ax0, "spectrum_ff_n")
     np.testing.assert_array_equal(line.get_xdata(), b["freq_hz"][1:])
@@ -74,7 +82,7 @@ def test_the_lobes_page_holds_the_lobes_and_the_operating_points(runs):
     rr = load_runs(ids, root)
     fig = lobes_figure(rr)
     [ax] = fig.axes  # only the run whose scenario has modes
-    sc = results[0].scenario
+    sc = results[2].scenario
     grid = np.linspace(5000.0, 25000.0, LOBES_POINTS)
     [sd] = by_gid(ax, "lobes_sd")
     np.testing.assert_array_equal(sd.get_xdata(), grid)
@@ -85,7 +93,7 @@ def test_the_lobes_page_holds_the_lobes_and_the_operating_points(runs):
     assert sorted(zip(pts.get_xdata(), pts.get_ydata(), strict=True)) == [(6000.0, 1.5), (7000.0, 1.5)]
     [last] = by_gid(ax, "operating_last")
     assert (last.get_xdata()[0], last.get_ydata()[0]) == (7000.0, 1.5)
-    assert lobes_figure(rr[1:]) is None
+    assert lobes_figure(rr[:2]) is None
 
 
 def test_the_report_writes_the_pages_and_says_what_it_left_out(runs, tmp_path):

@@ -27,12 +27,17 @@ from app.live.loop import LiveLoop
 from app.main import create_app
 from controller import scenario_from_dict
 
+# runout for the spectrum's once-per-revolution line; then the literature's one mode for the lobes, a
+# scenario of its own (the vibrating tool is modelled without runout)
 SCENARIO = {"name": "bench-runout", "endless": True, "mode": "off",
             "machine": {"cutting": {"teeth": 2, "up_milling": False, "ktc_n_mm2": 600.0, "krc_n_mm2": 200.0,
-                                    "runout_um": 5.0},
-                        "structure": {"x": [{"frequency_hz": 922.0, "damping": 0.011, "mass_kg": 0.03993}]}},
+                                    "runout_um": 5.0}},
             "operating": {"ae0_mm": 0.5, "x_start_mm": 80.0}, "workpiece": {"ap_mm": 1.5},
             "schedule": [{"at_s": 1.3, "spindle_rpm": 9000.0}]}  # fmt: skip
+MODES = {**SCENARIO, "name": "bench-modes",
+         "machine": {"cutting": {**SCENARIO["machine"]["cutting"], "runout_um": 0.0},
+                     "structure": {"x": [{"frequency_hz": 922.0, "damping": 0.011,
+                                          "mass_kg": 0.03993}]}}}  # fmt: skip
 TOOTH = (86, 211, 100)  # the marks' colours (static/js/spectrum.js), the operating point's (style.css)
 SPINDLE = (255, 166, 87)
 OK, BAD = (86, 211, 100), (255, 123, 114)
@@ -66,6 +71,13 @@ def wait_for(pred: Callable[[], Any], timeout: float, what: str) -> Any:
 def near(pixels: list[list[int]], rgb: tuple[int, int, int], alpha: int = 60, tol: int = 40) -> bool:
     return any(a >= alpha and all(abs(c - w) <= tol for c, w in zip(p, rgb, strict=False))
                for *p, a in pixels)  # fmt: skip
+
+
+def put_scenario(url: str, body: dict[str, Any]) -> None:
+    req = urllib.request.Request(f"{url}/api/scenario", data=json.dumps(body).encode(), method="PUT",
+                                 headers={"Content-Type": "application/json"})  # fmt: skip
+    with urllib.request.urlopen(req, timeout=30) as r:
+        assert r.status == 200
 
 
 def first_number(text: str, after: str) -> float:
@@ -114,6 +126,9 @@ def test_spectrum_and_lobes_with_their_marks() -> None:
                 assert first_number(note, "1×/rev 100 Hz: F_f") == pytest.approx(h["ff_n"], rel=6e-3)
                 assert first_number(note, ", F ") == pytest.approx(h["force_n"], rel=6e-3)
                 assert h["ff_n"] > 1.0 and h["force_n"] < 1e-2
+                # the modes' scenario, 1.2 s at 6000 rpm again
+                put_scenario(url, {"scenario": MODES})
+                loop.run("step", 6000)
                 # the lobes: the chart holds the API's (asked again: from the server's cache) for speeds
                 # around the operating one; the operating point where the state puts it
                 drawn = "window.millforce.lobes.body !== null && window.millforce.lobes.drawnPoint !== null"
@@ -138,10 +153,7 @@ def test_spectrum_and_lobes_with_their_marks() -> None:
                 )
                 assert "1×/rev 150 Hz" in page.locator("#spectrum-note").inner_text()
                 # a scenario without modes: why there are no lobes, and no request refused
-                req = urllib.request.Request(f"{url}/api/scenario", data=b'{"name": "demo"}', method="PUT",
-                                             headers={"Content-Type": "application/json"})  # fmt: skip
-                with urllib.request.urlopen(req, timeout=30) as r:
-                    assert r.status == 200
+                put_scenario(url, {"name": "demo"})
                 wait_for(
                     lambda: "No lobes for demo" in page.locator("#lobes-note").inner_text(), 30, "no lobes"
                 )
