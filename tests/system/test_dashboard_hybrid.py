@@ -10,10 +10,8 @@ Skipped only when /usr/bin/chromium is missing and MILLFORCE_REQUIRE_BROWSER is 
 from __future__ import annotations
 
 import json
-import time
 import tomllib
 import urllib.request
-from collections.abc import Callable
 from importlib import resources
 from typing import Any
 
@@ -21,7 +19,7 @@ import pytest
 from playwright.sync_api import sync_playwright
 
 # the browser and its flags, and the skip where none is installed, as the dashboard tests have them
-from system.test_dashboard import ARGS, CHROMIUM
+from system.test_dashboard import ARGS, CHROMIUM, wait_for
 
 from app.api.server import Server
 from app.live.loop import LiveLoop
@@ -39,17 +37,6 @@ def put(url: str, body: Any) -> int:
                                  headers={"Content-Type": "application/json"})  # fmt: skip
     with urllib.request.urlopen(req, timeout=10) as r:
         return int(r.status)
-
-
-def wait_for(pred: Callable[[], Any], timeout: float, what: str) -> Any:
-    deadline = time.monotonic() + timeout
-    last: Any = None
-    while time.monotonic() < deadline:
-        last = pred()
-        if last:
-            return last
-        time.sleep(0.1)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what} (last: {last!r})")
 
 
 def test_hybrid_panel_charts_and_controls() -> None:

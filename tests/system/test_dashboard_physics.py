@@ -11,16 +11,14 @@ from __future__ import annotations
 
 import json
 import re
-import time
 import urllib.request
-from collections.abc import Callable
 from typing import Any
 
 import pytest
 from playwright.sync_api import sync_playwright
 
 # the browser and its flags, and the skip where none is installed, as the dashboard tests have them
-from system.test_dashboard import ARGS, CHROMIUM
+from system.test_dashboard import ARGS, CHROMIUM, wait_for
 
 from app.api.server import Server
 from app.live.loop import LiveLoop
@@ -55,17 +53,6 @@ PIXELS = """([chart, x, y0, y1]) => {
 def get(url: str) -> Any:
     with urllib.request.urlopen(url, timeout=120) as r:
         return json.loads(r.read())
-
-
-def wait_for(pred: Callable[[], Any], timeout: float, what: str) -> Any:
-    deadline = time.monotonic() + timeout
-    last: Any = None
-    while time.monotonic() < deadline:
-        last = pred()
-        if last:
-            return last
-        time.sleep(0.1)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what} (last: {last!r})")
 
 
 def near(pixels: list[list[int]], rgb: tuple[int, int, int], alpha: int = 60, tol: int = 40) -> bool:

@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 # the browser and its flags, and the skip where none is installed, as the dashboard tests have them
-from system.test_dashboard import ARGS, CHROMIUM
+from system.test_dashboard import ARGS, CHROMIUM, wait_for
 
 from app.api.server import Server
 from app.live.loop import LiveLoop
@@ -42,17 +42,6 @@ def get(url: str) -> Any:
     with urllib.request.urlopen(url, timeout=10) as r:
         body = r.read()
         return json.loads(body) if r.headers.get_content_type() == "application/json" else body.decode()
-
-
-def wait_for(pred: Callable[[], Any], timeout: float, what: str) -> Any:
-    deadline = time.monotonic() + timeout
-    last: Any = None
-    while time.monotonic() < deadline:
-        last = pred()
-        if last:
-            return last
-        time.sleep(0.1)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what} (last: {last!r})")
 
 
 def part_program() -> str:
